@@ -1,0 +1,192 @@
+"""The public entry point :func:`solve`: validation, closure, solver, expansion, check."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Hashable, Iterable
+
+import networkx as nx
+
+from mustpass.errors import SolverError
+from mustpass.graph import CompiledGraph
+from mustpass.problem import Instance, make_instance
+from mustpass.solvers.portfolio import choose_solver
+from mustpass.solvers.registry import get_solver
+from mustpass.solvers.result import Solution, SolverResult, Stats, Status
+from mustpass.verify import verify
+
+__all__ = ["solve", "solve_instance"]
+
+
+def solve(
+    G: nx.Graph | CompiledGraph,
+    start: Hashable,
+    end: Hashable,
+    mandatory: Iterable[Hashable] = (),
+    solver: str = "auto",
+    time_limit: float | None = None,
+    weight: str | None = "weight",
+    *,
+    check: bool = True,
+    **options: Any,
+) -> Solution:
+    """Cheapest walk from ``start`` to ``end`` through every node of ``mandatory``.
+
+    Parameters
+    ----------
+    G:
+        networkx graph (directed or not, multigraphs collapse to the cheapest
+        parallel edge) or a :class:`~mustpass.CompiledGraph` for repeated queries.
+    start, end:
+        Node ids; equal for a closed walk.
+    mandatory:
+        Nodes to visit at least once, any order; may contain ``start``/``end``.
+    solver:
+        A registered solver name (:func:`mustpass.solver_names`) or ``"auto"``.
+    time_limit:
+        Seconds for the whole solve, closure included; ``None`` for no limit.
+        On time-out the status is ``feasible`` (with a walk) or ``unknown``.
+    weight:
+        Edge attribute of the weights; ``None`` for unit weights.
+    check:
+        Re-check the returned walk with :func:`mustpass.verify` (on by default).
+    **options:
+        Passed to the solver (for example ``workers=`` and ``hint=`` for ``cpsat``).
+
+    Returns
+    -------
+    Solution
+
+    Raises
+    ------
+    MustpassError
+        For bad input: unknown node, bad weight, unknown solver, instance beyond
+        the solver's reach. Infeasibility and time-outs are statuses, not errors.
+
+    Examples
+    --------
+    >>> import networkx as nx, mustpass
+    >>> G = nx.cycle_graph(5)
+    >>> nx.set_edge_attributes(G, 1, "weight")
+    >>> sol = mustpass.solve(G, 0, 0, [2, 3])
+    >>> sol.status.value, sol.cost
+    ('optimal', 5.0)
+    """
+    t0 = time.perf_counter()
+    if time_limit is not None:
+        try:
+            time_limit = float(time_limit)
+        except (TypeError, ValueError):
+            raise SolverError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
+        if math.isnan(time_limit) or time_limit < 0:
+            raise SolverError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
+    inst = make_instance(G, start, end, mandatory, weight)
+    requested = [inst.graph.node_index(v, "mandatory node") for v in dict.fromkeys(mandatory)]
+    return solve_instance(inst, solver, time_limit, requested=requested, check=check, t0=t0, **options)
+
+
+def solve_instance(
+    inst: Instance,
+    solver: str = "auto",
+    time_limit: float | None = None,
+    *,
+    requested: list[int] | None = None,
+    check: bool = True,
+    t0: float | None = None,
+    **options: Any,
+) -> Solution:
+    """:func:`solve` on an already validated :class:`~mustpass.problem.Instance`."""
+    t0 = time.perf_counter() if t0 is None else t0
+    deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
+    reason = ""
+    if solver == "auto":
+        spec, reason = choose_solver(inst, time_limit)
+        label = f"auto:{spec.name}"
+    else:
+        spec = get_solver(solver)
+        label = spec.name
+        if spec.max_k is not None and inst.k > spec.max_k:
+            from mustpass.errors import SolverLimitError
+
+            raise SolverLimitError(
+                f"solver {spec.name!r} accepts at most {spec.max_k} mandatory nodes, got {inst.k}"
+            )
+    cg = inst.graph
+    closure = inst.closure
+    why = closure.unreachable(lambda i: repr(cg.nodes[i]))
+    if why is not None:
+        res = SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message=why)
+    elif inst.k == 0:
+        res = SolverResult(Status.OPTIMAL, order=[0, 1], cost=float(closure.dist[0, 1]),
+                           lower_bound=float(closure.dist[0, 1]), message="no mandatory node: shortest path")
+    else:
+        res = spec.run(inst, deadline=deadline, **options)
+    return _finish(inst, res, label, reason, requested, check, t0)
+
+
+def _simple_bound(inst: Instance) -> float:
+    """Valid lower bound: the walk passes every mandatory node ``m``, so costs at least
+    ``dist(s, m) + dist(m, d)``."""
+    D = inst.closure.dist
+    T = D.shape[0]
+    b = D[0, T - 1]
+    if T > 2:
+        b = max(b, float((D[0, 1 : T - 1] + D[1 : T - 1, T - 1]).max()))
+    return float(b)
+
+
+def _finish(
+    inst: Instance,
+    res: SolverResult,
+    label: str,
+    reason: str,
+    requested: list[int] | None,
+    check: bool,
+    t0: float,
+) -> Solution:
+    cg = inst.graph
+    idx_path: list[int] = []
+    if res.status.has_path:
+        idx_path = res.path if res.path is not None else inst.closure.expand(res.order or [])
+    path = [cg.nodes[i] for i in idx_path]
+    cost: float | None = None
+    if path:
+        if check and cg.source is not None:
+            m_nodes = [cg.nodes[i] for i in inst.mandatory]
+            cost = verify(cg.source, cg.nodes[inst.start], cg.nodes[inst.end], m_nodes, path, weight=cg.weight)
+        else:
+            cost = float(sum(cg.arc_weight(a, b) for a, b in zip(idx_path, idx_path[1:])))
+    req = requested if requested is not None else list(inst.mandatory)
+    first: dict[int, int] = {}
+    for pos, v in enumerate(idx_path):
+        first.setdefault(v, pos)
+    order = sorted((i for i in dict.fromkeys(req) if i in first), key=lambda i: first[i])
+    if res.status is Status.OPTIMAL:
+        bound: float | None = cost
+    elif res.status is Status.INFEASIBLE:
+        bound = math.inf
+    else:
+        bound = _simple_bound(inst) if inst.k >= 0 and res.status is not Status.INFEASIBLE else None
+        if res.lower_bound is not None and math.isfinite(res.lower_bound):
+            bound = max(bound or 0.0, res.lower_bound)
+        if cost is not None and bound is not None:
+            bound = min(bound, cost)
+    stats = Stats(
+        nodes=res.nodes,
+        backtracks=res.backtracks,
+        time_s=time.perf_counter() - t0,
+        extra={"closure_time_s": inst.closure.time_s, "k": inst.k, **res.extra},
+    )
+    return Solution(
+        status=res.status,
+        cost=cost,
+        path=path,
+        mandatory_order=[cg.nodes[i] for i in order],
+        lower_bound=bound,
+        solver=label,
+        stats=stats,
+        solver_reason=reason,
+        incumbents=res.incumbents,
+        message=res.message,
+    )

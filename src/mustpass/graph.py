@@ -1,0 +1,178 @@
+"""Compiled graphs: the array form every solver works on.
+
+A networkx graph is convenient to build and to read from files, but shortest-path
+work wants compressed sparse rows. :func:`compile_graph` validates the weights once
+(negative, NaN, infinite or missing weights are refused, naming the edge), collapses
+parallel edges to the cheapest, drops self-loops and keeps the node order so that
+results can be mapped back to the caller's node ids.
+
+Compile once and solve many times when replanning on the same terrain::
+
+    >>> import networkx as nx, mustpass
+    >>> G = nx.path_graph(4)
+    >>> nx.set_edge_attributes(G, 1, "weight")
+    >>> cg = mustpass.compile_graph(G)
+    >>> mustpass.solve(cg, 0, 3, [2]).cost
+    3.0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Hashable
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+
+from mustpass.errors import GraphError, UnknownNodeError, WeightError
+
+__all__ = ["CompiledGraph", "compile_graph"]
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledGraph:
+    """A validated graph as arrays.
+
+    Attributes
+    ----------
+    nodes:
+        Node ids in index order.
+    index:
+        Node id -> row index.
+    directed:
+        Whether arcs are one-way.
+    csr:
+        ``(n, n)`` sparse matrix of the cheapest arc weight ``u -> v``; undirected
+        graphs store both directions. Explicit zeros are zero-weight edges.
+    weight:
+        The edge attribute the weights came from (``None``: unit weights).
+    source:
+        The networkx graph it was compiled from, when there was one (used for
+        coordinates, plotting and independent validation).
+    """
+
+    nodes: tuple[Hashable, ...]
+    index: dict[Hashable, int]
+    directed: bool
+    csr: sp.csr_array
+    weight: str | None
+    source: nx.Graph | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of nodes."""
+        return len(self.nodes)
+
+    @property
+    def num_arcs(self) -> int:
+        """Number of stored arcs (an undirected edge counts twice)."""
+        return int(self.csr.nnz)
+
+    def node_index(self, node: Hashable, role: str = "node") -> int:
+        """Index of ``node``; raises :class:`UnknownNodeError` naming its ``role``."""
+        try:
+            return self.index[node]
+        except (KeyError, TypeError):
+            raise UnknownNodeError(f"{role} {node!r} is not in the graph") from None
+
+    def arc_weight(self, u: int, v: int) -> float:
+        """Weight of arc ``u -> v`` by index, ``inf`` when absent."""
+        row = slice(self.csr.indptr[u], self.csr.indptr[u + 1])
+        hits = np.nonzero(self.csr.indices[row] == v)[0]
+        if hits.size == 0:
+            return math.inf
+        return float(self.csr.data[row][hits[0]])
+
+    @property
+    def reverse_csr(self) -> sp.csr_array:
+        """The transposed matrix: arcs ``v -> u`` for every ``u -> v``."""
+        if not self.directed:
+            return self.csr
+        return self.csr.T.tocsr()
+
+
+def _edge_weight(data: dict[str, Any], weight: str | None, u: Any, v: Any) -> float:
+    if weight is None:
+        return 1.0
+    if weight not in data:
+        raise WeightError(f"edge ({u!r}, {v!r}) has no {weight!r} attribute")
+    raw = data[weight]
+    try:
+        w = float(raw)
+    except (TypeError, ValueError):
+        raise WeightError(f"edge ({u!r}, {v!r}) has non-numeric {weight!r} = {raw!r}") from None
+    if math.isnan(w):
+        raise WeightError(f"edge ({u!r}, {v!r}) has NaN {weight!r}")
+    if math.isinf(w):
+        raise WeightError(f"edge ({u!r}, {v!r}) has infinite {weight!r}")
+    if w < 0:
+        raise WeightError(f"edge ({u!r}, {v!r}) has negative {weight!r} = {raw!r}")
+    return w
+
+
+def compile_graph(G: nx.Graph | CompiledGraph, weight: str | None = "weight") -> CompiledGraph:
+    """Validate ``G`` and return its :class:`CompiledGraph`.
+
+    Parameters
+    ----------
+    G:
+        A networkx ``Graph``, ``DiGraph``, ``MultiGraph`` or ``MultiDiGraph``
+        (an already compiled graph is returned unchanged).
+    weight:
+        Edge attribute holding the non-negative finite weight; ``None`` for unit
+        weights. Every edge must carry it.
+
+    Raises
+    ------
+    GraphError
+        ``G`` is not a graph or has no nodes.
+    WeightError
+        A weight is missing, non-numeric, negative, NaN or infinite.
+    """
+    if isinstance(G, CompiledGraph):
+        return G
+    if not isinstance(G, nx.Graph):
+        raise GraphError(f"expected a networkx graph, got {type(G).__name__}")
+    if G.number_of_nodes() == 0:
+        raise GraphError("the graph has no nodes")
+    nodes = tuple(G.nodes)
+    index = {v: i for i, v in enumerate(nodes)}
+    directed = G.is_directed()
+    m = G.number_of_edges()
+    rows = np.empty(m, dtype=np.int64)
+    cols = np.empty(m, dtype=np.int64)
+    vals = np.empty(m, dtype=np.float64)
+    k = 0
+    edges = G.edges(data=True)
+    for u, v, data in edges:
+        w = _edge_weight(data, weight, u, v)
+        if u == v:
+            continue
+        rows[k], cols[k], vals[k] = index[u], index[v], w
+        k += 1
+    rows, cols, vals = rows[:k], cols[:k], vals[:k]
+    if not directed:
+        rows, cols = np.concatenate([rows, cols]), np.concatenate([cols, rows])
+        vals = np.concatenate([vals, vals])
+    csr = _min_csr(rows, cols, vals, len(nodes))
+    return CompiledGraph(nodes, index, directed, csr, weight, G)
+
+
+def _min_csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> sp.csr_array:
+    """CSR matrix keeping the cheapest of duplicate ``(row, col)`` entries.
+
+    scipy would *sum* duplicates, so they are removed first; explicit zeros are kept
+    (scipy.sparse.csgraph reads an explicit zero as a zero-weight edge).
+    """
+    if rows.size:
+        order = np.lexsort((vals, cols, rows))
+        rows, cols, vals = rows[order], cols[order], vals[order]
+        first = np.ones(rows.size, dtype=bool)
+        first[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+        rows, cols, vals = rows[first], cols[first], vals[first]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(indptr, rows + 1, 1)
+    np.cumsum(indptr, out=indptr)
+    return sp.csr_array((vals, cols.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))

@@ -1,0 +1,1 @@
+"""Search components shared by solvers: heuristics, bounds, orderings."""

@@ -1,0 +1,140 @@
+"""Fast incumbent walks over a closure: nearest neighbour, then local search.
+
+Used to seed CP-SAT (solution hints), to return a walk when an exact solver runs
+out of time, and as the initial incumbent of branch and bound.
+
+Notes
+-----
+Orders are terminal sequences ``[0, ..., T-1]`` over a ``(T, T)`` closure ``D``
+with ``0`` the start and ``T-1`` the end, both fixed. Two moves, first
+improvement, until neither improves:
+
+* 2-opt: reverse ``o[i..j]``. On asymmetric ``D`` the reversed arcs change cost;
+  prefix sums of forward and backward arc costs make each move ``O(1)``.
+* Or-opt: move a segment of 1-3 terminals elsewhere (forward orientation).
+
+Unreachable pairs (``inf``) are replaced by a large finite penalty so moves stay
+comparable; a walk that still uses one is reported with infinite cost by the caller.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order"]
+
+
+def _finite(D: np.ndarray) -> np.ndarray:
+    fin = np.isfinite(D)
+    if fin.all():
+        return np.ascontiguousarray(D, dtype=np.float64)
+    big = (float(D[fin].max()) + 1.0) * D.shape[0] * 4.0 if fin.any() else 1.0
+    return np.where(fin, D, big).astype(np.float64)
+
+
+@numba.njit(cache=True)
+def _nn(D: np.ndarray) -> np.ndarray:
+    T = D.shape[0]
+    order = np.empty(T, dtype=np.int64)
+    used = np.zeros(T, dtype=np.bool_)
+    order[0] = 0
+    used[0] = True
+    used[T - 1] = True
+    cur = 0
+    for pos in range(1, T - 1):
+        best = np.inf
+        arg = -1
+        for j in range(1, T - 1):
+            if not used[j] and D[cur, j] < best:
+                best = D[cur, j]
+                arg = j
+        order[pos] = arg
+        used[arg] = True
+        cur = arg
+    order[T - 1] = T - 1
+    return order
+
+
+@numba.njit(cache=True)
+def _local_search(D: np.ndarray, order: np.ndarray, max_rounds: int) -> np.ndarray:
+    T = order.size
+    o = order.copy()
+    fwd = np.zeros(T, dtype=np.float64)
+    bwd = np.zeros(T, dtype=np.float64)
+    eps = 1e-9
+    for _ in range(max_rounds):
+        improved = False
+        # 2-opt with O(1) move evaluation via prefix sums.
+        for t in range(1, T):
+            fwd[t] = fwd[t - 1] + D[o[t - 1], o[t]]
+            bwd[t] = bwd[t - 1] + D[o[t], o[t - 1]]
+        for i in range(1, T - 2):
+            for j in range(i + 1, T - 1):
+                old = D[o[i - 1], o[i]] + (fwd[j] - fwd[i]) + D[o[j], o[j + 1]]
+                new = D[o[i - 1], o[j]] + (bwd[j] - bwd[i]) + D[o[i], o[j + 1]]
+                if new < old - eps * (1.0 + abs(old)):
+                    o[i : j + 1] = o[i : j + 1][::-1].copy()
+                    improved = True
+                    for t in range(1, T):
+                        fwd[t] = fwd[t - 1] + D[o[t - 1], o[t]]
+                        bwd[t] = bwd[t - 1] + D[o[t], o[t - 1]]
+        # Or-opt: move segment o[i..i+L-1] between o[p] and o[p+1].
+        for L in range(1, 4):
+            i = 1
+            while i + L <= T - 1:
+                a = o[i - 1]
+                s0 = o[i]
+                sl = o[i + L - 1]
+                b = o[i + L]
+                gain_remove = D[a, s0] + D[sl, b] - D[a, b]
+                moved = False
+                for p in range(0, T - 1):
+                    if p >= i - 1 and p <= i + L - 1:
+                        continue
+                    x = o[p]
+                    y = o[p + 1]
+                    add = D[x, s0] + D[sl, y] - D[x, y]
+                    if add < gain_remove - eps * (1.0 + abs(gain_remove)):
+                        seg = o[i : i + L].copy()
+                        rest = np.concatenate((o[:i], o[i + L :]))
+                        q = p if p < i else p - L
+                        o[: q + 1] = rest[: q + 1]
+                        o[q + 1 : q + 1 + L] = seg
+                        o[q + 1 + L :] = rest[q + 1 :]
+                        moved = True
+                        improved = True
+                        break
+                if not moved:
+                    i += 1
+        if not improved:
+            break
+    return o
+
+
+def nearest_neighbour_order(D: np.ndarray) -> list[int]:
+    """Greedy order from the start: always the nearest unvisited mandatory terminal."""
+    return [int(x) for x in _nn(_finite(D))]
+
+
+def improve_order(D: np.ndarray, order: list[int], max_rounds: int = 50) -> list[int]:
+    """Local search (2-opt and or-opt) from ``order``; never worse than ``order``."""
+    if len(order) <= 3:
+        return list(order)
+    out = _local_search(_finite(D), np.asarray(order, dtype=np.int64), max_rounds)
+    return [int(x) for x in out]
+
+
+def heuristic_order(D: np.ndarray) -> list[int]:
+    """A good terminal order for closure ``D``: nearest neighbour, then local search."""
+    T = D.shape[0]
+    if T <= 3:
+        return list(range(T))
+    return improve_order(D, nearest_neighbour_order(D))
+
+
+def order_cost(D: np.ndarray, order: list[int]) -> float:
+    """Cost of a terminal order on ``D`` (``inf`` if it uses an unreachable pair)."""
+    return float(sum(D[a, b] for a, b in zip(order, order[1:]))) if order else math.inf

@@ -1,0 +1,170 @@
+"""``dp``: Held–Karp dynamic programming over the metric closure.
+
+Notes
+-----
+Terminals are ``0 = s``, ``1..k`` the mandatory nodes, ``k+1 = d``; ``D`` is the
+closure. For a non-empty set ``S`` of mandatory nodes and ``j in S``, let
+``C(S, j)`` be the cheapest cost of leaving ``s``, first-visiting exactly ``S`` and
+standing at ``j``:
+
+    C({j}, j) = D[s, j]
+    C(S, j)   = min_{i in S - {j}} C(S - {j}, i) + D[i, j]
+    OPT       = min_j C(M, j) + D[j, d]
+
+States are stored as ``(2^k, k)`` float64 values plus an int8 parent, swept in
+increasing mask order (every predecessor mask is numerically smaller), so the
+sweep can stop between chunks of masks to honour a time limit. Time is
+``O(2^k k^2)``, memory ``9 * 2^k * k`` bytes: the memory guard refuses instances
+beyond ``memory_limit`` (2 GiB by default, ``k = 23``) with a clear message.
+The kernel is compiled with numba (cached on disk after the first call).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numba
+import numpy as np
+
+from mustpass.errors import SolverLimitError
+from mustpass.problem import Instance
+from mustpass.search.heuristics import heuristic_order
+from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.result import SolverResult, Status
+
+__all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT"]
+
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
+_MAX_K = 60  # int64 masks; the memory guard bites long before
+
+
+def dp_memory_bytes(k: int) -> int:
+    """Bytes of DP state for ``k`` mandatory nodes."""
+    return (1 << k) * k * 9
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(D: np.ndarray, cost: np.ndarray, parent: np.ndarray, lo: int, hi: int) -> None:
+    k = cost.shape[1]
+    bits = np.empty(k, dtype=np.int64)
+    for mask in range(lo, hi):
+        p = 0
+        for j in range(k):
+            if (mask >> j) & 1:
+                bits[p] = j
+                p += 1
+        if p == 1:
+            j = bits[0]
+            cost[mask, j] = D[0, j + 1]
+            parent[mask, j] = -1
+            continue
+        for a in range(p):
+            j = bits[a]
+            prev = mask ^ (1 << j)
+            best = np.inf
+            arg = -1
+            for b in range(p):
+                i = bits[b]
+                if i == j:
+                    continue
+                c = cost[prev, i] + D[i + 1, j + 1]
+                if c < best:
+                    best = c
+                    arg = i
+            cost[mask, j] = best
+            parent[mask, j] = arg
+
+
+def _trace(cost: np.ndarray, parent: np.ndarray, D: np.ndarray) -> tuple[float, list[int]]:
+    k = cost.shape[1]
+    full = (1 << k) - 1
+    finals = cost[full] + D[1 : k + 1, k + 1]
+    j = int(np.argmin(finals))
+    best = float(finals[j])
+    if not math.isfinite(best):
+        return math.inf, []
+    seq = []
+    mask = full
+    while j >= 0:
+        seq.append(j + 1)
+        nj = int(parent[mask, j])
+        mask ^= 1 << j
+        j = nj
+    seq.reverse()
+    return best, [0, *seq, k + 1]
+
+
+def solve_dp(
+    inst: Instance,
+    *,
+    deadline: float | None = None,
+    memory_limit: int = DEFAULT_MEMORY_LIMIT,
+    chunk: int = 1 << 15,
+    **_: Any,
+) -> SolverResult:
+    """Held–Karp over the closure of ``inst``; exact, ``O(2^k k^2)``.
+
+    Raises
+    ------
+    SolverLimitError
+        When the DP table would exceed ``memory_limit`` bytes.
+    """
+    k = inst.k
+    need = dp_memory_bytes(k) if k < _MAX_K else math.inf
+    if need > memory_limit:
+        raise SolverLimitError(
+            f"dp needs {need / 1024**3:.1f} GiB for {k} mandatory nodes "
+            f"(limit {memory_limit / 1024**3:.1f} GiB); use solver 'auto' or 'cpsat'"
+        )
+    D = np.ascontiguousarray(inst.closure.dist)
+    size = 1 << k
+    cost = np.empty((size, k), dtype=np.float64)
+    parent = np.empty((size, k), dtype=np.int8)
+    lo = 1
+    while lo < size:
+        hi = min(size, lo + chunk)
+        _sweep(D, cost, parent, lo, hi)
+        lo = hi
+        if deadline is not None and lo < size and time.perf_counter() > deadline:
+            order = heuristic_order(D)
+            c = inst.closure.order_cost(order)
+            return SolverResult(
+                Status.FEASIBLE if math.isfinite(c) else Status.UNKNOWN,
+                order=order if math.isfinite(c) else None,
+                cost=c,
+                lower_bound=None,
+                nodes=lo,
+                message=f"time limit reached after {lo} of {size} DP masks; heuristic walk",
+            )
+    best, order = _trace(cost, parent, D)
+    if not order:
+        return SolverResult(
+            Status.INFEASIBLE,
+            lower_bound=math.inf,
+            nodes=size,
+            message="no order of the mandatory nodes can be walked (directed graph)",
+        )
+    return SolverResult(Status.OPTIMAL, order=order, cost=best, lower_bound=best, nodes=size * k)
+
+
+def _estimate(inst: Instance) -> float:
+    k = inst.k
+    if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
+        return math.inf
+    return 2e-5 + (1 << k) * k * k * 1.5e-9
+
+
+register(
+    SolverSpec(
+        name="dp",
+        run=solve_dp,
+        exact=True,
+        anytime=False,
+        max_k=23,
+        estimate=_estimate,
+        description="Held–Karp DP over the metric closure (numba); exact, up to ~23 mandatory nodes",
+        options=("memory_limit",),
+    )
+)

@@ -1,0 +1,146 @@
+"""The result type every solver returns: status, walk, cost, bound, counters."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Hashable
+
+__all__ = ["Status", "Stats", "Solution", "SolverResult"]
+
+
+class Status(str, Enum):
+    """How a solve ended.
+
+    ``optimal``: the walk is proved cheapest. ``feasible``: a limit stopped the
+    search with a walk in hand (``lower_bound`` and ``gap`` say how good it is).
+    ``infeasible``: proved that no walk exists. ``unknown``: a limit stopped the
+    search with no walk.
+    """
+
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible"
+    INFEASIBLE = "infeasible"
+    UNKNOWN = "unknown"
+
+    @property
+    def has_path(self) -> bool:
+        """Whether a solution with this status carries a walk."""
+        return self in (Status.OPTIMAL, Status.FEASIBLE)
+
+
+@dataclass
+class Stats:
+    """Search counters.
+
+    ``nodes``: search nodes (or DP states) expanded; ``backtracks``: failures /
+    conflicts; ``time_s``: wall-clock seconds of the whole solve, closure included.
+    ``extra`` holds solver-specific figures (closure time, CP-SAT branches, ...).
+    """
+
+    nodes: int = 0
+    backtracks: int = 0
+    time_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"nodes": self.nodes, "backtracks": self.backtracks, "time_s": self.time_s, **self.extra}
+
+
+@dataclass
+class SolverResult:
+    """What a solver engine hands back to the driver (:func:`mustpass.solve`).
+
+    A closure solver fills ``order`` with terminal positions ``[0, ..., k+1]``;
+    a solver that works on the raw graph fills ``path`` with graph indices. Costs
+    are in the solver's own arithmetic; the driver recomputes the real cost from
+    the expanded walk.
+    """
+
+    status: Status
+    order: list[int] | None = None
+    path: list[int] | None = None
+    cost: float | None = None
+    lower_bound: float | None = None
+    nodes: int = 0
+    backtracks: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+    incumbents: list[tuple[float, float]] = field(default_factory=list)
+    message: str = ""
+
+
+def _plain(x: float | None) -> float | int | None:
+    """JSON-friendly number: ints stay ints, infinities become ``None``."""
+    if x is None or not math.isfinite(x):
+        return None
+    return int(x) if float(x).is_integer() and abs(x) < 2**53 else float(x)
+
+
+@dataclass
+class Solution:
+    """The answer to one instance.
+
+    Attributes
+    ----------
+    status:
+        See :class:`Status`.
+    cost:
+        Cost of :attr:`path` recomputed on the graph's own edges; ``None`` without a path.
+    path:
+        The walk ``s ... d`` as graph node ids joined by real edges (empty without one).
+    mandatory_order:
+        The mandatory nodes (``s``/``d`` included when they were listed) in the order
+        the walk first reaches them.
+    lower_bound:
+        A proved lower bound on the optimum (equals ``cost`` when optimal; ``inf``
+        when infeasible).
+    solver:
+        The solver that produced it; ``"auto:NAME"`` when ``auto`` chose ``NAME``.
+    solver_reason:
+        Why that solver (set by ``auto``).
+    stats:
+        Counters, see :class:`Stats`.
+    incumbents:
+        ``(time_s, cost)`` of each improving walk found, for anytime solvers.
+    message:
+        A human explanation (why infeasible, which limit stopped the search).
+    """
+
+    status: Status
+    cost: float | None
+    path: list[Hashable]
+    mandatory_order: list[Hashable]
+    lower_bound: float | None
+    solver: str
+    stats: Stats = field(default_factory=Stats)
+    solver_reason: str = ""
+    incumbents: list[tuple[float, float]] = field(default_factory=list)
+    message: str = ""
+
+    @property
+    def gap(self) -> float | None:
+        """Relative optimality gap ``(cost - bound) / cost``; 0 when proved, ``None`` when unknown."""
+        if self.status is Status.OPTIMAL:
+            return 0.0
+        if self.cost is None or self.lower_bound is None or not math.isfinite(self.lower_bound):
+            return None
+        if self.cost == 0:
+            return 0.0 if self.lower_bound >= 0 else None
+        return max(0.0, (self.cost - self.lower_bound) / abs(self.cost))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object the CLI prints with ``--json``."""
+        return {
+            "status": self.status.value,
+            "cost": _plain(self.cost),
+            "path": [str(v) for v in self.path],
+            "mandatory_order": [str(v) for v in self.mandatory_order],
+            "lower_bound": _plain(self.lower_bound),
+            "gap": self.gap,
+            "solver": self.solver,
+            "solver_reason": self.solver_reason,
+            "message": self.message,
+            "stats": self.stats.to_dict(),
+            "incumbents": [[t, _plain(c)] for t, c in self.incumbents],
+        }
