@@ -105,13 +105,7 @@ def solve_instance(
         label = f"auto:{spec.name}"
     else:
         spec = get_solver(solver)
-        label = spec.name
-        if spec.max_k is not None and inst.k > spec.max_k:
-            from mustpass.errors import SolverLimitError
-
-            raise SolverLimitError(
-                f"solver {spec.name!r} accepts at most {spec.max_k} mandatory nodes, got {inst.k}"
-            )
+        label = spec.name  # a solver beyond its reach raises SolverLimitError itself
     cg = inst.graph
     closure = inst.closure
     why = closure.unreachable(lambda i: repr(cg.nodes[i]))

@@ -37,11 +37,10 @@ def choose_solver(inst: Instance, time_limit: float | None = None) -> tuple[Solv
     reason = f"{inst.k} mandatory nodes: {best.name} is the fastest prover (est. {est:.2g} s)"
     if time_limit is not None and est > time_limit:
         anytime = sorted([c for c in cands if c[1].anytime], key=lambda c: c[0])
-        if anytime and anytime[0][1] is not best:
+        if anytime:
             a_est, a = anytime[0]
-            reason = (
-                f"{inst.k} mandatory nodes: proof by {best.name} est. {est:.2g} s exceeds the "
-                f"{time_limit:g} s limit; {a.name} is anytime (est. {a_est:.2g} s)"
-            )
-            return a, reason
+            head = f"{inst.k} mandatory nodes: proof by {best.name} est. {est:.2g} s exceeds the {time_limit:g} s limit; "
+            if a is best:
+                return a, head + f"{a.name} is anytime and returns its best walk in time"
+            return a, head + f"{a.name} is anytime (est. {a_est:.2g} s)"
     return best, reason
