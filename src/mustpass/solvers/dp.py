@@ -46,30 +46,42 @@ def dp_memory_bytes(k: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def _sweep(D: np.ndarray, cost: np.ndarray, parent: np.ndarray, lo: int, hi: int) -> None:
+def _sweep(DT: np.ndarray, cost: np.ndarray, parent: np.ndarray, lo: int, hi: int) -> None:
+    """Fill ``cost[mask]`` for ``lo <= mask < hi``.
+
+    ``DT[j, i]`` is the closure distance from mandatory ``i`` to mandatory ``j``
+    (transposed so the inner loop reads contiguous memory), ``inf`` on the
+    diagonal so that the unset entry ``cost[prev, j]`` never wins; ``DT[j, k]`` is
+    the distance from the start to ``j``.
+    """
     k = cost.shape[1]
     bits = np.empty(k, dtype=np.int64)
     for mask in range(lo, hi):
         p = 0
-        for j in range(k):
-            if (mask >> j) & 1:
-                bits[p] = j
-                p += 1
+        m = mask
+        while m:
+            low = m & -m
+            j = 0
+            while low > 1:
+                low >>= 1
+                j += 1
+            bits[p] = j
+            p += 1
+            m &= m - 1
         if p == 1:
             j = bits[0]
-            cost[mask, j] = D[0, j + 1]
+            cost[mask, j] = DT[j, k]
             parent[mask, j] = -1
             continue
         for a in range(p):
             j = bits[a]
-            prev = mask ^ (1 << j)
+            row = cost[mask ^ (1 << j)]
+            drow = DT[j]
             best = np.inf
             arg = -1
             for b in range(p):
                 i = bits[b]
-                if i == j:
-                    continue
-                c = cost[prev, i] + D[i + 1, j + 1]
+                c = row[i] + drow[i]
                 if c < best:
                     best = c
                     arg = i
@@ -118,14 +130,18 @@ def solve_dp(
             f"dp needs {need / 1024**3:.1f} GiB for {k} mandatory nodes "
             f"(limit {memory_limit / 1024**3:.1f} GiB); use solver 'auto' or 'cpsat'"
         )
-    D = np.ascontiguousarray(inst.closure.dist)
+    D = inst.closure.dist
+    DT = np.empty((k, k + 1))
+    DT[:, :k] = D[1 : k + 1, 1 : k + 1].T
+    DT[:, k] = D[0, 1 : k + 1]
+    np.fill_diagonal(DT[:, :k], np.inf)
     size = 1 << k
     cost = np.empty((size, k), dtype=np.float64)
     parent = np.empty((size, k), dtype=np.int8)
     lo = 1
     while lo < size:
         hi = min(size, lo + chunk)
-        _sweep(D, cost, parent, lo, hi)
+        _sweep(DT, cost, parent, lo, hi)
         lo = hi
         if deadline is not None and lo < size and time.perf_counter() > deadline:
             order = heuristic_order(D)
@@ -153,7 +169,7 @@ def _estimate(inst: Instance) -> float:
     k = inst.k
     if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
         return math.inf
-    return 2e-5 + (1 << k) * k * k * 1.5e-9
+    return 2e-5 + (1 << k) * k * k * 5e-10
 
 
 register(

@@ -1,0 +1,198 @@
+"""Command line: ``mustpass solve``, ``mustpass info``, ``mustpass solvers``.
+
+Each sub-command only parses arguments and calls the library. Exit codes: 0 when a
+walk is returned, 1 when none exists or none was found in time (the status says
+which), 2 for bad usage or bad input (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Hashable, Sequence
+
+import networkx as nx
+
+from mustpass.errors import MustpassError, UnknownNodeError
+
+__all__ = ["main"]
+
+
+class _UsageError(MustpassError):
+    pass
+
+
+def _read(args: argparse.Namespace) -> nx.Graph:
+    from mustpass.io import read_graph
+
+    kwargs = {"weight": args.weight or "weight"}
+    if args.directed:
+        kwargs["directed"] = True
+    if getattr(args, "duplicates", None):
+        kwargs["duplicates"] = args.duplicates
+    return read_graph(args.graph, args.format, **kwargs)
+
+
+def _lookup(G: nx.Graph) -> dict[str, Hashable]:
+    return {str(v): v for v in G.nodes}
+
+
+def _node(ids: dict[str, Hashable], text: str, role: str) -> Hashable:
+    try:
+        return ids[text]
+    except KeyError:
+        raise UnknownNodeError(f"{role} {text!r} is not in the graph") from None
+
+
+def _mandatory(G: nx.Graph, ids: dict[str, Hashable], spec: str, s: Hashable, d: Hashable) -> list[Hashable]:
+    spec = spec.strip()
+    if spec == "":
+        return []
+    if spec == "all":
+        return [v for v in G.nodes if v != s and v != d]
+    if spec == "required":
+        if "required" not in G.graph:
+            raise _UsageError("--mandatory required: this graph file names no required nodes")
+        return [_node(ids, str(v), "required node") for v in G.graph["required"]]
+    if spec.startswith("@"):
+        path = Path(spec[1:])
+        try:
+            lines = path.read_text().splitlines()
+        except OSError as e:
+            raise _UsageError(f"--mandatory {spec}: cannot read {path}: {e.strerror}") from None
+        items = [ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+    else:
+        items = [t.strip() for t in spec.split(",") if t.strip()]
+    return [_node(ids, t, "mandatory node") for t in items]
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    return str(int(x)) if float(x).is_integer() else f"{x:.6g}"
+
+
+def _summary(sol) -> str:  # noqa: ANN001
+    lines = [f"status: {sol.status.value}   solver: {sol.solver}"]
+    if sol.solver_reason:
+        lines.append(f"  ({sol.solver_reason})")
+    if sol.message:
+        lines.append(f"note: {sol.message}")
+    if sol.path:
+        lines.append(f"cost: {_fmt(sol.cost)}   lower bound: {_fmt(sol.lower_bound)}   gap: {sol.gap:.2%}"
+                     if sol.gap is not None else f"cost: {_fmt(sol.cost)}   lower bound: {_fmt(sol.lower_bound)}")
+        shown = sol.path if len(sol.path) <= 40 else [*sol.path[:20], "...", *sol.path[-19:]]
+        lines.append(f"path ({len(sol.path)} nodes): " + " -> ".join(map(str, shown)))
+        order = sol.mandatory_order
+        if order:
+            more = f" ... ({len(order)} in all)" if len(order) > 30 else ""
+            lines.append("mandatory order: " + ", ".join(map(str, order[:30])) + more)
+    st = sol.stats
+    lines.append(f"search: {st.nodes} nodes, {st.backtracks} backtracks, {st.time_s * 1000:.1f} ms")
+    return "\n".join(lines)
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    import mustpass
+
+    G = _read(args)
+    ids = _lookup(G)
+    s = _node(ids, args.start, "start node")
+    d = _node(ids, args.end if args.end is not None else args.start, "end node")
+    M = _mandatory(G, ids, args.mandatory, s, d)
+    options = {}
+    if args.workers is not None:
+        options["workers"] = args.workers
+    sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
+                         weight=args.weight or "weight", **options)
+    if args.plot:
+        from mustpass.plot import plot_walk
+
+        plot_walk(G, args.plot, start=s, end=d, mandatory=M, path=sol.path,
+                  title=f"{G.graph.get('name', '')} {sol.status.value} cost {_fmt(sol.cost)}")
+    if args.json:
+        print(json.dumps(sol.to_dict()))
+    else:
+        print(_summary(sol))
+        if args.plot:
+            print(f"plot: {args.plot}")
+    return 0 if sol.status.has_path else 1
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from mustpass.info import graph_info
+
+    G = _read(args)
+    info = graph_info(G, args.weight or "weight")
+    if args.json:
+        print(json.dumps(info))
+    else:
+        width = max(map(len, info))
+        for key, val in info.items():
+            print(f"{key:<{width}}  {val}")
+    return 0
+
+
+def cmd_solvers(args: argparse.Namespace) -> int:
+    from mustpass.solvers.registry import solver_specs
+
+    print(f"{'auto':<8}  pick the fastest prover for the instance size (see docs)")
+    for spec in solver_specs():
+        print(f"{spec.name:<8}  {spec.description}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mustpass", description="Shortest walks through mandatory nodes.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def graph_args(q: argparse.ArgumentParser) -> None:
+        q.add_argument("graph", help="graph file (GraphML, JSON, CSV, DIMACS .gr, .cnode/.cedge, TSPLIB, .sttsp)")
+        q.add_argument("--format", help="file format (default: from the extension)")
+        q.add_argument("--directed", action="store_true", help="read a CSV edge list as arcs")
+        q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
+        q.add_argument("--json", action="store_true", help="print one JSON object")
+
+    q = sub.add_parser("solve", help="solve one instance")
+    graph_args(q)
+    q.add_argument("--start", required=True, help="start node id")
+    q.add_argument("--end", help="end node id (default: the start, a closed walk)")
+    q.add_argument("--mandatory", default="", help="A,B,C | all | required | @FILE (one id a line)")
+    q.add_argument("--solver", default="auto", help="solver name (see `mustpass solvers`)")
+    q.add_argument("--time-limit", type=float, default=None, help="seconds for the whole solve")
+    q.add_argument("--workers", type=int, default=None, help="search workers (cpsat)")
+    q.add_argument("--duplicates", choices=["min", "first"], default=None,
+                   help="rule for duplicate edges in edge lists: cheapest (default) or first listed")
+    q.add_argument("--plot", help="draw the graph and the walk to this PNG")
+    q.set_defaults(func=cmd_solve)
+
+    q = sub.add_parser("info", help="describe a graph file")
+    graph_args(q)
+    q.set_defaults(func=cmd_info)
+
+    q = sub.add_parser("solvers", help="list the registered solvers")
+    q.set_defaults(func=cmd_solvers)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse already printed usage and the error
+        return int(e.code or 0)
+    try:
+        return int(args.func(args))
+    except MustpassError as e:
+        print(f"mustpass: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mustpass: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
