@@ -23,6 +23,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
+	$(PY) -m pip install --quiet --no-deps 'python-tsp>=0.4,<1'
 	$(PY) benchmarks/exact.py
 
 clean:
