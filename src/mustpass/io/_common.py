@@ -148,10 +148,14 @@ def collapse(G: nx.Graph, *, directed: bool, duplicates: str, weight: str, path:
     H.graph.update(G.graph)
     H.add_nodes_from(G.nodes(data=True))
     acc = EdgeAccumulator(directed, duplicates, weight, path)
+    both_ways = directed and not G.is_directed()
     for u, v, d in G.edges(data=True):
         d = dict(d)
         # a missing weight is kept missing: that is the solvers' business
-        acc.add(u, v, d.pop(weight, None), None, d)
+        w = d.pop(weight, None)
+        acc.add(u, v, w, None, d)
+        if both_ways and u != v:
+            acc.add(v, u, w, None, dict(d))
     return acc.fill(H)
 
 
