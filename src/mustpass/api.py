@@ -98,7 +98,6 @@ def solve_instance(
 ) -> Solution:
     """:func:`solve` on an already validated :class:`~mustpass.problem.Instance`."""
     t0 = time.perf_counter() if t0 is None else t0
-    deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
     reason = ""
     if solver == "auto":
         spec, reason = choose_solver(inst, time_limit)
@@ -106,12 +105,15 @@ def solve_instance(
     else:
         spec = get_solver(solver)
         label = spec.name  # a solver beyond its reach raises SolverLimitError itself
+        if time_limit is None:
+            time_limit = spec.default_time_limit
+    deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
     cg = inst.graph
     closure = inst.closure
     why = closure.unreachable(lambda i: repr(cg.nodes[i]))
     if why is not None:
         res = SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message=why)
-    elif inst.k == 0:
+    elif inst.k == 0 and not spec.raw_graph:
         res = SolverResult(Status.OPTIMAL, order=[0, 1], cost=float(closure.dist[0, 1]),
                            lower_bound=float(closure.dist[0, 1]), message="no mandatory node: shortest path")
     else:

@@ -19,28 +19,12 @@ from typing import Any
 import numpy as np
 
 from mustpass.problem import Instance
+from mustpass.search.costs import integer_costs
 from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.registry import SolverSpec, register
 from mustpass.solvers.result import SolverResult, Status
 
-__all__ = ["solve_cpsat", "integer_costs"]
-
-
-def integer_costs(D: np.ndarray, max_total: float = 2.0**52) -> tuple[np.ndarray, float]:
-    """Integer version of the finite entries of ``D`` and the scale applied.
-
-    Integral matrices are returned unscaled; otherwise the largest power of ten
-    (at most 10^6) that keeps a full tour below ``max_total``.
-    """
-    fin = np.isfinite(D)
-    vals = D[fin]
-    if vals.size == 0 or np.all(vals == np.round(vals)):
-        return np.where(fin, D, 0).astype(np.int64), 1.0
-    top = float(vals.max()) * D.shape[0] + 1.0
-    scale = 1e6
-    while scale > 1 and top * scale > max_total:
-        scale /= 10
-    return np.where(fin, np.round(D * scale), 0).astype(np.int64), scale
+__all__ = ["solve_cpsat"]
 
 
 def solve_cpsat(
@@ -67,7 +51,7 @@ def solve_cpsat(
 
     D = inst.closure.dist
     T = D.shape[0]
-    C, scale = integer_costs(D)
+    C, scale = integer_costs(D, T)
     model = cp_model.CpModel()
     arcs = []
     lits: dict[tuple[int, int], Any] = {}

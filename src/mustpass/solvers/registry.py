@@ -51,6 +51,14 @@ class SolverSpec:
         reach); used by ``auto``. ``None``: never chosen by ``auto``.
     description:
         One line for ``mustpass solvers`` and the docs.
+    default_time_limit:
+        Seconds applied when the caller gives no ``time_limit`` (the paper's
+        planner: 3 s); ``None``: no limit. Pass ``time_limit=math.inf`` to lift it.
+    options:
+        Names of the solver's keyword options.
+    raw_graph:
+        Works on the raw graph rather than the closure: the driver then hands it
+        every instance with a walk, the trivial ones (no mandatory node) included.
     """
 
     name: str
@@ -60,6 +68,8 @@ class SolverSpec:
     max_k: int | None = None
     estimate: Callable[[Instance], float] | None = None
     description: str = ""
+    default_time_limit: float | None = None
+    raw_graph: bool = False
     options: tuple[str, ...] = field(default=())
 
 
@@ -96,4 +106,4 @@ def solver_names() -> list[str]:
 def _load_builtin() -> None:
     # Importing the modules registers them; done lazily so that importing
     # mustpass stays cheap (OR-Tools is only loaded when used).
-    from mustpass.solvers import brute, cpsat, dp  # noqa: F401
+    from mustpass.solvers import brute, cpsat, dp, paper  # noqa: F401

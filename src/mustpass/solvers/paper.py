@@ -1,0 +1,308 @@
+"""``paper``: the paper's reference planner (section 3), on OR-Tools' original CP solver.
+
+Model (on the raw graph, not the closure)
+-----------------------------------------
+One flow variable ``phi_a`` per arc ``a`` (an undirected edge gives two arcs), over
+the nodes that lie on some ``s -> d`` walk (reachable from ``s``, reaching ``d``):
+
+1. flow balance and visit bound (paper eq. 1): ``out(x) - in(x) = b_x`` with
+   ``b_s = 1``, ``b_d = -1`` (0 for a closed walk) and ``out(x) <= N``;
+2. start and end (eq. 2): ``out(s) >= 1`` and ``in(d) >= 1`` when the walk must move;
+3. mandatory visits (eq. 3): ``in(m) >= 1`` for every ``m`` in ``M``;
+4. cost (eq. 4): ``sum_a w_a phi_a``, minimised by branch and bound (``Minimize``).
+
+Deviations, each needed for exactness (tests cross-check against ``dp``):
+
+* The paper's eq. 2 fixes ``out(start) = 1`` and ``in(end) = 1``, which forbids
+  walking back through ``s`` or ``d``; when ``s`` is a cut node with mandatory
+  nodes on both sides that loses the optimum. The balance form above allows it.
+* Arcs are 0/1 on undirected graphs, as in the paper: an optimal walk never uses
+  an edge twice in the same direction (the loop between the two passes could be
+  walked backwards, saving both passes). On directed graphs that argument fails
+  (a one-way entrance to two dead-end petals must be used twice), so arcs range
+  over ``0..N``. ``N`` defaults to ``k + 1``: each leg between consecutive first
+  visits is a shortest path and passes a node at most once.
+* **Connectivity.** Eqs. 1-4 admit cycles detached from the path (a cheap 2-cycle
+  at a mandatory node "visits" it). We add the constraint that every arc with
+  flow is reachable from ``s`` through arcs with flow; with the balance equations
+  this is exactly the existence of an Euler walk ``s -> d`` through the chosen
+  arcs (so a walk visiting ``M``). It is bound, by a final decision builder that fails on disconnected assignments — a
+  checker constraint, adding no pruning of its own, so the bounding stays the
+  paper's: cost so far plus what the propagation of the linear flow and cost
+  constraints gives (OR-Tools' bound reasoning, comparable to CLP(FD)'s).
+
+Search
+------
+Complete depth-first branch and bound with backtracking:
+
+1. the root: the arc out of ``s`` (the first node after the start), children in
+   the order of a pluggable :class:`~mustpass.search.ordering.Ordering` (the
+   Dijkstra probe by default; a learned ordering plugs in here);
+2. a static probe: the arcs of the probe path (Dijkstra's shortest path
+   ``s -> d``) labelled first, flow on first;
+3. first-fail on the remaining arcs (smallest domain first), no flow first;
+
+all in one decision builder that also propagates connectivity.
+
+``stats.backtracks`` counts the CP solver's failures, ``stats.nodes`` its branches.
+The default time-out is 3 s, as in the paper.
+
+Why OR-Tools' original CP solver: it is a real CP engine of the paper's family
+(propagation to a fixed point, ``Minimize`` branch and bound, failure counts, time
+limits, custom decision builders), so the baseline is not a strawman of our own;
+only the labeling (root ordering, probe, first-fail) and the connectivity
+propagation run in Python, once per search node.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from scipy.sparse.csgraph import breadth_first_order, dijkstra
+
+from mustpass.errors import SolverError
+from mustpass.problem import Instance
+from mustpass.search.costs import integer_costs
+from mustpass.search.ordering import Ordering, make_ordering
+from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.result import SolverResult, Status
+
+__all__ = ["solve_paper", "DEFAULT_TIME_LIMIT"]
+
+DEFAULT_TIME_LIMIT = 3.0
+
+
+def _useful_nodes(inst: Instance) -> np.ndarray:
+    """Mask of nodes reachable from ``s`` that also reach ``d``."""
+    cg = inst.graph
+    fwd = np.zeros(cg.n, dtype=bool)
+    fwd[breadth_first_order(cg.csr, inst.start, directed=True, return_predecessors=False)] = True
+    bwd = np.zeros(cg.n, dtype=bool)
+    bwd[breadth_first_order(cg.reverse_csr, inst.end, directed=True, return_predecessors=False)] = True
+    return fwd & bwd
+
+
+def _euler_walk(n_arcs: int, tails: np.ndarray, heads: np.ndarray, flow: np.ndarray, s: int, d: int) -> list[int]:
+    """Hierholzer: an Euler walk ``s -> d`` using arc ``a`` ``flow[a]`` times."""
+    out: dict[int, list[int]] = {}
+    for a in range(n_arcs):
+        for _ in range(int(flow[a])):
+            out.setdefault(int(tails[a]), []).append(int(heads[a]))
+    stack, walk = [s], []
+    while stack:
+        v = stack[-1]
+        nxt = out.get(v)
+        if nxt:
+            stack.append(nxt.pop())
+        else:
+            walk.append(stack.pop())
+    walk.reverse()
+    if walk[-1] != d:
+        raise RuntimeError("flow does not form an Euler walk from start to end")
+    return walk
+
+
+def solve_paper(
+    inst: Instance,
+    *,
+    deadline: float | None = None,
+    ordering: Ordering | str | None = None,
+    visit_bound: int | None = None,
+    probe: str = "dijkstra",
+    **_: Any,
+) -> SolverResult:
+    """The paper's CP planner: flow model, probe, first-fail, branch and bound.
+
+    Parameters
+    ----------
+    ordering:
+        Orders the root's children (the first node after the start); an
+        :class:`~mustpass.search.ordering.Ordering` or a name (``dijkstra``,
+        ``nearest``, ``random``, ``reversed``). Default: the Dijkstra probe.
+    visit_bound:
+        ``N``, the most times a node may be passed (default ``k + 1``, never binding
+        for an optimal walk).
+    probe:
+        ``dijkstra`` (the paper's) or ``none`` (first-fail from the start).
+    """
+    from ortools.constraint_solver import pywrapcp
+
+    t_start = time.perf_counter()
+    order_obj = make_ordering(ordering, "dijkstra")
+    if probe not in ("dijkstra", "none"):
+        raise SolverError(f"unknown probe {probe!r}; known: dijkstra, none")
+    cg = inst.graph
+    s, d = inst.start, inst.end
+    N = int(visit_bound) if visit_bound is not None else inst.k + 1
+    if N < 1:
+        raise SolverError(f"visit_bound must be >= 1, got {visit_bound!r}")
+    keep = _useful_nodes(inst)
+    coo = cg.csr.tocoo()
+    sel = keep[coo.row] & keep[coo.col]
+    tails, heads, w = coo.row[sel].astype(np.int64), coo.col[sel].astype(np.int64), coo.data[sel]
+    A = tails.size
+    W, scale = integer_costs(w, max(A, 1) * N)
+    upper = 1 if not cg.directed else N
+
+    solver = pywrapcp.Solver("mustpass-paper")
+    x = [solver.IntVar(0, upper, f"phi{a}") for a in range(A)]
+    out_arcs: dict[int, list[int]] = {}
+    in_arcs: dict[int, list[int]] = {}
+    for a in range(A):
+        out_arcs.setdefault(int(tails[a]), []).append(a)
+        in_arcs.setdefault(int(heads[a]), []).append(a)
+    nodes = np.flatnonzero(keep)
+    for v in nodes:
+        v = int(v)
+        o = solver.Sum([x[a] for a in out_arcs.get(v, [])]) if v in out_arcs else None
+        i = solver.Sum([x[a] for a in in_arcs.get(v, [])]) if v in in_arcs else None
+        b = (1 if v == s else 0) - (1 if v == d else 0)
+        lhs_o = o if o is not None else 0
+        lhs_i = i if i is not None else 0
+        if o is None and i is None:
+            if b != 0:
+                return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
+            continue
+        solver.Add(lhs_o - lhs_i == b)
+        if o is not None:
+            solver.Add(o <= N)
+    mand = set(inst.mandatory)
+    for m in mand:
+        solver.Add(solver.Sum([x[a] for a in in_arcs.get(m, [])]) >= 1)
+    if inst.k > 0 or s != d:
+        solver.Add(solver.Sum([x[a] for a in out_arcs.get(s, [])]) >= 1)
+        solver.Add(solver.Sum([x[a] for a in in_arcs.get(d, [])]) >= 1)
+    cost = solver.ScalProd(x, [int(c) for c in W]).Var()
+    objective = solver.Minimize(cost, 1)
+
+    # 1. root: which arc leaves the start, children in the ordering's order
+    succ = {int(heads[a]): a for a in out_arcs.get(s, [])}
+    ranked = order_obj.rank(inst, s, list(inst.mandatory), list(succ))
+    if sorted(ranked) != sorted(succ):
+        raise SolverError("the ordering must return a permutation of the candidates")
+    root_arcs = [succ[v] for v in ranked]
+    # 2. the static probe: arcs of Dijkstra's shortest path s -> d
+    probe_arcs: list[int] = []
+    if probe == "dijkstra" and s != d:
+        _, pred = dijkstra(cg.csr, directed=True, indices=s, return_predecessors=True)
+        arc_of = {(int(tails[a]), int(heads[a])): a for a in range(A)}
+        v = d
+        while v != s and pred[v] >= 0:
+            probe_arcs.append(arc_of[(int(pred[v]), v)])
+            v = int(pred[v])
+        probe_arcs.reverse()
+    must_reach = [d, *inst.mandatory]
+    adj_all = [(int(tails[a]), int(heads[a])) for a in range(A)]
+
+    class Labeling(pywrapcp.PyDecisionBuilder):
+        """Root branching, probe, first-fail and the connectivity constraint.
+
+        Connectivity is propagated at every search node: ``d``, every mandatory
+        node and the tail of every arc with flow must stay reachable from ``s``
+        through arcs whose flow may still be positive; once every variable is
+        bound this is exactly connectivity of the chosen arcs.
+        """
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.connectivity_failures = 0
+
+        def _connected(self) -> bool:
+            live: dict[int, list[int]] = {}
+            forced = []
+            for a, (t, h) in enumerate(adj_all):
+                var = x[a]
+                if var.Max() > 0:
+                    live.setdefault(t, []).append(h)
+                    if var.Min() > 0:
+                        forced.append(t)
+            seen, todo = {s}, [s]
+            while todo:
+                for u in live.get(todo.pop(), ()):
+                    if u not in seen:
+                        seen.add(u)
+                        todo.append(u)
+            return all(v in seen for v in must_reach) and all(t in seen for t in forced)
+
+        def Next(self, slv):  # noqa: N802 - OR-Tools' name
+            if not self._connected():
+                self.connectivity_failures += 1
+                slv.Fail()
+            if not any(x[a].Min() >= 1 for a in root_arcs):
+                for a in root_arcs:  # root children: "flow on this arc" in ranked order
+                    if x[a].Max() > 0:
+                        return slv.SplitVariableDomain(x[a], 0, False)
+            for a in probe_arcs:  # flow on the probe's arcs first
+                if x[a].Min() == 0 and x[a].Max() > 0:
+                    return slv.SplitVariableDomain(x[a], 0, False)
+            best, pick = None, None
+            for var in x:  # first fail: smallest domain, static order on ties
+                if not var.Bound():
+                    size = var.Size()
+                    if best is None or size < best:
+                        best, pick = size, var
+                        if size == 2:
+                            break
+            if pick is None:
+                return None
+            return slv.AssignVariableValue(pick, pick.Min())  # no flow first
+
+    labeling = Labeling()
+    db = labeling
+    monitors = [objective]
+    limit_s = None
+    if deadline is not None:
+        limit_s = max(0.0, deadline - time.perf_counter())
+        monitors.append(solver.TimeLimit(max(1, int(limit_s * 1000))))
+    best_flow = None
+    best_cost = math.inf
+    incumbents: list[tuple[float, float]] = []
+    t_search = time.perf_counter()
+    solver.NewSearch(db, monitors)
+    while solver.NextSolution():
+        best_flow = np.array([v.Value() for v in x], dtype=np.int64)
+        best_cost = float(np.dot(best_flow, w))
+        incumbents.append((time.perf_counter() - t_start, best_cost))
+    solver.EndSearch()
+    elapsed = time.perf_counter() - t_search
+    timed_out = limit_s is not None and elapsed >= limit_s * 0.999
+    extra = {
+        "failures": int(solver.Failures()),
+        "branches": int(solver.Branches()),
+        "connectivity_failures": labeling.connectivity_failures,
+        "arcs": A,
+        "visit_bound": N,
+        "cost_scale": scale,
+        "timed_out": bool(timed_out),
+    }
+    nodes_, backtracks = int(solver.Branches()), int(solver.Failures())
+    if best_flow is None:
+        if timed_out:
+            return SolverResult(Status.UNKNOWN, nodes=nodes_, backtracks=backtracks, extra=extra,
+                                message="time limit reached before a first walk")
+        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes_, backtracks=backtracks,
+                            extra=extra, message="the CP search proved that no walk exists")
+    walk = _euler_walk(A, tails, heads, best_flow, s, d)
+    status = Status.FEASIBLE if timed_out else Status.OPTIMAL
+    return SolverResult(status, path=walk, cost=best_cost, lower_bound=best_cost if not timed_out else None,
+                        nodes=nodes_, backtracks=backtracks, extra=extra, incumbents=incumbents,
+                        message="time limit reached" if timed_out else "")
+
+
+register(
+    SolverSpec(
+        name="paper",
+        run=solve_paper,
+        exact=True,
+        anytime=True,
+        max_k=None,
+        estimate=None,  # a baseline: auto never picks it
+        default_time_limit=DEFAULT_TIME_LIMIT,
+        raw_graph=True,
+        description="the paper's CP planner: flow model on the raw graph, Dijkstra probe, B&B (3 s default)",
+        options=("ordering", "visit_bound", "probe"),
+    )
+)

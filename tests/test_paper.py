@@ -1,0 +1,116 @@
+"""The paper's CP planner: exact on small instances, orderings never change the
+optimum, limits give valid statuses, backtracks grow with the time limit."""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import pytest
+
+import mustpass
+from mustpass import Status
+from mustpass.problem import make_instance
+from mustpass.random_graphs import random_geometric, random_instance
+from mustpass.search.ordering import FixedOrder, RandomOrder, ReversedOrder
+
+from _instances import random_case
+
+
+def _small_cases(n_cases: int, max_n: int = 10, max_k: int = 4):
+    seed = 0
+    while n_cases:
+        G, s, d, M = random_case(seed)
+        seed += 1
+        if G.number_of_nodes() <= max_n and len(set(M) - {s, d}) <= max_k:
+            n_cases -= 1
+            yield seed - 1, G, s, d, M
+
+
+@pytest.mark.parametrize("block", range(4))
+def test_paper_agrees_with_dp(block):
+    """200 small random instances (directed and undirected): same status and cost as dp."""
+    cases = list(_small_cases(200))[block * 50 : block * 50 + 50]
+    for seed, G, s, d, M in cases:
+        ref = mustpass.solve(G, s, d, M, solver="dp")
+        sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=30)
+        assert sol.status == ref.status, seed
+        if ref.status is Status.OPTIMAL:
+            assert math.isclose(sol.cost, ref.cost, abs_tol=1e-9), seed
+            mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
+
+
+def test_cut_node_start_needs_revisits():
+    """s is a cut node with mandatory nodes on both sides: the walk must pass s again
+    (the paper's literal out(start) = 1 would miss this optimum)."""
+    G = nx.Graph()
+    G.add_weighted_edges_from([("a", "s", 1), ("s", "b", 1), ("b", "d", 1)])
+    sol = mustpass.solve(G, "s", "d", ["a"], solver="paper")
+    assert sol.status is Status.OPTIMAL and sol.cost == 4
+    assert sol.path == ["s", "a", "s", "b", "d"]
+
+
+def test_directed_petals_need_an_arc_twice():
+    """A one-way entrance to two dead-end petals must be used twice: 0/1 arcs would fail."""
+    G = nx.DiGraph()
+    G.add_weighted_edges_from([("x", "y", 1), ("y", "p", 1), ("y", "q", 1), ("p", "x", 1), ("q", "x", 1)])
+    sol = mustpass.solve(G, "x", "x", ["p", "q"], solver="paper")
+    assert sol.status is Status.OPTIMAL and sol.cost == 6
+    assert sol.path.count("y") == 2
+
+
+@pytest.fixture(scope="module")
+def terrain():
+    G = random_geometric(15, seed=7, mean_degree=3.5)
+    return G
+
+
+def test_orderings_give_the_same_optimum(terrain):
+    G = terrain
+    for k, seed in ((2, 1), (3, 2), (4, 3)):
+        s, d, M = random_instance(G, k, seed=seed)
+        inst = make_instance(G, s, d, M)
+        nbrs = list(G.neighbors(s))
+        ref = mustpass.solve(G, s, d, M, solver="dp").cost
+        for ordering in ["dijkstra", "nearest", "reversed", RandomOrder(seed), ReversedOrder(),
+                         FixedOrder([inst.graph.index[v] for v in reversed(nbrs)])]:
+            sol = mustpass.solve(G, s, d, M, solver="paper", ordering=ordering, time_limit=60)
+            assert sol.status is Status.OPTIMAL and sol.cost == ref, (k, ordering)
+
+
+def test_bad_ordering_rejected(terrain):
+    s, d, M = random_instance(terrain, 2, seed=0)
+
+    class Drops:
+        def rank(self, inst, current, remaining, candidates):
+            return list(candidates)[:1]
+
+    with pytest.raises(mustpass.SolverError, match="permutation"):
+        mustpass.solve(terrain, s, d, M, solver="paper", ordering=Drops())
+    with pytest.raises(mustpass.SolverError, match="unknown ordering"):
+        mustpass.solve(terrain, s, d, M, solver="paper", ordering="psychic")
+
+
+def test_default_time_out_is_3s_and_limits_are_valid():
+    G = random_geometric(22, seed=5, mean_degree=4)
+    s, d, M = random_instance(G, 10, seed=4)
+    opt = mustpass.solve(G, s, d, M, solver="dp").cost
+    sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=0.3)
+    assert sol.status in (Status.FEASIBLE, Status.UNKNOWN, Status.OPTIMAL)
+    assert sol.stats.time_s < 0.3 + 1.0
+    if sol.status is Status.FEASIBLE:
+        assert sol.cost >= opt and sol.lower_bound <= opt
+    spec = mustpass.get_solver("paper")
+    assert spec.default_time_limit == 3.0
+
+
+def test_backtracks_positive_and_monotone_in_time_limit():
+    G = random_geometric(22, seed=5, mean_degree=4)
+    s, d, M = random_instance(G, 10, seed=3)
+    counts = []
+    for limit in (0.1, 0.4, 1.2):
+        sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=limit)
+        assert sol.status is not Status.OPTIMAL  # hard enough to time out
+        counts.append(sol.stats.backtracks)
+    assert counts[0] > 0
+    assert counts[0] < counts[1] < counts[2]
