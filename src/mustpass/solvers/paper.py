@@ -209,6 +209,7 @@ def solve_paper(
         def __init__(self) -> None:
             super().__init__()
             self.connectivity_failures = 0
+            self.timed_out = False
 
         def _connected(self) -> bool:
             live: dict[int, list[int]] = {}
@@ -228,6 +229,11 @@ def solve_paper(
             return all(v in seen for v in must_reach) and all(t in seen for t in forced)
 
         def Next(self, slv):  # noqa: N802 - OR-Tools' name
+            if self.timed_out or (deadline is not None and time.perf_counter() > deadline):
+                # Out of time: fail every open node; depth-first, the search unwinds
+                # in as many steps as it has open choice points.
+                self.timed_out = True
+                slv.Fail()
             if not self._connected():
                 self.connectivity_failures += 1
                 slv.Fail()
@@ -253,22 +259,18 @@ def solve_paper(
     labeling = Labeling()
     db = labeling
     monitors = [objective]
-    limit_s = None
-    if deadline is not None:
-        limit_s = max(0.0, deadline - time.perf_counter())
-        monitors.append(solver.TimeLimit(max(1, int(limit_s * 1000))))
+    if deadline is not None:  # a safety net only: the labeling stops the search on time
+        monitors.append(solver.TimeLimit(int(max(0.0, deadline - time.perf_counter()) * 1000) + 1000))
     best_flow = None
     best_cost = math.inf
     incumbents: list[tuple[float, float]] = []
-    t_search = time.perf_counter()
     solver.NewSearch(db, monitors)
     while solver.NextSolution():
         best_flow = np.array([v.Value() for v in x], dtype=np.int64)
         best_cost = float(np.dot(best_flow, w))
         incumbents.append((time.perf_counter() - t_start, best_cost))
     solver.EndSearch()
-    elapsed = time.perf_counter() - t_search
-    timed_out = limit_s is not None and elapsed >= limit_s * 0.999
+    timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
     extra = {
         "failures": int(solver.Failures()),
         "branches": int(solver.Branches()),
