@@ -1,0 +1,336 @@
+"""``bnb``: anytime depth-first branch and bound over the closure.
+
+Notes
+-----
+A search node is a prefix ``s = t_0, t_1, ..., t_j`` of distinct mandatory
+terminals; its children append one unvisited terminal, ordered by a pluggable
+value ordering. A node with cost ``g`` is pruned when ``g + LB(t_j, U) >= best``
+where ``U`` is the unvisited set and ``LB`` the larger of
+
+* the Held–Karp (Lagrangian 1-tree) path bound over ``{t_j} ∪ U ∪ {d}``, with
+  multipliers from subgradient ascent at the root, reused at every node
+  (:mod:`mustpass.search.bounds`), and
+* on directed closures, the cheapest-entry bound.
+
+Two dominance rules prune prefixes that a cheaper prefix with the same visited
+set and the same last terminal already covers:
+
+* swap: ``... x, a, b, c`` is pruned when ``... x, b, a, c`` is strictly cheaper;
+* a transposition table keyed by (visited set, last terminal) -- Zobrist hashing,
+  64-bit keys in a 2^20-slot table -- prunes a prefix no cheaper than one seen.
+  (A false match needs a 64-bit hash collision.)
+
+The initial incumbent comes from nearest neighbour + 2-opt/or-opt. The DFS runs in
+a numba kernel that stops every ``chunk`` nodes (and at each new incumbent) so that
+the Python driver can honour the time limit and log incumbents; on time-out the
+lower bound is the least bound among the still-open children.
+
+Value ordering: the root's children are ranked by a
+:class:`~mustpass.search.ordering.Ordering` (``nearest`` by default, any object with
+``rank``); each ranked child is searched in turn with the shared incumbent. Inside
+the kernel children come nearest-first (``inner="nearest"``) or in a seeded random
+order (``inner="random"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numba
+import numpy as np
+
+from mustpass.problem import Instance
+from mustpass.search.bounds import entry_bound, held_karp_multipliers, mst_bound
+from mustpass.search.heuristics import heuristic_order
+from mustpass.search.ordering import Ordering, make_ordering
+from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.result import SolverResult, Status
+
+__all__ = ["solve_bnb"]
+
+_TABLE_BITS = 20
+
+
+@numba.njit(cache=True)
+def _lb(C, D, pi, directed, nodes, m, cur, end):
+    b = mst_bound(C, pi, nodes, m, cur, end)
+    if directed:
+        e = entry_bound(D, nodes, m, cur, end)
+        if e > b:
+            b = e
+    return b
+
+
+@numba.njit(cache=True)
+def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
+         best_path, best, budget, eps):
+    """Resumable DFS. ``state = [depth, nodes, pruned, swaps, table_hits, status]``.
+
+    status on return: 0 = budget used (resume), 1 = new incumbent (resume),
+    2 = finished (tree exhausted).
+    """
+    T = D.shape[0]
+    end = T - 1
+    k = T - 2
+    nodes_buf = np.empty(T, dtype=np.int64)
+    mask_bits = _TABLE_BITS
+    tmask = (1 << mask_bits) - 1
+    depth = state[0]
+    used = 0
+    while depth >= 1:
+        cur = path[depth - 1]
+        if pos[depth - 1] >= ncand[depth - 1]:
+            # all children of the node at depth-1 done: backtrack
+            depth -= 1
+            if depth >= 1:
+                inpath[path[depth]] = False
+            continue
+        c = cand[depth - 1, pos[depth - 1]]
+        pos[depth - 1] += 1
+        gc = g[depth - 1] + D[cur, c]
+        if gc >= best[0] - eps:
+            state[2] += 1
+            continue
+        # swap dominance: ... x, a, cur, c  vs  ... x, cur, a, c
+        if depth >= 3:
+            a = path[depth - 2]
+            x = path[depth - 3]
+            if D[x, cur] + D[cur, a] + D[a, c] < D[x, a] + D[a, cur] + D[cur, c] - eps:
+                state[3] += 1
+                continue
+        # the remaining set after moving to c
+        m = 0
+        nodes_buf[m] = c
+        m += 1
+        h = zob[c]
+        for v in range(1, k + 1):
+            if not inpath[v] and v != c:
+                nodes_buf[m] = v
+                m += 1
+            elif inpath[v] or v == c:
+                h ^= zob[T + v]
+        nodes_buf[m] = end
+        m += 1
+        if m == 2:  # every mandatory terminal visited: close at d
+            total = gc + D[c, end]
+            state[1] += 1
+            if total < best[0] - eps:
+                best[0] = total
+                for i in range(depth):
+                    best_path[i] = path[i]
+                best_path[depth] = c
+                best_path[depth + 1] = end
+                state[0] = depth
+                state[5] = 1
+                return
+            state[2] += 1
+            continue
+        slot = h & tmask
+        if tkeys[slot] == h and tvals[slot] <= gc + eps:
+            state[4] += 1
+            continue
+        lb = _lb(C, D, pi, directed, nodes_buf, m, c, end)
+        used += 1
+        if used >= budget:  # resume this child later: undo its consumption
+            pos[depth - 1] -= 1
+            state[0] = depth
+            state[5] = 0
+            return
+        if gc + lb >= best[0] - eps:
+            state[2] += 1
+            continue
+        tkeys[slot] = h
+        tvals[slot] = gc
+        # expand c: children = unvisited terminals, by priority P[c, v]
+        path[depth] = c
+        inpath[c] = True
+        g[depth] = gc
+        n = 0
+        for i in range(1, m - 1):
+            cand[depth, n] = nodes_buf[i]
+            n += 1
+        # insertion sort by priority (n is small)
+        for i in range(1, n):
+            v = cand[depth, i]
+            pv = P[c, v]
+            j = i - 1
+            while j >= 0 and P[c, cand[depth, j]] > pv:
+                cand[depth, j + 1] = cand[depth, j]
+                j -= 1
+            cand[depth, j + 1] = v
+        ncand[depth] = n
+        pos[depth] = 0
+        depth += 1
+        state[1] += 1
+    state[0] = 0
+    state[5] = 2
+
+
+@numba.njit(cache=True)
+def _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, depth, best, work_limit):
+    """Least ``g + LB`` over the children still open on the stack (for the gap).
+
+    Returns ``-inf`` when that would cost more than ``work_limit`` operations
+    (the caller then falls back on the root bound).
+    """
+    T = D.shape[0]
+    end = T - 1
+    k = T - 2
+    work = 0
+    for lvl in range(depth):
+        work += (ncand[lvl] - pos[lvl]) * T * T
+    if work > work_limit:
+        return -np.inf
+    nodes_buf = np.empty(T, dtype=np.int64)
+    visited = np.zeros(T, dtype=np.bool_)
+    low = best
+    for lvl in range(depth):
+        cur = path[lvl]
+        visited[cur] = True
+        for t in range(pos[lvl], ncand[lvl]):
+            c = cand[lvl, t]
+            gc = g[lvl] + D[cur, c]
+            m = 0
+            nodes_buf[m] = c
+            m += 1
+            for v in range(1, k + 1):
+                if not visited[v] and v != c:
+                    nodes_buf[m] = v
+                    m += 1
+            nodes_buf[m] = end
+            m += 1
+            if m == 2:
+                val = gc + D[c, end]
+            else:
+                val = gc + _lb(C, D, pi, directed, nodes_buf, m, c, end)
+            if val < low:
+                low = val
+    return low
+
+
+def solve_bnb(
+    inst: Instance,
+    *,
+    deadline: float | None = None,
+    ordering: Ordering | str | None = None,
+    inner: str = "nearest",
+    seed: int = 0,
+    subgradient_iters: int = 300,
+    chunk: int | None = None,
+    **_: Any,
+) -> SolverResult:
+    """Depth-first branch and bound over "which mandatory node next" (see module notes).
+
+    Parameters
+    ----------
+    ordering:
+        Ranks the root's children (the first mandatory node after ``s``): an
+        :class:`~mustpass.search.ordering.Ordering` or a name; default ``nearest``.
+    inner:
+        Child order inside the search: ``nearest`` or ``random`` (seeded by ``seed``).
+    """
+    from mustpass.errors import SolverError
+
+    t_start = time.perf_counter()
+    D = np.ascontiguousarray(inst.closure.dist, dtype=np.float64)
+    T = D.shape[0]
+    directed = bool(inst.graph.directed)
+    C = np.minimum(D, D.T) if directed else D.copy()
+    fin = np.isfinite(D)
+    scale = float(np.abs(D[fin]).max()) if fin.any() else 1.0
+    eps = 1e-9 * max(1.0, scale)
+    order0 = heuristic_order(D)
+    ub = inst.closure.order_cost(order0)
+    best = np.array([ub])
+    best_path = np.array(order0 if math.isfinite(ub) else [0] * T, dtype=np.int64)
+    incumbents: list[tuple[float, float]] = []
+    if math.isfinite(ub):
+        incumbents.append((time.perf_counter() - t_start, ub))
+    pi, root_lb = held_karp_multipliers(C, 0, T - 1, ub if math.isfinite(ub) else 1e18, subgradient_iters)
+    extra: dict[str, Any] = {"root_bound": float(root_lb), "heuristic_cost": float(ub)}
+    if not math.isfinite(root_lb):
+        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, extra=extra,
+                            message="the closure has no spanning path through the mandatory nodes")
+    if inner == "nearest":
+        P = D.copy()
+    elif inner == "random":
+        P = np.random.default_rng(seed).random((T, T))
+    else:
+        raise SolverError(f"unknown inner ordering {inner!r}; known: nearest, random")
+    rank = make_ordering(ordering, "nearest")
+    terms = inst.closure.terminals
+    cands = [int(terms[j]) for j in range(1, T - 1)]
+    ranked = rank.rank(inst, inst.start, list(inst.mandatory), cands)
+    if sorted(ranked) != sorted(cands):
+        raise SolverError("the ordering must return a permutation of the candidates")
+    pos_of = {int(terms[j]): j for j in range(1, T - 1)}
+    root_children = np.array([pos_of[v] for v in ranked], dtype=np.int64)
+
+    rng = np.random.default_rng(12345)
+    zob = rng.integers(1, 2**63 - 1, size=2 * T, dtype=np.int64)
+    tkeys = np.zeros(1 << _TABLE_BITS, dtype=np.int64)
+    tvals = np.full(1 << _TABLE_BITS, np.inf)
+    path = np.zeros(T, dtype=np.int64)
+    g = np.zeros(T)
+    cand = np.zeros((T, T), dtype=np.int64)
+    ncand = np.zeros(T, dtype=np.int64)
+    pos = np.zeros(T, dtype=np.int64)
+    inpath = np.zeros(T, dtype=np.bool_)
+    inpath[0] = True
+    cand[0, : T - 2] = root_children
+    ncand[0] = T - 2
+    state = np.zeros(6, dtype=np.int64)
+    state[0] = 1
+    if chunk is None:  # bound evaluations between clock checks: ~10 ms of work
+        chunk = max(16, int(2e6 // (T * T)))
+    timed_out = False
+    while True:
+        _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
+             best_path, best, chunk, eps)
+        if state[5] == 1:
+            incumbents.append((time.perf_counter() - t_start, float(best[0])))
+        if state[5] == 2:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            timed_out = True
+            break
+    extra.update(nodes=int(state[1]), pruned=int(state[2]), swap_pruned=int(state[3]),
+                 table_pruned=int(state[4]), incumbents=len(incumbents),
+                 time_to_first_incumbent_s=incumbents[0][0] if incumbents else None)
+    nodes, backtracks = int(state[1]), int(state[2] + state[3] + state[4])
+    cost = float(best[0])
+    if not timed_out:
+        if not math.isfinite(cost):
+            return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes, backtracks=backtracks,
+                                extra=extra, message="no order of the mandatory nodes can be walked")
+        return SolverResult(Status.OPTIMAL, order=[int(v) for v in best_path], cost=cost, lower_bound=cost,
+                            nodes=nodes, backtracks=backtracks, extra=extra, incumbents=incumbents)
+    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[0]), cost, 5e7)
+    bound = float(max(min(low, cost), min(root_lb, cost)))
+    if not math.isfinite(cost):
+        return SolverResult(Status.UNKNOWN, nodes=nodes, backtracks=backtracks, extra=extra,
+                            lower_bound=bound if math.isfinite(bound) else None, message="time limit reached")
+    return SolverResult(Status.FEASIBLE, order=[int(v) for v in best_path], cost=cost, lower_bound=bound,
+                        nodes=nodes, backtracks=backtracks, extra=extra, incumbents=incumbents,
+                        message="time limit reached")
+
+
+def _estimate(inst: Instance) -> float:
+    # Calibrated with benchmarks/exact.py; see the README.
+    return 1e-3 * 1.35 ** inst.k
+
+
+register(
+    SolverSpec(
+        name="bnb",
+        run=solve_bnb,
+        exact=True,
+        anytime=True,
+        max_k=None,
+        estimate=_estimate,
+        description="depth-first branch and bound over the closure, Held–Karp bounds, dominance; anytime",
+        options=("ordering", "inner", "seed", "subgradient_iters"),
+    )
+)
