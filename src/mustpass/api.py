@@ -162,11 +162,11 @@ def _finish(
         bound: float | None = cost
     elif res.status is Status.INFEASIBLE:
         bound = math.inf
-    else:
-        bound = _simple_bound(inst) if inst.k >= 0 and res.status is not Status.INFEASIBLE else None
+    else:  # stopped by a limit: the solver's bound, never below the simple one
+        bound = _simple_bound(inst)
         if res.lower_bound is not None and math.isfinite(res.lower_bound):
-            bound = max(bound or 0.0, res.lower_bound)
-        if cost is not None and bound is not None:
+            bound = max(bound, res.lower_bound)
+        if cost is not None:
             bound = min(bound, cost)
     stats = Stats(
         nodes=res.nodes,

@@ -14,9 +14,9 @@ closure is exact, not a relaxation.
 
 Distances come from one Dijkstra run per distinct terminal out of ``s`` and ``M``
 (``scipy.sparse.csgraph.dijkstra``). Distances *into* ``d`` are columns of those
-rows, so directed graphs need no extra run; ``d``'s own row is filled from the
-reverse graph's point of view only when a solver asks for it
-(:meth:`Closure.end_row`).
+rows, so directed graphs need no run out of ``d``; on undirected graphs ``d``'s row
+is the transpose of its column, on directed ones it stays ``inf`` (a walk never
+leaves ``d``, and no solver reads it).
 """
 
 from __future__ import annotations
@@ -48,8 +48,7 @@ class Closure:
     dist:
         ``(k+2, k+2)`` float array, ``dist[i, j]`` = shortest distance from terminal
         ``i`` to terminal ``j`` (``inf`` when unreachable). Row ``k + 1`` (out of
-        ``d``) is only meaningful for solvers that ask for it; path solvers never
-        leave ``d``.
+        ``d``) is only filled on undirected graphs and for closed walks.
     time_s:
         Seconds spent in Dijkstra.
     """

@@ -1,0 +1,214 @@
+"""Benchmarks for the search engines (issue 3). Sections, each printing a table:
+
+* ``geo``: |M| = 20, 25, 30, 40 on random geometric graphs of 1,000 nodes; median
+  time to a proved optimum for bnb, ilp and cpsat (one worker) on the same
+  instances, with the ratio CP-SAT / best.
+* ``sttsp``: the 30 Steiner TSP instances of ``../shared/data/sttsp`` (closed walk
+  from the first required node through all required nodes); proved value and time
+  against the best published walk length (LKH-3's tours; rome99 read with its
+  first-listed duplicate rule, as LKH-3 does).
+* ``tsplib``: every symmetric TSPLIB instance up to 100 cities and every ATSP
+  instance up to 70 nodes, proved against the published optimum.
+* ``paper``: the paper's planner on random 15- and 22-node terrain-like graphs,
+  |M| = 0..10, 3 s time-out: proved share and backtracks per cardinality (to set
+  beside the paper's Table 1).
+
+Run: ``.venv/bin/python benchmarks/search.py [geo] [sttsp] [tsplib] [paper] [--limit 60]``.
+Results go to ``benchmarks/results/search_<section>.md`` (and ``.csv``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import ROOT, machine, markdown_table, median, shared_dir  # noqa: E402
+
+import mustpass  # noqa: E402
+from mustpass.random_graphs import random_geometric, random_instance  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results"
+
+
+def _solve(cg, s, d, M, solver, limit, **opts):
+    t = time.perf_counter()
+    sol = mustpass.solve(cg, s, d, M, solver=solver, time_limit=limit, **opts)
+    return time.perf_counter() - t, sol
+
+
+def _write(name, text, rows):
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"search_{name}.md").write_text(text)
+    if rows:
+        with open(OUT / f"search_{name}.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    print(text, flush=True)
+
+
+def _header(cmd):
+    return f"Machine: {machine()}\n\nCommand: `{cmd}`\n\n"
+
+
+def section_geo(args):
+    solvers = [s for s in ("bnb", "ilp", "cpsat") if s in mustpass.solver_names()]
+    G = random_geometric(1000, seed=1000)
+    cg = mustpass.compile_graph(G)
+    rows, table = [], []
+    mustpass.solve(cg, *random_instance(G, 8, seed=0), solver="bnb")  # JIT warm-up
+    for k in args.ks:
+        times = {s: [] for s in solvers}
+        proved = {s: 0 for s in solvers}
+        for seed in range(args.seeds):
+            s, d, M = random_instance(G, k, seed=10_000 + 100 * k + seed)
+            costs = {}
+            for name in solvers:
+                opts = {"workers": 1} if name == "cpsat" else {}
+                t, sol = _solve(cg, s, d, M, name, args.limit, **opts)
+                times[name].append(t if sol.status.value == "optimal" else math.inf)
+                proved[name] += sol.status.value == "optimal"
+                if sol.status.value == "optimal":
+                    costs[name] = sol.cost
+                rows.append({"k": k, "seed": seed, "solver": name, "status": sol.status.value,
+                             "cost": sol.cost, "time_s": round(t, 4), "nodes": sol.stats.nodes})
+                print(f"  k={k} seed={seed} {name:5s} {sol.status.value:8s} {t:8.3f} s", flush=True)
+            if len(set(costs.values())) > 1:
+                raise SystemExit(f"solvers disagree at k={k} seed={seed}: {costs}")
+        med = {s: median(times[s]) for s in solvers}
+        best = min((m, s) for s, m in med.items() if s != "cpsat")
+        table.append([k, args.seeds, *(f"{med[s]:.3f}" if math.isfinite(med[s]) else f">{args.limit:g}"
+                                       for s in solvers),
+                      *(f"{proved[s]}/{args.seeds}" for s in solvers),
+                      f"{med['cpsat'] / best[0]:.1f}x ({best[1]})" if "cpsat" in med and math.isfinite(best[0]) else "-"])
+    hdr = ["|M|", "inst", *(f"{s} median s" for s in solvers), *(f"{s} proved" for s in solvers), "CP-SAT / best"]
+    text = _header(f".venv/bin/python benchmarks/search.py geo --seeds {args.seeds} --limit {args.limit:g}")
+    text += ("Random geometric graph, 1,000 nodes (seed 1000); median wall time to a proved optimum "
+             "(closure included; an unproved instance counts as the limit).\n\n")
+    _write("geo", text + markdown_table(hdr, table) + "\n", rows)
+
+
+def _sttsp_best(shared: Path) -> dict[str, int]:
+    best: dict[str, int] = {}
+    for p in (shared / "data/sttsp/TOURS").glob("*.tour"):
+        m = re.match(r"(.+?)\.\d+\.\d+\.(\d+)\.tour$", p.name)
+        if m:
+            best[m.group(1)] = min(best.get(m.group(1), 1 << 62), int(m.group(2)))
+    return best
+
+
+def section_sttsp(args):
+    shared = shared_dir()
+    if shared is None:
+        print("shared data not found: skipping sttsp")
+        return
+    best = _sttsp_best(shared)
+    files = sorted((shared / "data/sttsp/INSTANCES").glob("*.sttsp"),
+                   key=lambda p: (p.stat().st_size, p.name))
+    rows, table = [], []
+    for p in files:
+        name = p.stem
+        dup = "first" if name.startswith("rome99") else "min"
+        G = mustpass.read_graph(p, duplicates=dup)
+        req = G.graph["required"]
+        s = req[0]
+        t, sol = _solve(G, s, s, req, args.solver, args.limit)
+        pub = best.get(name)
+        ok = sol.status.value == "optimal" and sol.cost == pub
+        rows.append({"instance": name, "required": len(req), "status": sol.status.value,
+                     "cost": sol.cost, "bound": sol.lower_bound, "published": pub, "time_s": round(t, 3),
+                     "solver": sol.solver})
+        table.append([name, G.number_of_nodes(), len(req), sol.status.value,
+                      "-" if sol.cost is None else int(sol.cost), pub,
+                      "yes" if ok else ("below" if sol.cost is not None and sol.cost < (pub or 0) else "no"),
+                      f"{t:.2f}", sol.solver])
+        print(f"  {name} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
+    n_ok = sum(r[6] == "yes" for r in table)
+    hdr = ["instance", "nodes", "required", "status", "cost", "published", "= published", "time s", "solver"]
+    text = _header(f".venv/bin/python benchmarks/search.py sttsp --solver {args.solver} --limit {args.limit:g}")
+    text += (f"Closed walk from the first required node through all required nodes; {n_ok}/{len(table)} "
+             f"proved at the published value, limit {args.limit:g} s each. rome99 read with duplicates='first'.\n\n")
+    _write("sttsp", text + markdown_table(hdr, table) + "\n", rows)
+
+
+def section_tsplib(args):
+    shared = shared_dir()
+    if shared is None:
+        print("shared data not found: skipping tsplib")
+        return
+    with open(shared / "data/tsplib/optimal_values_saved_instances.csv") as f:
+        meta = list(csv.DictReader(f))
+    todo = [r for r in meta if (r["kind"] == "TSP" and int(r["dimension"]) <= 100)
+            or (r["kind"] == "ATSP" and int(r["dimension"]) <= 70)]
+    todo.sort(key=lambda r: (r["kind"], int(r["dimension"]), r["name"]))
+    rows, table = [], []
+    for r in todo:
+        sub = "tsp" if r["kind"] == "TSP" else "atsp"
+        G = mustpass.read_graph(shared / f"data/tsplib/{sub}/{r['name']}.{sub}")
+        nodes = list(G.nodes)
+        t, sol = _solve(G, nodes[0], nodes[0], nodes[1:], args.solver, args.limit)
+        pub = int(r["published_optimum"])
+        verdict = "yes" if sol.status.value == "optimal" and sol.cost == pub else (
+            "walk below tour" if sol.status.value == "optimal" and sol.cost < pub else "no")
+        rows.append({"instance": r["name"], "kind": r["kind"], "n": len(nodes), "status": sol.status.value,
+                     "cost": sol.cost, "published": pub, "time_s": round(t, 3), "solver": sol.solver})
+        table.append([r["name"], r["kind"], len(nodes), sol.status.value,
+                      "-" if sol.cost is None else int(sol.cost), pub, verdict, f"{t:.2f}", sol.solver])
+        print(f"  {r['name']} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
+    hdr = ["instance", "kind", "n", "status", "cost", "published", "= published", "time s", "solver"]
+    n_ok = sum(x[6] != "no" for x in table)
+    text = _header(f".venv/bin/python benchmarks/search.py tsplib --solver {args.solver} --limit {args.limit:g}")
+    text += (f"Tour = closed walk from node 1 through all nodes; {n_ok}/{len(table)} proved "
+             "(a walk may beat the tour where the matrix breaks the triangle inequality).\n\n")
+    _write("tsplib", text + markdown_table(hdr, table) + "\n", rows)
+
+
+def section_paper(args):
+    rows, table = [], []
+    ks = list(range(0, 11))
+    for n in (15, 22):
+        G = random_geometric(n, seed=n, mean_degree=3.5)
+        cg = mustpass.compile_graph(G)
+        for k in ks:
+            proved, bts, ts = 0, [], []
+            for seed in range(args.seeds):
+                s, d, M = random_instance(G, k, seed=1000 * k + seed)
+                t, sol = _solve(cg, s, d, M, "paper", 3.0)
+                if sol.status.value == "optimal":
+                    proved += 1
+                    bts.append(sol.stats.backtracks)
+                    ts.append(t)
+                rows.append({"n": n, "k": k, "seed": seed, "status": sol.status.value,
+                             "backtracks": sol.stats.backtracks, "time_s": round(t, 4)})
+            table.append([n, k, args.seeds, proved, f"{proved / args.seeds:.0%}",
+                          f"{np.mean(bts):.0f}" if bts else "-", f"{np.mean(ts) * 1000:.0f}" if ts else "-"])
+            print(f"  n={n} k={k}: {proved}/{args.seeds}", flush=True)
+    hdr = ["nodes", "|M|", "instances", "proved", "share", "mean backtracks (proved)", "mean ms (proved)"]
+    text = _header(f".venv/bin/python benchmarks/search.py paper --seeds {args.seeds}")
+    text += "The paper's CP planner (Dijkstra probe, 3 s time-out) on random terrain-like graphs.\n\n"
+    _write("paper", text + markdown_table(hdr, table) + "\n", rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sections", nargs="*", default=["geo", "sttsp", "tsplib", "paper"])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--limit", type=float, default=60.0)
+    ap.add_argument("--solver", default="auto", help="solver for sttsp and tsplib")
+    ap.add_argument("--ks", type=int, nargs="*", default=[20, 25, 30, 40])
+    args = ap.parse_args(argv)
+    for sec in args.sections:
+        {"geo": section_geo, "sttsp": section_sttsp, "tsplib": section_tsplib, "paper": section_paper}[sec](args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
