@@ -319,7 +319,7 @@ def solve_bnb(
 
 def _estimate(inst: Instance) -> float:
     # Calibrated with benchmarks/exact.py; see the README.
-    return 1e-3 * 1.35 ** inst.k
+    return 1e-3 * 1.25 ** inst.k
 
 
 register(
