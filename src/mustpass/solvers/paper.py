@@ -40,7 +40,9 @@ Complete depth-first branch and bound with backtracking:
    Dijkstra probe by default; a learned ordering plugs in here);
 2. a static probe: the arcs of the probe path (Dijkstra's shortest path
    ``s -> d``) labelled first, flow on first;
-3. first-fail on the remaining arcs (smallest domain first), no flow first;
+3. first-fail: the most constrained arc (out of a node whose balance still
+   needs flow, at the node with the fewest free arcs), flow on first; arcs
+   nobody needs get no flow;
 
 all in one decision builder that also propagates connectivity.
 
@@ -195,7 +197,14 @@ def solve_paper(
             v = int(pred[v])
         probe_arcs.reverse()
     must_reach = [d, *inst.mandatory]
-    adj_all = [(int(tails[a]), int(heads[a])) for a in range(A)]
+    tl, hl = tails.tolist(), heads.tolist()
+    to_end = dijkstra(cg.reverse_csr, directed=True, indices=d)
+    # static value order: an arc ranks by its weight plus its head's distance to d
+    arc_rank = sorted(range(A), key=lambda a: (float(w[a]) + float(to_end[hl[a]]), a))
+    out_ranked = {v: [a for a in arc_rank if tl[a] == v] for v in out_arcs}
+    in_ranked = {v: [a for a in arc_rank if hl[a] == v] for v in in_arcs}
+    balance = {s: 1}
+    balance[d] = balance.get(d, 0) - 1
 
     class Labeling(pywrapcp.PyDecisionBuilder):
         """Root branching, probe, first-fail and the connectivity constraint.
@@ -204,6 +213,11 @@ def solve_paper(
         node and the tail of every arc with flow must stay reachable from ``s``
         through arcs whose flow may still be positive; once every variable is
         bound this is exactly connectivity of the chosen arcs.
+
+        First-fail picks the most constrained flow variable: an arc out of a node
+        whose balance still needs outgoing flow (or into a mandatory node still
+        unvisited), at the node with the fewest free arcs; flow on first, arcs in
+        the static value order. When no balance is open, the free arcs get no flow.
         """
 
         def __init__(self) -> None:
@@ -211,50 +225,60 @@ def solve_paper(
             self.connectivity_failures = 0
             self.timed_out = False
 
-        def _connected(self) -> bool:
-            live: dict[int, list[int]] = {}
-            forced = []
-            for a, (t, h) in enumerate(adj_all):
-                var = x[a]
-                if var.Max() > 0:
-                    live.setdefault(t, []).append(h)
-                    if var.Min() > 0:
-                        forced.append(t)
-            seen, todo = {s}, [s]
-            while todo:
-                for u in live.get(todo.pop(), ()):
-                    if u not in seen:
-                        seen.add(u)
-                        todo.append(u)
-            return all(v in seen for v in must_reach) and all(t in seen for t in forced)
-
         def Next(self, slv):  # noqa: N802 - OR-Tools' name
             if self.timed_out or (deadline is not None and time.perf_counter() > deadline):
                 # Out of time: fail every open node; depth-first, the search unwinds
                 # in as many steps as it has open choice points.
                 self.timed_out = True
                 slv.Fail()
-            if not self._connected():
+            mins = [v.Min() for v in x]
+            maxs = [v.Max() for v in x]
+            live: dict[int, list[int]] = {}
+            out_min: dict[int, int] = {}
+            in_min: dict[int, int] = {}
+            forced = []
+            for a in range(A):
+                if maxs[a] > 0:
+                    t = tl[a]
+                    live.setdefault(t, []).append(hl[a])
+                    if mins[a] > 0:
+                        forced.append(t)
+                        out_min[t] = out_min.get(t, 0) + mins[a]
+                        in_min[hl[a]] = in_min.get(hl[a], 0) + mins[a]
+            seen, todo = {s}, [s]
+            while todo:
+                for u in live.get(todo.pop(), ()):
+                    if u not in seen:
+                        seen.add(u)
+                        todo.append(u)
+            if not (all(v in seen for v in must_reach) and all(t in seen for t in forced)):
                 self.connectivity_failures += 1
                 slv.Fail()
-            if not any(x[a].Min() >= 1 for a in root_arcs):
+            if not any(mins[a] >= 1 for a in root_arcs):
                 for a in root_arcs:  # root children: "flow on this arc" in ranked order
-                    if x[a].Max() > 0:
+                    if maxs[a] > 0:
                         return slv.SplitVariableDomain(x[a], 0, False)
             for a in probe_arcs:  # flow on the probe's arcs first
-                if x[a].Min() == 0 and x[a].Max() > 0:
+                if mins[a] == 0 and maxs[a] > 0:
                     return slv.SplitVariableDomain(x[a], 0, False)
-            best, pick = None, None
-            for var in x:  # first fail: smallest domain, static order on ties
-                if not var.Bound():
-                    size = var.Size()
-                    if best is None or size < best:
-                        best, pick = size, var
-                        if size == 2:
-                            break
-            if pick is None:
-                return None
-            return slv.AssignVariableValue(pick, pick.Min())  # no flow first
+            pick, fewest = -1, None
+            for v in seen:  # nodes whose flow arrived but has not all left
+                if in_min.get(v, 0) + balance.get(v, 0) > out_min.get(v, 0):
+                    free = [a for a in out_ranked.get(v, ()) if maxs[a] > mins[a]]
+                    if free and (fewest is None or len(free) < fewest):
+                        pick, fewest = free[0], len(free)
+            if pick < 0:
+                for m in inst.mandatory:  # mandatory nodes not entered yet
+                    if in_min.get(m, 0) == 0:
+                        free = [a for a in in_ranked.get(m, ()) if maxs[a] > mins[a]]
+                        if free and (fewest is None or len(free) < fewest):
+                            pick, fewest = free[0], len(free)
+            if pick >= 0:
+                return slv.SplitVariableDomain(x[pick], mins[pick], False)  # more flow first
+            for a in range(A):
+                if maxs[a] > mins[a]:
+                    return slv.AssignVariableValue(x[a], mins[a])  # no (more) flow
+            return None
 
     labeling = Labeling()
     db = labeling
