@@ -197,8 +197,9 @@ def test_dp_time_limit_returns_heuristic_walk(hard):
 
 
 def test_auto_under_time_limit_picks_anytime_solver(hard):
-    cg, s, d, M = hard
-    sol = mustpass.solve(cg, s, d, M, time_limit=0.5)
+    cg, s, d, _ = hard
+    M = [v for v in cg.nodes if v not in (s, d)][:300]  # far beyond a 1 s proof
+    sol = mustpass.solve(cg, s, d, M, time_limit=1.0)
     chosen = mustpass.get_solver(sol.solver.removeprefix("auto:"))
     assert chosen.anytime and "limit" in sol.solver_reason
     assert sol.status.has_path

@@ -106,4 +106,4 @@ def solver_names() -> list[str]:
 def _load_builtin() -> None:
     # Importing the modules registers them; done lazily so that importing
     # mustpass stays cheap (OR-Tools is only loaded when used).
-    from mustpass.solvers import bnb, brute, cpsat, dp, paper  # noqa: F401
+    from mustpass.solvers import bnb, brute, cpsat, dp, ilp, paper  # noqa: F401
