@@ -7,6 +7,8 @@ import random
 
 import networkx as nx
 
+import mustpass
+
 
 def random_case(seed: int) -> tuple[nx.Graph, object, object, list]:
     rng = random.Random(seed)
@@ -46,3 +48,13 @@ def random_case(seed: int) -> tuple[nx.Graph, object, object, list]:
     if M and rng.random() < 0.1:
         M.append(M[0])  # duplicates are ignored
     return G, s, d, M
+
+
+def check_solution(G, s, d, M, sol) -> None:
+    """A walk passes the validator at its claimed cost, with a bound below it."""
+    if sol.status.has_path:
+        c = mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
+        assert sol.lower_bound is not None and sol.lower_bound <= c + 1e-6
+        assert set(sol.mandatory_order) == set(M)
+    else:
+        assert sol.path == [] and sol.cost is None

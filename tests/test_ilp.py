@@ -8,26 +8,14 @@ import time
 
 import networkx as nx
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 import mustpass
-import mustpass.solvers.ilp  # noqa: F401  (registers "ilp")
 from mustpass import Status
 from mustpass.problem import make_instance
 from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.solvers.ilp import solve_ilp
 
-from _instances import random_case
-
-
-def _check(G, s, d, M, sol):
-    if sol.status.has_path:
-        c = mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
-        assert sol.lower_bound is not None and sol.lower_bound <= c + 1e-6
-        assert set(sol.mandatory_order) == set(M)
-    else:
-        assert sol.path == [] and sol.cost is None
+from _instances import check_solution as _check, random_case
 
 
 def _same(a: float, b: float) -> bool:
@@ -64,31 +52,6 @@ def test_directed_formulation_on_undirected_graphs():
         assert sol.status == ref.status, seed
         if ref.status is Status.OPTIMAL:
             assert _same(sol.cost, ref.cost), seed
-
-
-@st.composite
-def instances(draw):
-    n = draw(st.integers(2, 9))
-    directed = draw(st.booleans())
-    pairs = [(u, v) for u in range(n) for v in range(n) if u != v and (directed or u < v)]
-    edges = draw(st.lists(st.sampled_from(pairs), unique=True, max_size=len(pairs))) if pairs else []
-    ws = draw(st.lists(st.integers(0, 20), min_size=len(edges), max_size=len(edges)))
-    G = nx.DiGraph() if directed else nx.Graph()
-    G.add_nodes_from(range(n))
-    G.add_weighted_edges_from((u, v, w) for (u, v), w in zip(edges, ws))
-    return G, draw(st.integers(0, n - 1)), draw(st.integers(0, n - 1)), draw(st.lists(st.integers(0, n - 1), max_size=7))
-
-
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(instances())
-def test_agreement_property(case):
-    G, s, d, M = case
-    ref = mustpass.solve(G, s, d, M, solver="brute")
-    sol = mustpass.solve(G, s, d, M, solver="ilp")
-    _check(G, s, d, M, sol)
-    assert sol.status == ref.status
-    if ref.status is Status.OPTIMAL:
-        assert sol.cost == pytest.approx(ref.cost)
 
 
 @pytest.mark.parametrize("directed", [False, True])

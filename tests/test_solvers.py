@@ -15,18 +15,9 @@ import mustpass
 from mustpass import Status
 from mustpass.random_graphs import random_geometric, random_instance
 
-from _instances import random_case
+from _instances import check_solution as _check, random_case
 
 EXACT = ["dp", "cpsat"]
-
-
-def _check(G, s, d, M, sol):
-    if sol.status.has_path:
-        c = mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
-        assert sol.lower_bound is not None and sol.lower_bound <= c + 1e-6
-        assert set(sol.mandatory_order) == set(M)
-    else:
-        assert sol.path == [] and sol.cost is None
 
 
 @pytest.mark.parametrize("block", range(6))
@@ -65,9 +56,10 @@ def instances(draw):
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_agreement_property(case):
+    """Every exact closure solver against the oracle on hypothesis-drawn graphs."""
     G, s, d, M = case
     ref = mustpass.solve(G, s, d, M, solver="brute")
-    for name in EXACT:
+    for name in [*EXACT, "bnb", "ilp"]:
         sol = mustpass.solve(G, s, d, M, solver=name)
         _check(G, s, d, M, sol)
         assert sol.status == ref.status

@@ -30,31 +30,8 @@ def mst_bound(C: np.ndarray, pi: np.ndarray, nodes: np.ndarray, m: int, cur: int
     """``MST_{c'}`` over ``nodes[:m]`` minus the degree-target multipliers (see module)."""
     if m <= 1:
         return 0.0
-    INF = np.inf
-    key = np.empty(m)
-    done = np.zeros(m, dtype=np.bool_)
-    for i in range(m):
-        key[i] = INF
-    key[0] = 0.0
-    total = 0.0
-    for _ in range(m):
-        best = INF
-        bi = -1
-        for i in range(m):
-            if not done[i] and key[i] < best:
-                best = key[i]
-                bi = i
-        if bi < 0:
-            return INF
-        done[bi] = True
-        total += best
-        a = nodes[bi]
-        for i in range(m):
-            if not done[i]:
-                b = nodes[i]
-                c = C[a, b] + pi[a] + pi[b]
-                if c < key[i]:
-                    key[i] = c
+    deg = np.empty(m, dtype=np.int64)
+    total = _mst_degrees(C, pi, nodes, m, deg)
     for i in range(m):
         v = nodes[i]
         total -= pi[v] * (1.0 if (v == cur or v == end) else 2.0)
