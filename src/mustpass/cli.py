@@ -25,14 +25,14 @@ class _UsageError(MustpassError):
 
 
 def _read(args: argparse.Namespace) -> nx.Graph:
-    from mustpass.io import read_graph
+    from mustpass.scenarios import resolve_graph
 
     kwargs = {"weight": args.weight or "weight"}
     if args.directed:
         kwargs["directed"] = True
     if getattr(args, "duplicates", None):
         kwargs["duplicates"] = args.duplicates
-    return read_graph(args.graph, args.format, **kwargs)
+    return resolve_graph(args.graph, format=args.format, **kwargs)
 
 
 def _lookup(G: nx.Graph) -> dict[str, Hashable]:
@@ -135,6 +135,19 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    import re
+
+    from mustpass.plot import plot_walk
+
+    G = _read(args)
+    name = str(G.graph.get("name") or Path(args.graph).stem)
+    out = Path(args.out) if args.out else Path(f"{re.sub(r'[^A-Za-z0-9._-]+', '_', name) or 'graph'}.png")
+    plot_walk(G, out, title=f"{name}: {G.number_of_nodes()} nodes, {G.number_of_edges()} edges")
+    print(json.dumps({"plot": str(out)}) if args.json else str(out))
+    return 0
+
+
 def cmd_solvers(args: argparse.Namespace) -> int:
     from mustpass.solvers.registry import solver_specs
 
@@ -149,7 +162,10 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def graph_args(q: argparse.ArgumentParser) -> None:
-        q.add_argument("graph", help="graph file (GraphML, JSON, CSV, DIMACS .gr, .cnode/.cedge, TSPLIB, .sttsp)")
+        from mustpass.scenarios import scenario_names
+
+        q.add_argument("graph", help="graph file (GraphML, JSON, CSV, DIMACS .gr, .cnode/.cedge, TSPLIB, .sttsp) "
+                       f"or a bundled scenario name ({', '.join(scenario_names())})")
         q.add_argument("--format", help="file format (default: from the extension)")
         q.add_argument("--directed", action="store_true", help="read a CSV edge list as arcs")
         q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
@@ -171,6 +187,11 @@ def _parser() -> argparse.ArgumentParser:
     q = sub.add_parser("info", help="describe a graph file")
     graph_args(q)
     q.set_defaults(func=cmd_info)
+
+    q = sub.add_parser("plot", help="draw a graph with its node ids to PNG")
+    graph_args(q)
+    q.add_argument("--out", help="output PNG (default: <graph name>.png)")
+    q.set_defaults(func=cmd_plot)
 
     q = sub.add_parser("solvers", help="list the registered solvers")
     q.set_defaults(func=cmd_solvers)

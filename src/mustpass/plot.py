@@ -72,7 +72,8 @@ def plot_walk(
     ax.autoscale()
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
     ax.set_xticks([])
     ax.set_yticks([])
     out = Path(out)
