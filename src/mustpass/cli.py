@@ -1,4 +1,4 @@
-"""Command line: ``mustpass solve``, ``mustpass info``, ``mustpass solvers``.
+"""Command line: ``mustpass solve | info | plot | solvers | generate | label | dataset``.
 
 Each sub-command only parses arguments and calls the library. Exit codes: 0 when a
 walk is returned, 1 when none exists or none was found in time (the status says
@@ -195,6 +195,10 @@ def _parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("solvers", help="list the registered solvers")
     q.set_defaults(func=cmd_solvers)
+
+    from mustpass.data.cli import add_subcommands  # generate, label, dataset
+
+    add_subcommands(sub)
     return p
 
 

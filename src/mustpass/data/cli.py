@@ -1,0 +1,119 @@
+"""Sub-commands of the data pipeline: ``mustpass generate | label | dataset``.
+
+:func:`add_subcommands` registers them on the main CLI's sub-parsers; each command
+function only parses its arguments, calls :mod:`mustpass.data` and returns an exit
+code (0 on success). Bad input raises a :class:`~mustpass.errors.MustpassError`
+subclass, which the main CLI prints as one line before exiting with 2.
+
+::
+
+    mustpass generate maneuver --out runs/maneuver --per-pair 6
+    mustpass label runs/maneuver --solver paper --time-limit 3
+    mustpass label runs/maneuver --scheduler tcp://10.0.0.5:8786
+    mustpass dataset runs/maneuver --out runs/maneuver/data.parquet --split root
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from mustpass.data.generate import DEFAULT_CARDINALITIES, DatasetError
+
+__all__ = ["add_subcommands", "cmd_generate", "cmd_label", "cmd_dataset"]
+
+
+def _cardinalities(text: str) -> tuple[int, ...]:
+    try:
+        cards = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise DatasetError(f"--cardinalities: expected integers separated by commas, got {text!r}") from None
+    if not cards:
+        raise DatasetError("--cardinalities: give at least one size")
+    return cards
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from mustpass.data.generate import generate_directory
+    from mustpass.scenarios import resolve_graph, scenario_names
+
+    G = resolve_graph(args.graph)
+    spec = str(args.graph).strip().lower()
+    graph_id = spec if spec in scenario_names() else (G.graph.get("name") or str(args.graph))
+    m = generate_directory(G, args.out, graph_id=graph_id, decimation=args.decimation,
+                           cardinalities=_cardinalities(args.cardinalities), per_pair=args.per_pair,
+                           seed=args.seed)
+    counts = ", ".join(f"|M|={c}: {k}" for c, k in m["counts"].items())
+    print(f"{m['instances']} instances of {m['graph_id']} ({m['pairs']['kept']} of "
+          f"{m['pairs']['reachable']} pairs kept) in {args.out}")
+    print(f"  {counts}")
+    return 0
+
+
+def cmd_label(args: argparse.Namespace) -> int:
+    from mustpass.data.label import label_directory
+
+    options: dict[str, Any] = {}
+    for item in args.option or []:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise DatasetError(f"--option: expected KEY=VALUE, got {item!r}")
+        try:
+            options[key] = json.loads(val)
+        except json.JSONDecodeError:
+            options[key] = val
+    s = label_directory(args.dir, solver=args.solver, time_limit=args.time_limit, workers=args.workers,
+                        scheduler=args.scheduler, progress=not args.no_progress, **options)
+    print(f"labelled {s.labelled} now, {s.already} before, {s.total} in all "
+          f"({s.elapsed_s:.1f} s; statuses: {json.dumps(s.statuses, sort_keys=True)})")
+    if s.duplicates or s.torn:
+        print(f"note: {s.duplicates} duplicate label(s) kept first, {s.torn} torn line(s) ignored")
+    print()
+    print(s.table.to_markdown(), end="")
+    return 0
+
+
+def cmd_dataset(args: argparse.Namespace) -> int:
+    from mustpass.data.dataset import build_dataset, card_path
+
+    card = build_dataset(args.dir, args.out, split=args.split, test_share=args.test_share, seed=args.seed)
+    c = card["counts"]
+    print(f"{c['samples']} samples from {c['roots']} roots ({c['duplicates_removed']} duplicates removed, "
+          f"{c['conflicts']} conflicts): train {c['train']}, test {c['test']}, split {args.split}")
+    print(f"wrote {args.out} and {card_path(args.out)}")
+    return 0
+
+
+def add_subcommands(sub: Any) -> None:
+    """Register ``generate``, ``label`` and ``dataset`` on an argparse sub-parsers object."""
+    q = sub.add_parser("generate", help="sample instances of a graph into a dataset directory (paper 5.2)")
+    q.add_argument("graph", help="graph file or scenario name (maneuver, exploration)")
+    q.add_argument("--out", required=True, help="dataset directory to create")
+    q.add_argument("--decimation", type=float, default=0.9,
+                   help="share of (s, d) pairs dropped, shortest first (default 0.9)")
+    q.add_argument("--cardinalities", default=",".join(map(str, DEFAULT_CARDINALITIES)),
+                   help="mandatory-set sizes, comma separated (default 0,1,2,4,6,8,10)")
+    q.add_argument("--per-pair", type=int, default=1, help="mandatory sets per pair and size (default 1)")
+    q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    q.set_defaults(func=cmd_generate)
+
+    q = sub.add_parser("label", help="solve every instance of a dataset directory (resumable)")
+    q.add_argument("dir", help="dataset directory made by `mustpass generate`")
+    q.add_argument("--solver", default="paper", help="solver name (default paper)")
+    q.add_argument("--time-limit", type=float, default=3.0, help="seconds per instance (default 3)")
+    q.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    q.add_argument("--scheduler", default=None, help="tcp://HOST:PORT of a Dask scheduler to run on")
+    q.add_argument("--option", action="append", metavar="KEY=VALUE",
+                   help="solver option (value parsed as JSON when it can be); repeatable")
+    q.add_argument("--no-progress", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_label)
+
+    q = sub.add_parser("dataset", help="split solved instances by Lemma 1 into a Parquet dataset")
+    q.add_argument("dir", help="labelled dataset directory")
+    q.add_argument("--out", default="data.parquet", help="Parquet file (default data.parquet)")
+    q.add_argument("--split", choices=["root", "paper"], default="root",
+                   help="root: a root's samples on one side (default); paper: shuffle then cut")
+    q.add_argument("--test-share", type=float, default=0.2, help="share of samples in the test set (default 0.2)")
+    q.add_argument("--seed", type=int, default=0, help="shuffle seed (default 0)")
+    q.set_defaults(func=cmd_dataset)
