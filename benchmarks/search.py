@@ -61,21 +61,23 @@ def _header(cmd):
 
 def section_geo(args):
     solvers = [s for s in ("bnb", "ilp", "cpsat") if s in mustpass.solver_names()]
+    if args.from_csv:  # re-make the table from a previous run's per-instance rows
+        with open(OUT / "search_geo.csv") as f:
+            rows = [dict(r, k=int(r["k"]), seed=int(r["seed"]), time_s=float(r["time_s"])) for r in csv.DictReader(f)]
+        args.ks = sorted({r["k"] for r in rows})
+        args.seeds = len({r["seed"] for r in rows})
+        return _geo_table(rows, solvers, args)
     G = random_geometric(1000, seed=1000)
     cg = mustpass.compile_graph(G)
-    rows, table = [], []
+    rows = []
     mustpass.solve(cg, *random_instance(G, 8, seed=0), solver="bnb")  # JIT warm-up
     for k in args.ks:
-        times = {s: [] for s in solvers}
-        proved = {s: 0 for s in solvers}
         for seed in range(args.seeds):
             s, d, M = random_instance(G, k, seed=10_000 + 100 * k + seed)
             costs = {}
             for name in solvers:
                 opts = {"workers": 1} if name == "cpsat" else {}
                 t, sol = _solve(cg, s, d, M, name, args.limit, **opts)
-                times[name].append(t if sol.status.value == "optimal" else math.inf)
-                proved[name] += sol.status.value == "optimal"
                 if sol.status.value == "optimal":
                     costs[name] = sol.cost
                 rows.append({"k": k, "seed": seed, "solver": name, "status": sol.status.value,
@@ -83,16 +85,32 @@ def section_geo(args):
                 print(f"  k={k} seed={seed} {name:5s} {sol.status.value:8s} {t:8.3f} s", flush=True)
             if len(set(costs.values())) > 1:
                 raise SystemExit(f"solvers disagree at k={k} seed={seed}: {costs}")
+    _geo_table(rows, solvers, args)
+
+
+def _geo_table(rows, solvers, args):
+    table = []
+    for k in args.ks:
+        rs = [r for r in rows if r["k"] == k]
+        times = {s: [r["time_s"] if r["status"] == "optimal" else math.inf for r in rs if r["solver"] == s]
+                 for s in solvers}
+        proved = {s: sum(r["status"] == "optimal" for r in rs if r["solver"] == s) for s in solvers}
         med = {s: median(times[s]) for s in solvers}
-        best = min((m, s) for s, m in med.items() if s != "cpsat")
-        table.append([k, args.seeds, *(f"{med[s]:.3f}" if math.isfinite(med[s]) else f">{args.limit:g}"
-                                       for s in solvers),
-                      *(f"{proved[s]}/{args.seeds}" for s in solvers),
-                      f"{med['cpsat'] / best[0]:.1f}x ({best[1]})" if "cpsat" in med and math.isfinite(best[0]) else "-"])
+        best, who = min((m, s) for s, m in med.items() if s != "cpsat")
+        if "cpsat" not in med:
+            ratio = "-"
+        elif math.isfinite(med["cpsat"]):
+            ratio = f"{med['cpsat'] / best:.0f}x ({who})"
+        else:
+            ratio = f">{args.limit / best:.0f}x ({who})"
+        table.append([k, len(times[solvers[0]]),
+                      *(f"{med[s]:.3f}" if math.isfinite(med[s]) else f">{args.limit:g}" for s in solvers),
+                      *(f"{proved[s]}/{len(times[s])}" for s in solvers), ratio])
     hdr = ["|M|", "inst", *(f"{s} median s" for s in solvers), *(f"{s} proved" for s in solvers), "CP-SAT / best"]
-    text = _header(f".venv/bin/python benchmarks/search.py geo --seeds {args.seeds} --limit {args.limit:g}")
+    text = _header(f".venv/bin/python benchmarks/search.py geo --seeds {args.seeds} --limit {args.limit:g} "
+                   f"--ks {' '.join(map(str, args.ks))}")
     text += ("Random geometric graph, 1,000 nodes (seed 1000); median wall time to a proved optimum "
-             "(closure included; an unproved instance counts as the limit).\n\n")
+             "(closure included; an unproved instance counts as the limit; CP-SAT with one worker).\n\n")
     _write("geo", text + markdown_table(hdr, table) + "\n", rows)
 
 
@@ -204,6 +222,7 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--solver", default="auto", help="solver for sttsp and tsplib")
     ap.add_argument("--ks", type=int, nargs="*", default=[20, 25, 30, 40])
+    ap.add_argument("--from-csv", action="store_true", help="geo: re-make the table from the last run's CSV")
     args = ap.parse_args(argv)
     for sec in args.sections:
         {"geo": section_geo, "sttsp": section_sttsp, "tsplib": section_tsplib, "paper": section_paper}[sec](args)

@@ -169,7 +169,7 @@ def _estimate(inst: Instance) -> float:
     k = inst.k
     if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
         return math.inf
-    return 2e-5 + (1 << k) * k * k * 5e-10
+    return 2e-5 + (1 << k) * k * k * 1e-9  # benchmarks/exact.py: ~1 ms at k=12, ~7 ms at k=15
 
 
 register(
