@@ -1,7 +1,6 @@
 """Labelling throughput (paper section 5.2): instances per second of ``label_directory``.
 
-For each scenario (``maneuver``, ``exploration``; random 15- and 22-node graphs when
-the scenarios are missing) and each solver (``paper`` with the paper's 3 s time-out,
+For each scenario (``maneuver``, ``exploration``) and each solver (``paper`` with the paper's 3 s time-out,
 ``dp``, ``bnb``), one generated directory is labelled three ways on fresh copies:
 
 * ``serial``: ``workers=1``, in this process (the reference of the ratio column);
@@ -37,18 +36,9 @@ OUT = ROOT / "benchmarks" / "results"
 
 
 def graphs() -> list[tuple[str, nx.Graph]]:
-    try:
-        from mustpass.scenarios import scenario
+    from mustpass.scenarios import scenario
 
-        return [("maneuver", scenario("maneuver")), ("exploration", scenario("exploration"))]
-    except ImportError:  # pragma: no cover - before the scenarios existed
-        from mustpass.random_graphs import random_geometric
-
-        out = []
-        for n in (15, 22):
-            G = random_geometric(n, seed=1, mean_degree=3.5)
-            out.append((f"random{n}", nx.relabel_nodes(G, {v: str(v) for v in G})))
-        return out
+    return [("maneuver", scenario("maneuver")), ("exploration", scenario("exploration"))]
 
 
 def plans(quick: bool) -> list[dict]:
