@@ -16,7 +16,20 @@ from mustpass.solvers.registry import get_solver
 from mustpass.solvers.result import Solution, SolverResult, Stats, Status
 from mustpass.verify import verify
 
-__all__ = ["solve", "solve_instance"]
+__all__ = ["solve", "solve_instance", "check_time_limit"]
+
+
+def check_time_limit(time_limit: Any) -> float | None:
+    """``time_limit`` as float seconds (``None``: no limit); :class:`SolverError` if invalid."""
+    if time_limit is None:
+        return None
+    try:
+        value = float(time_limit)
+    except (TypeError, ValueError):
+        raise SolverError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
+    if math.isnan(value) or value < 0:
+        raise SolverError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
+    return value
 
 
 def solve(
@@ -74,13 +87,7 @@ def solve(
     ('optimal', 5.0)
     """
     t0 = time.perf_counter()
-    if time_limit is not None:
-        try:
-            time_limit = float(time_limit)
-        except (TypeError, ValueError):
-            raise SolverError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
-        if math.isnan(time_limit) or time_limit < 0:
-            raise SolverError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
+    time_limit = check_time_limit(time_limit)
     inst = make_instance(G, start, end, mandatory, weight)
     requested = [inst.graph.node_index(v, "mandatory node") for v in dict.fromkeys(mandatory)]
     return solve_instance(inst, solver, time_limit, requested=requested, check=check, t0=t0, **options)

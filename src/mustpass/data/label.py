@@ -399,14 +399,9 @@ def _check_solver(solver: str, time_limit: float | None, options: dict[str, Any]
         json.dumps(options)
     except (TypeError, ValueError):
         raise DatasetError("solver options must be JSON values (they are recorded with each label)") from None
-    if time_limit is not None:
-        try:
-            time_limit = float(time_limit)
-        except (TypeError, ValueError):
-            raise SolverError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
-        if math.isnan(time_limit) or time_limit < 0:
-            raise SolverError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
-    return time_limit
+    from mustpass.api import check_time_limit
+
+    return check_time_limit(time_limit)
 
 
 def _check_same_run(labels: Labels, solver: str, time_limit: float | None, options: dict[str, Any]) -> None:
