@@ -9,7 +9,7 @@ subclass, which the main CLI prints as one line before exiting with 2.
 
     mustpass generate maneuver --out runs/maneuver --per-pair 6
     mustpass label runs/maneuver --solver paper --time-limit 3
-    mustpass label runs/maneuver --scheduler tcp://10.0.0.5:8786
+    mustpass label runs/maneuver --scheduler tcp://scheduler-host:8786
     mustpass dataset runs/maneuver --out runs/maneuver/data.parquet --split root
 """
 
