@@ -1,4 +1,4 @@
-"""Command line: ``mustpass solve | info | plot | solvers | generate | label | dataset``.
+"""Command line: ``mustpass solve | info | plot | solvers | generate | label | dataset | train``.
 
 Each sub-command only parses arguments and calls the library. Exit codes: 0 when a
 walk is returned, 1 when none exists or none was found in time (the status says
@@ -105,6 +105,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     options = {}
     if args.workers is not None:
         options["workers"] = args.workers
+    if args.model and args.probe != "gcn":
+        raise _UsageError("--model is only used with --probe gcn")
+    if args.probe is not None:
+        if args.solver not in ("paper", "bnb"):
+            raise _UsageError(f"--probe orders the search of 'paper' or 'bnb', not of {args.solver!r}")
+        options["ordering"] = _probe(args, G)
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
     if args.plot:
@@ -119,6 +125,31 @@ def cmd_solve(args: argparse.Namespace) -> int:
         if args.plot:
             print(f"plot: {args.plot}")
     return 0 if sol.status.has_path else 1
+
+
+def _probe(args: argparse.Namespace, G: nx.Graph):  # noqa: ANN202
+    if args.probe != "gcn":
+        return args.probe  # a built-in ordering by name
+    if not args.model:
+        raise _UsageError("--probe gcn needs --model MODEL_DIR (from `mustpass train`)")
+    try:
+        from mustpass.learn import GCNOrdering, load_model
+    except ImportError:
+        raise _UsageError("--probe gcn needs PyTorch: pip install -e '.[learn]'") from None
+    return GCNOrdering(load_model(args.model, G))
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    try:
+        from mustpass.learn import train
+    except ImportError:
+        raise _UsageError("mustpass train needs PyTorch: pip install -e '.[learn]'") from None
+    train(args.dataset, args.out, epochs=args.epochs, lr=args.lr, batch_size=args.batch_size,
+          patience=args.patience, seed=args.seed, max_steps=args.max_steps, progress=not args.no_progress)
+    metrics = json.loads((Path(args.out) / "config.json").read_text()).get("metrics", {})
+    print(f"model written to {args.out}: " + ", ".join(
+        f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in metrics.items()))
+    return 0
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -182,7 +213,22 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--duplicates", choices=["min", "first"], default=None,
                    help="rule for duplicate edges in edge lists: cheapest (default) or first listed")
     q.add_argument("--plot", help="draw the graph and the walk to this PNG")
+    q.add_argument("--probe", default=None,
+                   help="ordering of the root's children for paper/bnb: dijkstra, nearest, random, reversed, gcn")
+    q.add_argument("--model", help="model directory for --probe gcn (from `mustpass train`)")
     q.set_defaults(func=cmd_solve)
+
+    q = sub.add_parser("train", help="train the GCN probe on a dataset (paper section 5.4)")
+    q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`")
+    q.add_argument("--out", required=True, help="model directory to write")
+    q.add_argument("--epochs", type=int, default=200)
+    q.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (paper: 1e-4)")
+    q.add_argument("--batch-size", type=int, default=32, help="mini-batch size (paper: 32)")
+    q.add_argument("--patience", type=int, default=10, help="early stopping: epochs without a better test loss")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--max-steps", type=int, default=None)
+    q.add_argument("--no-progress", action="store_true")
+    q.set_defaults(func=cmd_train)
 
     q = sub.add_parser("info", help="describe a graph file")
     graph_args(q)

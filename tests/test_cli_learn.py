@@ -1,0 +1,54 @@
+"""`mustpass train` and `mustpass solve --probe gcn --model DIR` through main([...])."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("torch")
+
+from mustpass.cli import main  # noqa: E402
+from mustpass.data import build_dataset, generate_directory, label_directory  # noqa: E402
+from mustpass.scenarios import scenario  # noqa: E402
+
+pytestmark = pytest.mark.torch
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli-learn")
+    generate_directory(scenario("maneuver"), root / "d", cardinalities=(0, 1, 2, 3), per_pair=2, seed=1)
+    label_directory(root / "d", solver="dp", workers=1, progress=False)
+    build_dataset(root / "d", root / "d" / "data.parquet")
+    out = root / "model"
+    assert main(["train", str(root / "d" / "data.parquet"), "--out", str(out), "--max-steps", "40",
+                 "--lr", "3e-3", "--no-progress"]) == 0
+    return out
+
+
+def test_train_writes_a_model(model_dir):
+    cfg = json.loads((model_dir / "config.json").read_text())
+    assert (model_dir / "model.safetensors").is_file() and "test_accuracy" in cfg["metrics"]
+
+
+def test_solve_with_gcn_probe_keeps_the_optimum(model_dir, capsys):
+    argv = ["solve", "maneuver", "--start", "0", "--end", "14", "--mandatory", "3,7,11", "--json"]
+    assert main([*argv, "--solver", "dp"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--solver", "paper", "--probe", "gcn", "--model", str(model_dir)]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["status"] == "optimal" and got["cost"] == ref["cost"]
+
+
+def test_probe_errors(model_dir, capsys):
+    base = ["solve", "maneuver", "--start", "0", "--end", "14", "--mandatory", "3"]
+    assert main([*base, "--solver", "paper", "--probe", "gcn"]) == 2
+    assert "needs --model" in capsys.readouterr().err
+    assert main([*base, "--solver", "dp", "--probe", "nearest"]) == 2
+    assert "orders the search" in capsys.readouterr().err
+    # a model trained on maneuver refuses the exploration graph
+    assert main(["solve", "exploration", "--start", "0", "--end", "21", "--solver", "paper",
+                 "--probe", "gcn", "--model", str(model_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "hash" in err and "Traceback" not in err
