@@ -14,9 +14,24 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,learn]'
 	touch $(STAMP)
 
+# The paper's pipeline on one scenario: generate, label (paper solver, 3 s), Lemma 1
+# dataset, train the GCN probe, evaluate reference vs probing. Resumable: run it again
+# after an interruption. SCENARIO=exploration for the 22-node graph; FULL=1 for the
+# paper's sizes (more instances per pair, the paper's evaluation counts; hours).
+SCENARIO ?= maneuver
+RUN      := runs/$(SCENARIO)$(if $(FULL),-full,)
+GENFLAGS := $(if $(FULL),--decimation 0.8 --per-pair 6,)
+EVALFLAGS := $(if $(FULL),,--per-cardinality 10)
+MP       := $(VENV)/bin/mustpass
+
 demo: $(STAMP)
-	$(VENV)/bin/mustpass solve examples/figure3.json --start 3 --end 1 --mandatory 0,6 --plot out/demo.png
-	$(VENV)/bin/mustpass solve examples/figure3.json --start 3 --end 1 --mandatory 0,6 --json
+	$(MP) solve examples/figure3.json --start 3 --end 1 --mandatory 0,6 --plot out/demo.png
+	test -f $(RUN)/manifest.json || $(MP) generate $(SCENARIO) --out $(RUN) $(GENFLAGS)
+	$(MP) label $(RUN) --solver paper --time-limit 3
+	$(MP) dataset $(RUN) --out $(RUN)/data.parquet
+	$(MP) train $(RUN)/data.parquet --out $(RUN)/model
+	$(MP) evaluate $(SCENARIO) --model $(RUN)/model --out $(RUN)/evaluation $(EVALFLAGS)
+	@echo "plots: $(RUN)/model/loss.png $(RUN)/model/accuracy.png $(RUN)/evaluation/solved_vs_time.png out/demo.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -1,4 +1,4 @@
-"""Command line: ``mustpass solve | info | plot | solvers | generate | label | dataset | train``.
+"""Command line: ``mustpass solve | info | plot | solvers | generate | label | dataset | train | evaluate``.
 
 Each sub-command only parses arguments and calls the library. Exit codes: 0 when a
 walk is returned, 1 when none exists or none was found in time (the status says
@@ -152,6 +152,23 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from mustpass.evaluate import PAPER_SIZES, evaluate, write_tables
+
+    try:
+        import mustpass.learn  # noqa: F401
+    except ImportError:
+        raise _UsageError("mustpass evaluate needs PyTorch: pip install -e '.[learn]'") from None
+    G = _read(args)
+    per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
+    evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
+             progress=not args.no_progress)
+    cmd = f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
+    print(write_tables(args.out, command=cmd))
+    print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from mustpass.info import graph_info
 
@@ -229,6 +246,17 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--max-steps", type=int, default=None)
     q.add_argument("--no-progress", action="store_true")
     q.set_defaults(func=cmd_train)
+
+    q = sub.add_parser("evaluate", help="reference vs network probing on fresh instances (paper section 6)")
+    graph_args(q)
+    q.add_argument("--model", required=True, help="model directory from `mustpass train`")
+    q.add_argument("--out", required=True, help="output directory (resumable)")
+    q.add_argument("--per-cardinality", type=int, default=None,
+                   help="instances per |M| in 3,5,7,9 (default: the paper's 252 / 552)")
+    q.add_argument("--time-limit", type=float, default=3.0)
+    q.add_argument("--seed", type=int, default=1)
+    q.add_argument("--no-progress", action="store_true")
+    q.set_defaults(func=cmd_evaluate)
 
     q = sub.add_parser("info", help="describe a graph file")
     graph_args(q)

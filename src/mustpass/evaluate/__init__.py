@@ -1,0 +1,190 @@
+"""The paper's evaluation (section 6): reference planner vs network probing.
+
+Fresh instances with 3, 5, 7 and 9 mandatory nodes (the paper's benchmark: 1,008 for
+maneuver, 2,208 for exploration, i.e. 252 / 552 per cardinality), none of them among
+the instances the model's dataset was built from, are solved three ways under the
+same time-out:
+
+* ``reference``: the ``paper`` solver with the Dijkstra probe;
+* ``probing``: the ``paper`` solver with the network ordering the root's children
+  (:class:`~mustpass.learn.GCNOrdering`; its inference time is part of the solve);
+* ``auto``: the exact core, to show where it stands.
+
+Per-instance rows are appended to ``instances.csv`` as they complete, so an
+interrupted run resumes where it stopped. :func:`write_tables` then writes the
+paper's Table 2 (proved per cardinality) and Table 3 (proved, mean time and mean
+backtracks on proved instances), as Markdown and CSV, the per-instance geometric
+mean of the reference / probing ratios on instances both proved, and a PNG of the
+share proved within each time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import networkx as nx
+import numpy as np
+
+from mustpass.errors import MustpassError
+
+__all__ = ["evaluate", "write_tables", "CONFIGS", "PAPER_SIZES"]
+
+CONFIGS = ("reference", "probing", "auto")
+PAPER_SIZES = {"maneuver": 252, "exploration": 552}  # instances per cardinality in the paper
+_FIELDS = ["id", "cardinality", "config", "status", "cost", "time_s", "backtracks", "nodes", "solver"]
+
+
+def _training_ids(model_dir: Path) -> set[str]:
+    """Ids of the instances behind the model's dataset (roots; never evaluated)."""
+    cfg = json.loads((model_dir / "config.json").read_text())
+    data = Path(cfg.get("dataset", {}).get("path", ""))
+    inst = data.parent / "instances.jsonl"
+    if not inst.is_file():
+        raise MustpassError(f"cannot find the training instances {inst} named by {model_dir}/config.json")
+    return {json.loads(line)["id"] for line in inst.read_text().splitlines() if line.strip()}
+
+
+def _done(path: Path) -> set[tuple[str, str]]:
+    if not path.is_file():
+        return set()
+    with open(path, newline="") as f:
+        return {(r["id"], r["config"]) for r in csv.DictReader(f) if r.get("config")}
+
+
+def evaluate(
+    graph: nx.Graph,
+    model_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    per_cardinality: int,
+    cardinalities: Sequence[int] = (3, 5, 7, 9),
+    time_limit: float = 3.0,
+    seed: int = 1,
+    progress: bool = True,
+) -> Path:
+    """Solve fresh instances with each configuration; returns the per-instance CSV path.
+
+    Instances come from :func:`mustpass.data.generate_instances` (the paper's
+    generator, a seed other than the training one) with enough mandatory sets per
+    kept pair to reach ``per_cardinality``; instances of the model's training
+    directory are left out.
+    """
+    import mustpass
+    from mustpass.data.generate import generate_instances, kept_pairs
+    from mustpass.learn import GCNOrdering, load_model
+
+    model_dir, out = Path(model_dir), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = load_model(model_dir, graph)
+    seen = _training_ids(model_dir)
+    pairs = max(1, len(kept_pairs(graph, 0.9)))
+    per_pair = max(1, math.ceil(per_cardinality / pairs)) + 1
+    pool = [r for r in generate_instances(graph, cardinalities=cardinalities, per_pair=per_pair, seed=seed)
+            if r.id not in seen]
+    todo = []
+    for c in cardinalities:
+        todo += [r for r in pool if r.cardinality == c][:per_cardinality]
+    (out / "instances.json").write_text(json.dumps(
+        {"graph": graph.graph.get("name", ""), "model": str(model_dir), "time_limit": time_limit, "seed": seed,
+         "per_cardinality": per_cardinality, "cardinalities": list(cardinalities), "count": len(todo)}, indent=1))
+    path = out / "instances.csv"
+    done = _done(path)
+    cg = mustpass.compile_graph(graph)
+    gcn = GCNOrdering(model)
+    setups = {"reference": dict(solver="paper", ordering="dijkstra"),
+              "probing": dict(solver="paper", ordering=gcn), "auto": dict(solver="auto")}
+    jobs = [(r, c) for r in todo for c in CONFIGS if (r.id, c) not in done]
+    from tqdm import tqdm
+
+    new = not path.is_file()
+    with open(path, "a", newline="") as f, tqdm(total=len(todo) * len(CONFIGS), initial=len(done),
+                                                  disable=not progress, unit="solve") as bar:
+        w = csv.DictWriter(f, fieldnames=_FIELDS)
+        if new:
+            w.writeheader()
+        for r, c in jobs:
+            t = time.perf_counter()
+            sol = mustpass.solve(cg, r.start, r.end, r.mandatory, time_limit=time_limit, **setups[c])
+            w.writerow({"id": r.id, "cardinality": r.cardinality, "config": c, "status": sol.status.value,
+                        "cost": sol.cost, "time_s": round(time.perf_counter() - t, 6),
+                        "backtracks": sol.stats.backtracks, "nodes": sol.stats.nodes, "solver": sol.solver})
+            f.flush()
+            bar.update()
+    return path
+
+
+def _read(path: Path) -> list[dict[str, Any]]:
+    with open(path, newline="") as f:
+        return [dict(r, cardinality=int(r["cardinality"]), time_s=float(r["time_s"]),
+                     backtracks=int(r["backtracks"])) for r in csv.DictReader(f)]
+
+
+def write_tables(out_dir: str | os.PathLike[str], command: str = "") -> str:
+    """Tables 2 and 3 (Markdown and CSV), ratios and the PNG from ``instances.csv``."""
+    out = Path(out_dir)
+    rows = _read(out / "instances.csv")
+    cards = sorted({r["cardinality"] for r in rows})
+    by = {c: [r for r in rows if r["config"] == c] for c in CONFIGS}
+    proved = {c: [r for r in by[c] if r["status"] == "optimal"] for c in CONFIGS}
+    t2 = [["configuration", *cards]] + [
+        [c, *(sum(r["cardinality"] == k for r in proved[c]) for k in cards)] for c in CONFIGS]
+    n_inst = {k: len({r["id"] for r in rows if r["cardinality"] == k}) for k in cards}
+    t2.insert(1, ["instances", *(n_inst[k] for k in cards)])
+    t3 = [["", *CONFIGS],
+          ["instances resolved", *(len(proved[c]) for c in CONFIGS)],
+          ["average solving time for optimality (ms)",
+           *(f"{1000 * np.mean([r['time_s'] for r in proved[c]]):.0f}" if proved[c] else "-" for c in CONFIGS)],
+          ["average number of backtracks for optimality",
+           *(f"{np.mean([r['backtracks'] for r in proved[c]]):.0f}" if proved[c] else "-" for c in CONFIGS)]]
+    ref = {r["id"]: r for r in proved["reference"]}
+    both = [(ref[r["id"]], r) for r in proved["probing"] if r["id"] in ref]
+    if both:
+        gb = math.exp(np.mean([math.log(max(a["backtracks"], 1) / max(b["backtracks"], 1)) for a, b in both]))
+        gt = math.exp(np.mean([math.log(a["time_s"] / b["time_s"]) for a, b in both]))
+        ratios = (f"On the {len(both)} instances both proved, geometric mean of reference / probing: "
+                  f"backtracks {gb:.3f}, time {gt:.3f} (above 1: probing is better).")
+    else:
+        ratios = "No instance was proved by both configurations."
+
+    def md(t: list[list[Any]]) -> str:
+        head, *body = t
+        lines = ["| " + " | ".join(map(str, head)) + " |", "|" + "---|" * len(head)]
+        return "\n".join(lines + ["| " + " | ".join(map(str, r)) + " |" for r in body])
+
+    for name, t in (("table2", t2), ("table3", t3)):
+        (out / f"{name}.md").write_text((f"Command: `{command}`\n\n" if command else "") + md(t) + "\n")
+        with open(out / f"{name}.csv", "w", newline="") as f:
+            csv.writer(f).writerows(t)
+    _plot(by, out / "solved_vs_time.png")
+    text = ("Table 2 - instances proved optimal per number of mandatory nodes:\n\n" + md(t2)
+            + "\n\nTable 3 - search features for proof of optimality:\n\n" + md(t3) + "\n\n" + ratios + "\n")
+    (out / "summary.md").write_text((f"Command: `{command}`\n\n" if command else "") + text)
+    return text
+
+
+def _plot(by: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for c, rs in by.items():
+        if not rs:
+            continue
+        ts = sorted(r["time_s"] for r in rs if r["status"] == "optimal")
+        ax.step([0, *ts], np.arange(len(ts) + 1) / len(rs), where="post", label=f"{c} ({len(ts)}/{len(rs)})")
+    ax.set_xscale("symlog", linthresh=1e-3)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("share proved optimal within the time")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,56 @@
+"""The paper's evaluation end to end on a few instances."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+pytest.importorskip("torch")
+
+from mustpass.data import build_dataset, generate_directory, label_directory  # noqa: E402
+from mustpass.evaluate import evaluate, write_tables  # noqa: E402
+from mustpass.learn import train  # noqa: E402
+from mustpass.scenarios import scenario  # noqa: E402
+
+pytestmark = pytest.mark.torch
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    generate_directory(scenario("maneuver"), root / "d", cardinalities=(0, 1, 2, 3), per_pair=2, seed=0)
+    label_directory(root / "d", solver="dp", workers=1, progress=False)
+    build_dataset(root / "d", root / "d" / "data.parquet")
+    train(root / "d" / "data.parquet", root / "m", max_steps=40, lr=3e-3, progress=False)
+    return root
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_evaluate_end_to_end_and_resume(trained):
+    G = scenario("maneuver")
+    out = trained / "ev"
+    path = evaluate(G, trained / "m", out, per_cardinality=2, cardinalities=(3, 5), time_limit=1.0, progress=False)
+    rows = _rows(path)
+    assert len(rows) == 2 * 2 * 3
+    train_ids = {json.loads(line)["id"] for line in (trained / "d" / "instances.jsonl").read_text().splitlines()}
+    assert not {r["id"] for r in rows} & train_ids
+    by = {}
+    for r in rows:
+        by.setdefault(r["id"], {})[r["config"]] = r
+    for res in by.values():  # probing never changes the optimum
+        opt = [float(res[c]["cost"]) for c in ("reference", "probing", "auto") if res[c]["status"] == "optimal"]
+        assert len(set(opt)) <= 1
+        assert res["auto"]["status"] == "optimal"
+    evaluate(G, trained / "m", out, per_cardinality=2, cardinalities=(3, 5), time_limit=1.0, progress=False)
+    assert len(_rows(path)) == len(rows)  # resumed: nothing solved twice
+    text = write_tables(out, command="test")
+    assert "Table 2" in text and "geometric mean" in text or "No instance" in text
+    for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "solved_vs_time.png", "summary.md"):
+        assert (out / name).is_file()
+    assert (out / "solved_vs_time.png").read_bytes()[:4] == b"\x89PNG"
