@@ -36,7 +36,7 @@ def test_solve_with_gcn_probe_keeps_the_optimum(model_dir, capsys):
     argv = ["solve", "maneuver", "--start", "0", "--end", "14", "--mandatory", "3,7,11", "--json"]
     assert main([*argv, "--solver", "dp"]) == 0
     ref = json.loads(capsys.readouterr().out)
-    assert main([*argv, "--solver", "paper", "--probe", "gcn", "--model", str(model_dir)]) == 0
+    assert main([*argv, "--solver", "paper", "--probe", "gcn", "--model", str(model_dir), "--time-limit", "120"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["status"] == "optimal" and got["cost"] == ref["cost"]
 

@@ -44,6 +44,8 @@ def _training_ids(model_dir: Path) -> set[str]:
     """Ids of the instances behind the model's dataset (roots; never evaluated)."""
     cfg = json.loads((model_dir / "config.json").read_text())
     data = Path(cfg.get("dataset", {}).get("path", ""))
+    if not data.is_absolute():  # recorded relative to the model directory
+        data = model_dir / data
     inst = data.parent / "instances.jsonl"
     if not inst.is_file():
         raise MustpassError(f"cannot find the training instances {inst} named by {model_dir}/config.json")

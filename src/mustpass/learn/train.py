@@ -321,7 +321,7 @@ def train(
                      "loss": "cross-entropy of softmax(logits) (the paper's log loss)", "optimizer": "Adam"},
         "graph": {"id": card.get("graph_id") or str(G.graph.get("name") or ""), "hash": graph_hash(G),
                   "nodes": list(node_ids), "directed": cg.directed},
-        "dataset": {"path": str(dataset_path.resolve()), "card_file": cfile.name if cfile.is_file() else None,
+        "dataset": {"path": os.path.relpath(dataset_path.resolve(), out.resolve()), "card_file": cfile.name if cfile.is_file() else None,
                     "card_sha256": _sha256(cfile) if cfile.is_file() else None,
                     "train": int(len(ytr)), "test": int(len(yte))},
         "metrics": {"test_loss": test_loss, "test_accuracy": test_acc, "test_top3_accuracy": test_top3,
