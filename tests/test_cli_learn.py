@@ -52,3 +52,27 @@ def test_probe_errors(model_dir, capsys):
                  "--probe", "gcn", "--model", str(model_dir)]) == 2
     err = capsys.readouterr().err
     assert "hash" in err and "Traceback" not in err
+
+
+def test_gcn_guides_bnb_and_hints_cpsat(model_dir, capsys):
+    argv = ["solve", "maneuver", "--start", "2", "--end", "9", "--mandatory", "0,5,8,12,13", "--json"]
+    assert main([*argv, "--solver", "dp"]) == 0
+    ref = json.loads(capsys.readouterr().out)["cost"]
+    for solver in ("bnb", "cpsat"):
+        assert main([*argv, "--solver", solver, "--probe", "gcn", "--model", str(model_dir)]) == 0
+        got = json.loads(capsys.readouterr().out)
+        assert got["status"] == "optimal" and got["cost"] == ref, solver
+
+
+def test_rollout_and_hint_are_permutations(model_dir):
+    import mustpass
+    from mustpass.learn import GCNOrdering, load_model
+
+    G = scenario("maneuver")
+    order = GCNOrdering(load_model(model_dir, G))
+    inst = mustpass.make_instance(G, "2", "9", ["0", "5", "8", "12", "13"])
+    roll = order.rollout(inst)
+    assert sorted(roll) == sorted(inst.mandatory)
+    hint = order.hint(inst)
+    assert hint[0] == 0 and hint[-1] == inst.k + 1 and sorted(hint) == list(range(inst.k + 2))
+    assert order.rollout(inst, max_steps=0) == list(inst.mandatory)  # cut short: input order

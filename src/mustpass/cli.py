@@ -108,8 +108,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.model and args.probe != "gcn":
         raise _UsageError("--model is only used with --probe gcn")
     if args.probe is not None:
-        if args.solver not in ("paper", "bnb"):
-            raise _UsageError(f"--probe orders the search of 'paper' or 'bnb', not of {args.solver!r}")
+        if args.solver not in ("paper", "bnb", "cpsat") or (args.solver == "cpsat" and args.probe != "gcn"):
+            raise _UsageError(f"--probe orders the search of 'paper' or 'bnb' (and hints 'cpsat' with gcn), "
+                              f"not of {args.solver!r}")
         options["ordering"] = _probe(args, G)
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)

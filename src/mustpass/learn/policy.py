@@ -2,8 +2,11 @@
 
 :class:`GCNOrdering` satisfies :class:`mustpass.search.ordering.Ordering`, so any
 solver that takes ``ordering=`` uses it without importing torch: ``paper`` (candidates:
-graph neighbours of the start) and ``bnb`` (candidates: mandatory nodes). Orderings
-only reorder children, so the optimum and its proof never depend on the model.
+graph neighbours of the start: ranked by the network's probabilities) and ``bnb``
+(candidates: mandatory nodes: ranked by a greedy walk of the network,
+:meth:`GCNOrdering.rollout`); ``cpsat`` takes :meth:`GCNOrdering.hint` as its
+solution hint. Orderings only reorder children or hint, so the optimum and its
+proof never depend on the model.
 """
 
 from __future__ import annotations
@@ -55,7 +58,47 @@ class GCNOrdering:
     def rank(self, inst: Instance, current: int, remaining: Sequence[int], candidates: Sequence[int]) -> list[int]:
         if current != inst.start:
             return (self.base or DijkstraProbe()).rank(inst, current, remaining, candidates)
+        cg = inst.graph
+        row = slice(cg.csr.indptr[current], cg.csr.indptr[current + 1])
+        neighbours = set(cg.csr.indices[row].tolist())
+        if not set(candidates) <= neighbours:
+            # candidates are mandatory nodes (bnb): rank them by the rolled-out walk
+            pos = {v: i for i, v in enumerate(self.rollout(inst))}
+            return sorted(candidates, key=lambda v: pos.get(v, len(pos)))
         t0 = time.perf_counter()
         p = self.model.probabilities(inst)
         self.last_inference_s = time.perf_counter() - t0
         return sorted(candidates, key=lambda v: -float(p[v]))
+
+    def rollout(self, inst: Instance, max_steps: int | None = None) -> list[int]:
+        """Mandatory nodes (graph indices) in the order a greedy walk of the network
+        first visits them: from the start, step to the most probable neighbour, with
+        the visited mandatory nodes removed from the instance, until all are visited.
+        A walk that exceeds ``max_steps`` (default ``4 n (k + 1)``) is completed by
+        the remaining nodes in input order."""
+        from mustpass.problem import Instance as _Instance
+
+        t0 = time.perf_counter()
+        cg = inst.graph
+        left = list(inst.mandatory)
+        cur, order = inst.start, []
+        steps = max_steps if max_steps is not None else 4 * cg.n * (inst.k + 1)
+        while left and steps > 0:
+            steps -= 1
+            sub = _Instance(cg, cur, inst.end, tuple(left))
+            p = self.model.probabilities(sub)
+            row = slice(cg.csr.indptr[cur], cg.csr.indptr[cur + 1])
+            nbrs = cg.csr.indices[row]
+            if nbrs.size == 0:
+                break
+            cur = int(nbrs[int(p[nbrs].argmax())])
+            if cur in left:
+                left.remove(cur)
+                order.append(cur)
+        self.last_inference_s = time.perf_counter() - t0
+        return order + left
+
+    def hint(self, inst: Instance) -> list[int]:
+        """A full terminal order ``[0, ..., k+1]`` from :meth:`rollout`, for CP-SAT's hint."""
+        pos = {int(t): i for i, t in enumerate(inst.closure.terminals[1:-1], start=1)}
+        return [0, *(pos[v] for v in self.rollout(inst)), inst.k + 1]

@@ -33,6 +33,7 @@ def solve_cpsat(
     deadline: float | None = None,
     workers: int = 1,
     hint: list[int] | None = None,
+    ordering: Any = None,
     use_heuristic_hint: bool = True,
     log: bool = False,
     **_: Any,
@@ -44,8 +45,12 @@ def solve_cpsat(
     workers:
         CP-SAT search workers (1: deterministic, the benchmark setting).
     hint:
-        A terminal order ``[0, ..., k+1]`` given to CP-SAT as a solution hint
-        (later: a learned ordering). Without it, a heuristic order is hinted.
+        A terminal order ``[0, ..., k+1]`` given to CP-SAT as a solution hint.
+        Without it, a heuristic order is hinted.
+    ordering:
+        An object with ``hint(inst) -> order`` (a learned probe,
+        :class:`mustpass.learn.GCNOrdering`), used when no ``hint`` is given; its
+        time counts in the solve.
     """
     from ortools.sat.python import cp_model
 
@@ -68,6 +73,12 @@ def solve_cpsat(
     arcs.append((T - 1, 0, back))
     model.add_circuit(arcs)
     model.minimize(sum(obj))
+    if hint is None and ordering is not None:
+        if not hasattr(ordering, "hint"):
+            from mustpass.errors import SolverError
+
+            raise SolverError("cpsat takes an ordering only as a hint: it needs a hint(inst) method")
+        hint = list(ordering.hint(inst))
     if hint is None and use_heuristic_hint:
         hint = heuristic_order(D)
     if hint is not None:
@@ -122,6 +133,6 @@ register(
         max_k=None,
         estimate=_estimate,
         description="OR-Tools CP-SAT, AddCircuit over the closure; exact and anytime",
-        options=("workers", "hint", "log"),
+        options=("workers", "hint", "ordering", "log"),
     )
 )
