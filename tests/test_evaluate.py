@@ -54,3 +54,17 @@ def test_evaluate_end_to_end_and_resume(trained):
     for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "solved_vs_time.png", "summary.md"):
         assert (out / name).is_file()
     assert (out / "solved_vs_time.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_evaluate_resumes_after_a_torn_line(trained):
+    G = scenario("maneuver")
+    out = trained / "ev-torn"
+    path = evaluate(G, trained / "m", out, per_cardinality=1, cardinalities=(3,), time_limit=1.0, progress=False)
+    full = path.read_text()
+    lines = full.splitlines(keepends=True)
+    path.write_text("".join(lines[:-1]) + lines[-1][:7])  # the last row cut mid-write
+    evaluate(G, trained / "m", out, per_cardinality=1, cardinalities=(3,), time_limit=1.0, progress=False)
+    rows = _rows(path)
+    assert len(rows) == len(lines) - 1 and all(r["solver"] for r in rows)
+    assert sorted((r["id"], r["config"]) for r in rows) == sorted(
+        (r["id"], r["config"]) for r in csv.DictReader(full.splitlines()))

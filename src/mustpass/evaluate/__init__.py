@@ -53,10 +53,15 @@ def _training_ids(model_dir: Path) -> set[str]:
 
 
 def _done(path: Path) -> set[tuple[str, str]]:
+    """(id, config) pairs already solved; a torn last line (a killed run) is cut off first."""
     if not path.is_file():
         return set()
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as f:
+            f.truncate(data.rfind(b"\n") + 1)
     with open(path, newline="") as f:
-        return {(r["id"], r["config"]) for r in csv.DictReader(f) if r.get("config")}
+        return {(r["id"], r["config"]) for r in csv.DictReader(f) if r.get("solver") and r.get("config") in CONFIGS}
 
 
 def evaluate(
