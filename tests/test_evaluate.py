@@ -68,3 +68,14 @@ def test_evaluate_resumes_after_a_torn_line(trained):
     assert len(rows) == len(lines) - 1 and all(r["solver"] for r in rows)
     assert sorted((r["id"], r["config"]) for r in rows) == sorted(
         (r["id"], r["config"]) for r in csv.DictReader(full.splitlines()))
+
+
+def test_evaluate_over_processes_matches_serial(trained):
+    G = scenario("maneuver")
+    kw = dict(per_cardinality=1, cardinalities=(3,), time_limit=5.0, progress=False)
+    a = _rows(evaluate(G, trained / "m", trained / "ev-serial", workers=1, **kw))
+    b = _rows(evaluate(G, trained / "m", trained / "ev-procs", workers=2, **kw))
+    key = lambda r: (r["id"], r["config"])  # noqa: E731
+    assert sorted(map(key, a)) == sorted(map(key, b))
+    costs = {key(r): r["cost"] for r in a if r["status"] == "optimal"}
+    assert all(costs[key(r)] == r["cost"] for r in b if r["status"] == "optimal" and key(r) in costs)

@@ -163,7 +163,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     G = _read(args)
     per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
-             progress=not args.no_progress)
+             workers=args.workers, progress=not args.no_progress)
     cmd = f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
     print(write_tables(args.out, command=cmd))
     print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
@@ -256,6 +256,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="instances per |M| in 3,5,7,9 (default: the paper's 252 / 552)")
     q.add_argument("--time-limit", type=float, default=3.0)
     q.add_argument("--seed", type=int, default=1)
+    q.add_argument("--workers", type=int, default=1, help="solver processes (each loads the model)")
     q.add_argument("--no-progress", action="store_true")
     q.set_defaults(func=cmd_evaluate)
 

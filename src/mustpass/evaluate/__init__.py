@@ -73,6 +73,7 @@ def evaluate(
     cardinalities: Sequence[int] = (3, 5, 7, 9),
     time_limit: float = 3.0,
     seed: int = 1,
+    workers: int = 1,
     progress: bool = True,
 ) -> Path:
     """Solve fresh instances with each configuration; returns the per-instance CSV path.
@@ -80,15 +81,15 @@ def evaluate(
     Instances come from :func:`mustpass.data.generate_instances` (the paper's
     generator, a seed other than the training one) with enough mandatory sets per
     kept pair to reach ``per_cardinality``; instances of the model's training
-    directory are left out.
+    directory are left out. ``workers > 1`` solves in that many spawned processes
+    (each loads the model once); rows are written by this process as they complete.
     """
-    import mustpass
     from mustpass.data.generate import generate_instances, kept_pairs
-    from mustpass.learn import GCNOrdering, load_model
+    from mustpass.learn import load_model
 
     model_dir, out = Path(model_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    model = load_model(model_dir, graph)
+    load_model(model_dir, graph)  # refuse a foreign graph before any work
     seen = _training_ids(model_dir)
     pairs = max(1, len(kept_pairs(graph, 0.9)))
     per_pair = max(1, math.ceil(per_cardinality / pairs)) + 1
@@ -102,11 +103,8 @@ def evaluate(
          "per_cardinality": per_cardinality, "cardinalities": list(cardinalities), "count": len(todo)}, indent=1))
     path = out / "instances.csv"
     done = _done(path)
-    cg = mustpass.compile_graph(graph)
-    gcn = GCNOrdering(model)
-    setups = {"reference": dict(solver="paper", ordering="dijkstra"),
-              "probing": dict(solver="paper", ordering=gcn), "auto": dict(solver="auto")}
-    jobs = [(r, c) for r in todo for c in CONFIGS if (r.id, c) not in done]
+    jobs = [(r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c)
+            for r in todo for c in CONFIGS if (r.id, c) not in done]
     from tqdm import tqdm
 
     new = not path.is_file()
@@ -115,15 +113,59 @@ def evaluate(
         w = csv.DictWriter(f, fieldnames=_FIELDS)
         if new:
             w.writeheader()
-        for r, c in jobs:
-            t = time.perf_counter()
-            sol = mustpass.solve(cg, r.start, r.end, r.mandatory, time_limit=time_limit, **setups[c])
-            w.writerow({"id": r.id, "cardinality": r.cardinality, "config": c, "status": sol.status.value,
-                        "cost": sol.cost, "time_s": round(time.perf_counter() - t, 6),
-                        "backtracks": sol.stats.backtracks, "nodes": sol.stats.nodes, "solver": sol.solver})
+        for row in _solve_all(graph, model_dir, jobs, time_limit, workers):
+            w.writerow(row)
             f.flush()
             bar.update()
     return path
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init(graph: nx.Graph, model_dir: Path) -> None:
+    """Per process: the compiled graph and the model, loaded once."""
+    import mustpass
+    from mustpass.learn import GCNOrdering, load_model
+
+    _WORKER["cg"] = mustpass.compile_graph(graph)
+    gcn = GCNOrdering(load_model(model_dir, graph))
+    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra"),
+                         "probing": dict(solver="paper", ordering=gcn), "auto": dict(solver="auto")}
+
+
+def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
+    import mustpass
+
+    iid, card, s, d, M, config = job
+    t = time.perf_counter()
+    sol = mustpass.solve(_WORKER["cg"], s, d, list(M), time_limit=time_limit, **_WORKER["setups"][config])
+    return {"id": iid, "cardinality": card, "config": config, "status": sol.status.value, "cost": sol.cost,
+            "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
+            "nodes": sol.stats.nodes, "solver": sol.solver}
+
+
+def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int):
+    """Rows as they complete: in this process, or over ``workers`` spawned processes."""
+    if workers <= 1:
+        _init(graph, model_dir)
+        for job in jobs:
+            yield _solve_one(job, time_limit)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn")  # torch and OR-Tools threads do not survive fork
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(graph, model_dir)) as ex:
+        pending, it = set(), iter(jobs)
+        for job in it:  # a bounded window keeps memory flat and lets a kill lose little
+            pending.add(ex.submit(_solve_one, job, time_limit))
+            if len(pending) >= 4 * workers:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    yield fut.result()
+        for fut in pending:
+            yield fut.result()
 
 
 def _read(path: Path) -> list[dict[str, Any]]:
