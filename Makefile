@@ -30,7 +30,7 @@ demo: $(STAMP)
 	$(MP) label $(RUN) --solver paper --time-limit 3
 	$(MP) dataset $(RUN) --out $(RUN)/data.parquet
 	$(MP) train $(RUN)/data.parquet --out $(RUN)/model
-	$(MP) evaluate $(SCENARIO) --model $(RUN)/model --out $(RUN)/evaluation $(EVALFLAGS)
+	$(MP) evaluate $(SCENARIO) --model $(RUN)/model --out $(RUN)/evaluation --workers 2 $(EVALFLAGS)
 	@echo "plots: $(RUN)/model/loss.png $(RUN)/model/accuracy.png $(RUN)/evaluation/solved_vs_time.png out/demo.png"
 
 test: $(STAMP)
