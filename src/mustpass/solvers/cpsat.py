@@ -16,7 +16,6 @@ import math
 import time
 from typing import Any
 
-import numpy as np
 
 from mustpass.problem import Instance
 from mustpass.search.costs import integer_costs
