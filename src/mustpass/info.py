@@ -48,5 +48,15 @@ def graph_info(G: nx.Graph, weight: str | None = "weight") -> dict[str, Any]:
     )
     if "required" in G.graph:
         info["required_nodes"] = len(G.graph["required"])
-    info["instance_count_C_n"] = instance_count(n)
+    info["instance_count_C_n"] = _readable_count(n)
     return info
+
+
+def _readable_count(n: int) -> int | str:
+    """``C_n`` exactly while it stays below 10^18, else its order of magnitude."""
+    c = instance_count(n)
+    if c < 10**18:
+        return c
+    exp10 = (n - 2) * math.log10(2) + math.log10(n) + math.log10(n - 1)
+    whole = math.floor(exp10)
+    return f"{10 ** (exp10 - whole):.2f}e+{whole} (2^{n - 2} * {n} * {n - 1})"
