@@ -126,3 +126,11 @@ def test_info_and_solvers(capsys, csv_graph):
     assert info["weight_min"] == 1 and info["weight_max"] == 10 and info["instance_count_C_n"] == 2**4 * 30
     code, out, _ = run(capsys, "solvers")
     assert code == 0 and "dp" in out and "cpsat" in out
+
+
+def test_info_instance_count_stays_readable(capsys, tmp_path):
+    p = tmp_path / "path70.csv"
+    p.write_text("u,v,weight\n" + "".join(f"{i},{i + 1},1\n" for i in range(69)))
+    assert main(["info", str(p), "--json"]) == 0
+    count = json.loads(capsys.readouterr().out)["instance_count_C_n"]
+    assert count.startswith("1.43e+24") and "2^68 * 70 * 69" in count  # C_70 = 1.4256e24
