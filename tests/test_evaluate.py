@@ -79,3 +79,16 @@ def test_evaluate_over_processes_matches_serial(trained):
     assert sorted(map(key, a)) == sorted(map(key, b))
     costs = {key(r): r["cost"] for r in a if r["status"] == "optimal"}
     assert all(costs[key(r)] == r["cost"] for r in b if r["status"] == "optimal" and key(r) in costs)
+
+
+def test_evaluate_refuses_to_resume_with_other_settings(trained):
+    from mustpass.errors import MustpassError
+
+    G = scenario("maneuver")
+    out = trained / "ev-settings"
+    kw = dict(per_cardinality=1, cardinalities=(3,), progress=False)
+    evaluate(G, trained / "m", out, time_limit=1.0, **kw)
+    with pytest.raises(MustpassError, match=r"probe 'follow' here, 'dijkstra' asked"):
+        evaluate(G, trained / "m", out, time_limit=1.0, probe="dijkstra", **kw)
+    with pytest.raises(MustpassError, match=r"time_limit 1.0 here, 2.0 asked"):
+        evaluate(G, trained / "m", out, time_limit=2.0, **kw)

@@ -163,8 +163,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     G = _read(args)
     per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
-             workers=args.workers, progress=not args.no_progress)
-    cmd = f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
+             workers=args.workers, probe=args.probe, progress=not args.no_progress)
+    cmd = (f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
+           + (f" --probe {args.probe}" if args.probe != "follow" else ""))
     print(write_tables(args.out, command=cmd))
     print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
     return 0
@@ -257,6 +258,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--time-limit", type=float, default=3.0)
     q.add_argument("--seed", type=int, default=1)
     q.add_argument("--workers", type=int, default=1, help="solver processes (each loads the model)")
+    q.add_argument("--probe", choices=("follow", "dijkstra"), default="follow",
+                   help="the paper solver's probe after the root decision: the shortest path on from the chosen "
+                        "first node (follow, default) or the static start-to-end path (dijkstra)")
     q.add_argument("--no-progress", action="store_true")
     q.set_defaults(func=cmd_evaluate)
 

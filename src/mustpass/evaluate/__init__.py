@@ -8,6 +8,10 @@ same time-out:
 * ``reference``: the ``paper`` solver with the Dijkstra probe;
 * ``probing``: the ``paper`` solver with the network ordering the root's children
   (:class:`~mustpass.learn.GCNOrdering`; its inference time is part of the solve);
+  after the root decision both label the probe's arcs first: by default
+  (``probe="follow"``) the shortest path on from the chosen root child, so a learned
+  first step is not contradicted by a probe that leaves the start elsewhere;
+  ``probe="dijkstra"`` keeps the static ``s -> d`` path;
 * ``auto``: the exact core, to show where it stands.
 
 Per-instance rows are appended to ``instances.csv`` as they complete, so an
@@ -74,6 +78,7 @@ def evaluate(
     time_limit: float = 3.0,
     seed: int = 1,
     workers: int = 1,
+    probe: str = "follow",
     progress: bool = True,
 ) -> Path:
     """Solve fresh instances with each configuration; returns the per-instance CSV path.
@@ -83,6 +88,12 @@ def evaluate(
     kept pair to reach ``per_cardinality``; instances of the model's training
     directory are left out. ``workers > 1`` solves in that many spawned processes
     (each loads the model once); rows are written by this process as they complete.
+    ``probe`` is the ``paper`` solver's probe for both paper configurations.
+
+    Raises
+    ------
+    MustpassError
+        ``out_dir`` holds a run with other settings (resuming would mix them).
     """
     from mustpass.data.generate import generate_instances, kept_pairs
     from mustpass.learn import load_model
@@ -98,10 +109,24 @@ def evaluate(
     todo = []
     for c in cardinalities:
         todo += [r for r in pool if r.cardinality == c][:per_cardinality]
-    (out / "instances.json").write_text(json.dumps(
-        {"graph": graph.graph.get("name", ""), "model": str(model_dir), "time_limit": time_limit, "seed": seed,
-         "per_cardinality": per_cardinality, "cardinalities": list(cardinalities), "count": len(todo)}, indent=1))
+    settings = {"graph": graph.graph.get("name", ""), "model": str(model_dir), "time_limit": time_limit,
+                "seed": seed, "per_cardinality": per_cardinality, "cardinalities": list(cardinalities),
+                "probe": probe, "count": len(todo)}
     path = out / "instances.csv"
+    meta = out / "instances.json"
+    if path.is_file() and meta.is_file():
+        try:
+            old = json.loads(meta.read_text())
+        except json.JSONDecodeError:
+            old = {}
+        old.setdefault("probe", "dijkstra")  # runs before the option existed
+        diff = [k for k in ("time_limit", "seed", "per_cardinality", "cardinalities", "probe")
+                if old.get(k) != settings[k]]
+        if diff:
+            raise MustpassError(f"{out} holds a run with other settings ("
+                                + ", ".join(f"{k} {old.get(k)!r} here, {settings[k]!r} asked" for k in diff)
+                                + "); use another --out or the same settings to resume")
+    meta.write_text(json.dumps(settings, indent=1))
     done = _done(path)
     jobs = [(r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c)
             for r in todo for c in CONFIGS if (r.id, c) not in done]
@@ -113,7 +138,7 @@ def evaluate(
         w = csv.DictWriter(f, fieldnames=_FIELDS)
         if new:
             w.writeheader()
-        for row in _solve_all(graph, model_dir, jobs, time_limit, workers):
+        for row in _solve_all(graph, model_dir, jobs, time_limit, workers, probe):
             w.writerow(row)
             f.flush()
             bar.update()
@@ -123,15 +148,15 @@ def evaluate(
 _WORKER: dict[str, Any] = {}
 
 
-def _init(graph: nx.Graph, model_dir: Path) -> None:
+def _init(graph: nx.Graph, model_dir: Path, probe: str) -> None:
     """Per process: the compiled graph and the model, loaded once."""
     import mustpass
     from mustpass.learn import GCNOrdering, load_model
 
     _WORKER["cg"] = mustpass.compile_graph(graph)
     gcn = GCNOrdering(load_model(model_dir, graph))
-    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra"),
-                         "probing": dict(solver="paper", ordering=gcn), "auto": dict(solver="auto")}
+    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", probe=probe),
+                         "probing": dict(solver="paper", ordering=gcn, probe=probe), "auto": dict(solver="auto")}
 
 
 def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
@@ -145,10 +170,10 @@ def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
             "nodes": sol.stats.nodes, "solver": sol.solver}
 
 
-def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int):
+def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int, probe: str):
     """Rows as they complete: in this process, or over ``workers`` spawned processes."""
     if workers <= 1:
-        _init(graph, model_dir)
+        _init(graph, model_dir, probe)
         for job in jobs:
             yield _solve_one(job, time_limit)
         return
@@ -156,7 +181,7 @@ def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: 
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = multiprocessing.get_context("spawn")  # torch and OR-Tools threads do not survive fork
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(graph, model_dir)) as ex:
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(graph, model_dir, probe)) as ex:
         pending, it = set(), iter(jobs)
         for job in it:  # a bounded window keeps memory flat and lets a kill lose little
             pending.add(ex.submit(_solve_one, job, time_limit))

@@ -38,8 +38,14 @@ Complete depth-first branch and bound with backtracking:
 1. the root: the arc out of ``s`` (the first node after the start), children in
    the order of a pluggable :class:`~mustpass.search.ordering.Ordering` (the
    Dijkstra probe by default; a learned ordering plugs in here);
-2. a static probe: the arcs of the probe path (Dijkstra's shortest path
-   ``s -> d``) labelled first, flow on first;
+2. a static probe: the arcs of the probe path labelled first, flow on first.
+   The paper's probe is Dijkstra's shortest path ``s -> d``. By default
+   (``probe="follow"``) it is the shortest path from the root child being
+   searched on to ``d`` (all of them from one Dijkstra into ``d``): under the
+   Dijkstra root ordering the first child is the probe's first step, so both agree,
+   but when another ordering (the network) picks a different first node the static
+   path would immediately send a second unit of flow out of ``s`` and contradict it;
+   ``probe="dijkstra"`` keeps the static path (measured in the README);
 3. first-fail: the most constrained arc (out of a node whose balance still
    needs flow, at the node with the fewest free arcs), flow on first; arcs
    nobody needs get no flow;
@@ -113,7 +119,7 @@ def solve_paper(
     deadline: float | None = None,
     ordering: Ordering | str | None = None,
     visit_bound: int | None = None,
-    probe: str = "dijkstra",
+    probe: str = "follow",
     **_: Any,
 ) -> SolverResult:
     """The paper's CP planner: flow model, probe, first-fail, branch and bound.
@@ -128,14 +134,18 @@ def solve_paper(
         ``N``, the most times a node may be passed (default ``k + 1``, never binding
         for an optimal walk).
     probe:
-        ``dijkstra`` (the paper's) or ``none`` (first-fail from the start).
+        ``follow`` (default: the root arc chosen, then the shortest path on from its
+        head to ``d``: the probe continues the root decision instead of contradicting
+        it when the ordering picks another first node), ``dijkstra`` (the paper's
+        static shortest path ``s -> d``, labelled flow-first after the root decision)
+        or ``none`` (first-fail from the start).
     """
     from ortools.constraint_solver import pywrapcp
 
     t_start = time.perf_counter()
     order_obj = make_ordering(ordering, "dijkstra")
-    if probe not in ("dijkstra", "none"):
-        raise SolverError(f"unknown probe {probe!r}; known: dijkstra, none")
+    if probe not in ("dijkstra", "follow", "none"):
+        raise SolverError(f"unknown probe {probe!r}; known: dijkstra, follow, none")
     cg = inst.graph
     s, d = inst.start, inst.end
     N = int(visit_bound) if visit_bound is not None else inst.k + 1
@@ -198,7 +208,17 @@ def solve_paper(
         probe_arcs.reverse()
     must_reach = [d, *inst.mandatory]
     tl, hl = tails.tolist(), heads.tolist()
-    to_end = dijkstra(cg.reverse_csr, directed=True, indices=d)
+    to_end, toward = dijkstra(cg.reverse_csr, directed=True, indices=d, return_predecessors=True)
+    # probe == "follow": per root arc, that arc and then the shortest path on to d
+    follow: dict[int, list[int]] = {}
+    if probe == "follow":
+        arc_of = {(tl[a], hl[a]): a for a in range(A)}
+        for a in root_arcs:
+            arcs, v = [a], hl[a]
+            while v != d and toward[v] >= 0 and (v, int(toward[v])) in arc_of:
+                arcs.append(arc_of[(v, int(toward[v]))])
+                v = int(toward[v])
+            follow[a] = arcs
     # static value order: an arc ranks by its weight plus its head's distance to d
     arc_rank = sorted(range(A), key=lambda a: (float(w[a]) + float(to_end[hl[a]]), a))
     out_ranked = {v: [a for a in arc_rank if tl[a] == v] for v in out_arcs}
@@ -254,11 +274,12 @@ def solve_paper(
             if not (all(v in seen for v in must_reach) and all(t in seen for t in forced)):
                 self.connectivity_failures += 1
                 slv.Fail()
-            if not any(mins[a] >= 1 for a in root_arcs):
+            chosen = next((a for a in root_arcs if mins[a] >= 1), -1)
+            if chosen < 0:
                 for a in root_arcs:  # root children: "flow on this arc" in ranked order
                     if maxs[a] > 0:
                         return slv.SplitVariableDomain(x[a], 0, False)
-            for a in probe_arcs:  # flow on the probe's arcs first
+            for a in (follow.get(chosen, ()) if follow else probe_arcs):  # flow on the probe's arcs first
                 if mins[a] == 0 and maxs[a] > 0:
                     return slv.SplitVariableDomain(x[a], 0, False)
             pick, fewest = -1, None
