@@ -148,6 +148,24 @@ def test_training_learns_and_beats_the_baseline(trained) -> None:
     assert cfg["model"]["bn_momentum"] == 0.1 and cfg["training"]["lr"] == 3e-3
 
 
+def test_a_moved_dataset_still_finds_its_graph(trained, tmp_path) -> None:
+    """The card records its source directory relative to itself: a dataset copied to
+    another checkout trains without graph= (one step suffices to show it)."""
+    import shutil
+
+    tmp, _ = trained
+    card = json.loads((tmp / "d" / "data.card.json").read_text())
+    assert card["source_directory"] == "."
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(tmp / "d", moved)
+    train(moved / "data.parquet", tmp_path / "m2", max_steps=1, progress=False)
+    assert (tmp_path / "m2" / "config.json").is_file()
+    old = dict(card, source_directory="/nonexistent/old/checkout")  # an absolute path of an older card
+    (moved / "data.card.json").write_text(json.dumps(old))
+    train(moved / "data.parquet", tmp_path / "m3", max_steps=1, progress=False)
+    assert (tmp_path / "m3" / "config.json").is_file()
+
+
 def test_save_load_round_trip_gives_identical_predictions(trained) -> None:
     tmp, model = trained
     G = scenario("maneuver")

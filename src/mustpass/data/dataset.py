@@ -26,6 +26,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mustpass._json import read_json
 from mustpass.data.generate import DatasetError, _version, _write_atomic, load_directory
 from mustpass.data.label import read_labels
 
@@ -247,7 +248,8 @@ def build_dataset(
         "mustpass_version": _version(),
         "dataset_file": out.name,
         "columns": list(COLUMNS),
-        "source_directory": str(dd.path.resolve()),
+        # relative to the card's own folder, so a committed dataset works in any checkout
+        "source_directory": Path(os.path.relpath(dd.path.resolve(), out.resolve().parent)).as_posix(),
         "graph_id": m.get("graph_id"),
         "graph_hash": m.get("graph_hash"),
         "graph": m.get("graph"),
@@ -333,10 +335,7 @@ def read_card(path: str | os.PathLike[str]) -> dict[str, Any]:
     p = Path(path)
     c = card_path(p) if p.suffix != ".json" else p
     if c.is_file():
-        try:
-            return json.loads(c.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{c}: not valid JSON ({exc.msg})") from None
+        return read_json(c, DatasetError)
     import pyarrow.parquet as pq
 
     try:

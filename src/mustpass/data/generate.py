@@ -45,6 +45,7 @@ import networkx as nx
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from mustpass._json import read_json
 from mustpass.errors import GraphFormatError, MustpassError
 from mustpass.info import instance_count
 
@@ -503,10 +504,7 @@ def load_directory(path: str | os.PathLike[str]) -> DatasetDirectory:
     mpath = p / "manifest.json"
     if not mpath.is_file():
         raise DatasetError(f"{p} is not a mustpass dataset directory: no manifest.json")
-    try:
-        manifest = json.loads(mpath.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{mpath}: not valid JSON ({exc})") from None
+    manifest = read_json(mpath, DatasetError)
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         got = manifest.get("format") if isinstance(manifest, dict) else None
         raise DatasetError(f"{mpath}: format {got!r} is not {FORMAT!r}; not a directory of this pipeline")

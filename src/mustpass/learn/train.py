@@ -44,6 +44,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from mustpass._json import read_json
 from mustpass.data.generate import _version
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.learn.features import encode, gcn_operator
@@ -154,11 +155,15 @@ def _load_graph(card: dict[str, Any], graph: nx.Graph | None, dataset_path: Path
     from mustpass.scenarios import graph_hash
 
     if graph is None:
+        # the card's source directory, relative to the dataset's folder (or absolute,
+        # as older cards wrote it); then the dataset's own folder
         src = card.get("source_directory")
-        gfile = Path(src) / "graph.json" if src else None
-        if gfile is None or not gfile.is_file():
-            raise ModelError(f"{dataset_path}: the card's source directory {src!r} has no graph.json; "
-                             "pass graph= explicitly")
+        here = dataset_path.resolve().parent
+        tries = ([here / src / "graph.json"] if src else []) + [here / "graph.json"]
+        gfile = next((f for f in tries if f.is_file()), None)
+        if gfile is None:
+            raise ModelError(f"{dataset_path}: no graph.json in the card's source directory {src!r} nor beside "
+                             "the dataset; pass graph= explicitly")
         from mustpass.io import read_graph
 
         graph = read_graph(gfile, "json")
@@ -405,10 +410,7 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     for f in (cfile, wfile):
         if not f.is_file():
             raise ModelError(f"{d}: not a model directory (no {f.name}); train one with mustpass.learn.train")
-    try:
-        config = json.loads(cfile.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelError(f"{cfile}: not valid JSON ({exc})") from None
+    config = read_json(cfile, ModelError)
     if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
         raise ModelError(f"{cfile}: not a {MODEL_FORMAT} config")
     try:
