@@ -62,6 +62,11 @@ def test_gcn_guides_bnb_and_hints_cpsat(model_dir, capsys):
         assert main([*argv, "--solver", solver, "--probe", "gcn", "--model", str(model_dir)]) == 0
         got = json.loads(capsys.readouterr().out)
         assert got["status"] == "optimal" and got["cost"] == ref, solver
+    assert main([*argv, "--solver", "bnb", "--probe", "gcn", "--model", str(model_dir), "--every-node"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["status"] == "optimal" and got["cost"] == ref
+    assert main([*argv, "--solver", "cpsat", "--probe", "gcn", "--model", str(model_dir), "--every-node"]) == 2
+    assert "--every-node needs --solver bnb --probe gcn" in capsys.readouterr().err
 
 
 def test_rollout_and_hint_are_permutations(model_dir):

@@ -235,7 +235,29 @@ def test_probing_never_changes_the_optimum(trained) -> None:
     for _ in range(4):
         s, d, *M = (str(v) for v in rng.choice(nodes, size=5, replace=False))
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        for solver in ("paper", "bnb"):
-            sol = mustpass.solve(G, s, d, M, solver=solver, ordering=GCNOrdering(model), time_limit=30)
-            assert sol.status == "optimal", (solver, s, d, M)
-            assert sol.cost == pytest.approx(ref.cost), (solver, s, d, M)
+        for solver, opts in (("paper", {}), ("bnb", {}), ("bnb", {"inner": "ordering"}), ("cpsat", {})):
+            sol = mustpass.solve(G, s, d, M, solver=solver, ordering=GCNOrdering(model), time_limit=30, **opts)
+            assert sol.status == "optimal", (solver, opts, s, d, M)
+            assert sol.cost == pytest.approx(ref.cost), (solver, opts, s, d, M)
+
+
+def test_batched_probabilities_and_every_node_priorities(trained) -> None:
+    """One batched pass gives each row's own probabilities; P ranks the next terminal
+    by the network's probability of the first step of its leg."""
+    _, model = trained
+    G = scenario("maneuver")
+    inst = make_instance(G, "0", "7", ["3", "11", "5"])
+    others = [make_instance(inst.graph, v, "7", ["3"]) for v in ("1", "2")]
+    batch = model.probabilities_batch([inst, *others])
+    for row, i in zip(batch, [inst, *others]):
+        np.testing.assert_allclose(row, model.probabilities(i), rtol=1e-5, atol=1e-7)
+    order = GCNOrdering(model)
+    P = order.priorities(inst)
+    T = len(inst.closure.terminals)
+    assert P.shape == (T, T)
+    p0 = model.probabilities(inst)
+    hops = {j: inst.closure.leg(0, j)[1] for j in range(1, T - 1)}
+    best = min(hops, key=lambda j: P[0, j])
+    assert p0[hops[best]] == pytest.approx(max(p0[h] for h in hops.values()))
+    with pytest.raises(mustpass.SolverError, match="needs an ordering with priorities"):
+        mustpass.solve(G, "0", "7", ["3"], solver="bnb", ordering="nearest", inner="ordering")

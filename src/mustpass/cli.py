@@ -112,6 +112,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
             raise _UsageError(f"--probe orders the search of 'paper' or 'bnb' (and hints 'cpsat' with gcn), "
                               f"not of {args.solver!r}")
         options["ordering"] = _probe(args, G)
+    if args.every_node:
+        if args.solver != "bnb" or args.probe != "gcn":
+            raise _UsageError("--every-node needs --solver bnb --probe gcn")
+        options["inner"] = "ordering"
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
     if args.plot:
@@ -165,7 +169,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
              workers=args.workers, probe=args.probe, progress=not args.no_progress)
     cmd = (f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
-           + (f" --probe {args.probe}" if args.probe != "follow" else ""))
+           + (f" --probe-path {args.probe}" if args.probe != "follow" else ""))
     print(write_tables(args.out, command=cmd))
     print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
     return 0
@@ -235,6 +239,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--probe", default=None,
                    help="ordering of the root's children for paper/bnb: dijkstra, nearest, random, reversed, gcn")
     q.add_argument("--model", help="model directory for --probe gcn (from `mustpass train`)")
+    q.add_argument("--every-node", action="store_true",
+                   help="bnb with --probe gcn: the network orders the children of every search node "
+                        "(one batched pass before the search), not only the root's")
     q.set_defaults(func=cmd_solve)
 
     q = sub.add_parser("train", help="train the GCN probe on a dataset (paper section 5.4)")
@@ -258,7 +265,7 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--time-limit", type=float, default=3.0)
     q.add_argument("--seed", type=int, default=1)
     q.add_argument("--workers", type=int, default=1, help="solver processes (each loads the model)")
-    q.add_argument("--probe", choices=("follow", "dijkstra"), default="follow",
+    q.add_argument("--probe-path", dest="probe", choices=("follow", "dijkstra"), default="follow",
                    help="the paper solver's probe after the root decision: the shortest path on from the chosen "
                         "first node (follow, default) or the static start-to-end path (dijkstra)")
     q.add_argument("--no-progress", action="store_true")

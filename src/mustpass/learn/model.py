@@ -213,11 +213,22 @@ class ProbeModel:
     def probabilities(self, inst: Instance) -> np.ndarray:
         """``(inst.graph.n,)`` predicted probability that each node (by ``inst``'s graph
         index) is the next one of an optimal walk from the start."""
-        perm = self.rows_for(inst.graph)
-        x = instance_features(inst)[perm]
+        return self.probabilities_batch([inst])[0]
+
+    @torch.no_grad()
+    def probabilities_batch(self, insts: Sequence[Instance]) -> np.ndarray:
+        """``(len(insts), n)``: :meth:`probabilities` of instances on one graph, in one
+        forward pass."""
+        if not insts:
+            return np.zeros((0, 0))
+        cg = insts[0].graph
+        if any(i.graph is not cg for i in insts):
+            raise ModelError("probabilities_batch needs instances of one compiled graph")
+        perm = self.rows_for(cg)
+        x = np.stack([instance_features(i)[perm] for i in insts])
         dev = self.net.adjacency.device
-        logits = self.net(torch.from_numpy(x).unsqueeze(0).to(dev))[0]
-        p = torch.softmax(logits, dim=0).cpu().numpy().astype(np.float64)
-        out = np.empty(inst.graph.n, dtype=np.float64)
-        out[perm] = p
+        logits = self.net(torch.from_numpy(x).to(dev))
+        p = torch.softmax(logits, dim=1).cpu().numpy().astype(np.float64)
+        out = np.empty_like(p)
+        out[:, perm] = p
         return out

@@ -4,7 +4,8 @@
 solver that takes ``ordering=`` uses it without importing torch: ``paper`` (candidates:
 graph neighbours of the start: ranked by the network's probabilities) and ``bnb``
 (candidates: mandatory nodes: ranked by a greedy walk of the network,
-:meth:`GCNOrdering.rollout`); ``cpsat`` takes :meth:`GCNOrdering.hint` as its
+:meth:`GCNOrdering.rollout`; with ``inner="ordering"`` also every node below the
+root, by :meth:`GCNOrdering.priorities`, one batched forward pass); ``cpsat`` takes :meth:`GCNOrdering.hint` as its
 solution hint. Orderings only reorder children or hint, so the optimum and its
 proof never depend on the model.
 """
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import time
 from typing import Sequence
+
+import numpy as np
 
 from mustpass.learn.model import ProbeModel
 from mustpass.problem import Instance
@@ -97,6 +100,39 @@ class GCNOrdering:
                 order.append(cur)
         self.last_inference_s = time.perf_counter() - t0
         return order + left
+
+    def priorities(self, inst: Instance) -> np.ndarray:
+        """Child priorities for every search node of ``bnb`` (``inner="ordering"``),
+        from one batched forward pass.
+
+        ``P[i, j]`` (closure terminal indices, lower first) ranks terminal ``j`` as the
+        next mandatory node after terminal ``i``: the network's probability, for the
+        instance "from ``t_i`` to ``d`` through every other mandatory node", of the
+        first step of the shortest leg ``t_i -> t_j``; legs sharing that step come
+        nearest first. One pass over the ``k + 1`` rows (the remaining set of a deeper
+        search node is smaller than the one the row was computed for: the price of
+        not calling the network at every node).
+        """
+        from mustpass.problem import Instance as _Instance
+
+        t0 = time.perf_counter()
+        cl, cg = inst.closure, inst.graph
+        T = len(cl.terminals)
+        rows = [_Instance(cg, int(cl.terminals[i]), inst.end,
+                          tuple(int(m) for m in inst.mandatory if m != int(cl.terminals[i]))) for i in range(T - 1)]
+        p = self.model.probabilities_batch(rows)
+        D = np.asarray(cl.dist, dtype=np.float64)
+        fin = np.isfinite(D)
+        span = float(D[fin].max()) + 1.0 if fin.any() else 1.0
+        P = np.full((T, T), np.inf)
+        for i in range(T - 1):
+            for j in range(1, T):
+                if i != j and np.isfinite(D[i, j]):
+                    leg = cl.leg(i, j)
+                    hop = leg[1] if len(leg) > 1 else leg[0]
+                    P[i, j] = -float(p[i, hop]) + 1e-3 * D[i, j] / span
+        self.last_inference_s = time.perf_counter() - t0
+        return P
 
     def hint(self, inst: Instance) -> list[int]:
         """A full terminal order ``[0, ..., k+1]`` from :meth:`rollout`, for CP-SAT's hint."""

@@ -29,7 +29,8 @@ Value ordering: the root's children are ranked by a
 :class:`~mustpass.search.ordering.Ordering` (``nearest`` by default, any object with
 ``rank``); each ranked child is searched in turn with the shared incumbent. Inside
 the kernel children come nearest-first (``inner="nearest"``) or in a seeded random
-order (``inner="random"``).
+order (``inner="random"``), or by the ordering's own priority matrix
+(``inner="ordering"``, e.g. the network applied at every terminal, batched).
 """
 
 from __future__ import annotations
@@ -229,7 +230,11 @@ def solve_bnb(
         Ranks the root's children (the first mandatory node after ``s``): an
         :class:`~mustpass.search.ordering.Ordering` or a name; default ``nearest``.
     inner:
-        Child order inside the search: ``nearest`` or ``random`` (seeded by ``seed``).
+        Child order inside the search: ``nearest``, ``random`` (seeded by ``seed``),
+        or ``ordering``: the ordering's ``priorities(inst)`` matrix (``P[i, j]``, lower
+        first: terminal ``j`` after terminal ``i``), computed once before the search
+        (:meth:`mustpass.learn.GCNOrdering.priorities`: the network for every
+        terminal in one batched pass).
     """
     from mustpass.errors import SolverError
 
@@ -253,13 +258,20 @@ def solve_bnb(
     if not math.isfinite(root_lb):
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, extra=extra,
                             message="the closure has no spanning path through the mandatory nodes")
+    rank = make_ordering(ordering, "nearest")
     if inner == "nearest":
         P = D.copy()
     elif inner == "random":
         P = np.random.default_rng(seed).random((T, T))
+    elif inner == "ordering":
+        if not hasattr(rank, "priorities"):
+            raise SolverError(f"inner='ordering' needs an ordering with priorities(inst) (a learned one); "
+                              f"{type(rank).__name__} has none")
+        P = np.ascontiguousarray(rank.priorities(inst), dtype=np.float64)
+        if P.shape != (T, T):
+            raise SolverError(f"the ordering's priorities have shape {P.shape}, expected {(T, T)}")
     else:
-        raise SolverError(f"unknown inner ordering {inner!r}; known: nearest, random")
-    rank = make_ordering(ordering, "nearest")
+        raise SolverError(f"unknown inner ordering {inner!r}; known: nearest, random, ordering")
     terms = inst.closure.terminals
     cands = [int(terms[j]) for j in range(1, T - 1)]
     ranked = rank.rank(inst, inst.start, list(inst.mandatory), cands)
