@@ -81,3 +81,29 @@ def test_rollout_and_hint_are_permutations(model_dir):
     hint = order.hint(inst)
     assert hint[0] == 0 and hint[-1] == inst.k + 1 and sorted(hint) == list(range(inst.k + 2))
     assert order.rollout(inst, max_steps=0) == list(inst.mandatory)  # cut short: input order
+
+
+def test_rollout_jumps_out_of_cycles():
+    """A network that always points at node 0 makes the walk cycle; the rollout jumps
+    to the nearest unvisited mandatory node instead of walking max_steps in circles."""
+    import networkx as nx
+    import numpy as np
+
+    import mustpass
+    from mustpass.learn import GCNOrdering
+
+    class TowardZero:
+        calls = 0
+
+        def probabilities(self, inst):
+            TowardZero.calls += 1
+            p = np.zeros(inst.graph.n)
+            p[inst.graph.index[0]] = 1.0
+            return p
+
+    G = nx.path_graph(5)
+    nx.set_edge_attributes(G, 1, "weight")
+    inst = mustpass.make_instance(G, 1, 0, [4, 3])
+    order = GCNOrdering(TowardZero()).rollout(inst)
+    assert [inst.graph.nodes[v] for v in order] == [3, 4]
+    assert TowardZero.calls <= 2 * G.number_of_nodes()

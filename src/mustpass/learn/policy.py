@@ -77,27 +77,35 @@ class GCNOrdering:
         """Mandatory nodes (graph indices) in the order a greedy walk of the network
         first visits them: from the start, step to the most probable neighbour, with
         the visited mandatory nodes removed from the instance, until all are visited.
-        A walk that exceeds ``max_steps`` (default ``4 n (k + 1)``) is completed by
-        the remaining nodes in input order."""
+        When the walk comes back to a node without having visited a new mandatory node
+        it is cycling: it then jumps to the nearest unvisited mandatory node (closure
+        distance) and goes on from there, so it takes at most ``n`` steps per mandatory
+        node. A walk that exceeds ``max_steps`` (default ``4 n (k + 1)``) is completed
+        by the remaining nodes in input order."""
         from mustpass.problem import Instance as _Instance
 
         t0 = time.perf_counter()
-        cg = inst.graph
+        cg, cl = inst.graph, inst.closure
+        row_of = {int(t): i for i, t in enumerate(cl.terminals[:-1])}
         left = list(inst.mandatory)
         cur, order = inst.start, []
+        since: set[int] = {cur}  # nodes walked since the last new mandatory node
+        last = row_of[cur]  # closure row of the last terminal reached
         steps = max_steps if max_steps is not None else 4 * cg.n * (inst.k + 1)
         while left and steps > 0:
             steps -= 1
-            sub = _Instance(cg, cur, inst.end, tuple(left))
-            p = self.model.probabilities(sub)
+            p = self.model.probabilities(_Instance(cg, cur, inst.end, tuple(left)))
             row = slice(cg.csr.indptr[cur], cg.csr.indptr[cur + 1])
             nbrs = cg.csr.indices[row]
-            if nbrs.size == 0:
-                break
-            cur = int(nbrs[int(p[nbrs].argmax())])
+            nxt = int(nbrs[int(p[nbrs].argmax())]) if nbrs.size else -1
+            if nxt < 0 or (nxt in since and nxt not in left):  # dead end or a cycle: jump
+                nxt = min(left, key=lambda v: (cl.dist[last, row_of[v]], left.index(v)))
+            cur = nxt
+            since.add(cur)
             if cur in left:
                 left.remove(cur)
                 order.append(cur)
+                since, last = {cur}, row_of[cur]
         self.last_inference_s = time.perf_counter() - t0
         return order + left
 
