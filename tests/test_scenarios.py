@@ -188,3 +188,18 @@ def test_cli_plot(capsys, tmp_path, monkeypatch):
     assert code == 0 and (tmp_path / "exploration.png").is_file()
     code, _, err = run(capsys, "plot", "nowhere")
     assert code == 2 and "scenario" in err and "Traceback" not in err
+
+
+def test_geographic_scenarios_plot_with_a_latitude_aspect():
+    import math
+
+    import numpy as np
+
+    from mustpass.plot import map_aspect, node_positions
+
+    G = scenario("exploration")
+    xy = np.array(list(node_positions(G).values()))
+    assert map_aspect(G, xy) == pytest.approx(1 / math.cos(math.radians(xy[:, 1].mean())))
+    assert 1.4 < map_aspect(G, xy) < 1.6  # about 48.3 degrees north
+    M = scenario("maneuver")
+    assert map_aspect(M, np.array(list(node_positions(M).values()))) == 1.0

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Hashable, Iterable, Sequence
 
 import networkx as nx
 import numpy as np
 
-__all__ = ["node_positions", "plot_walk"]
+__all__ = ["map_aspect", "node_positions", "plot_walk"]
 
 
 def node_positions(G: nx.Graph, seed: int = 0) -> dict[Hashable, tuple[float, float]]:
@@ -28,6 +29,17 @@ def node_positions(G: nx.Graph, seed: int = 0) -> dict[Hashable, tuple[float, fl
     if G.number_of_nodes() <= 2000:
         return nx.spring_layout(G, seed=seed)
     return nx.random_layout(G, seed=seed)
+
+
+def map_aspect(G: nx.Graph, xy: np.ndarray) -> float:
+    """Plot aspect (y unit / x unit): 1 for planar coordinates; ``1 / cos(latitude)``
+    when the graph says its coordinates are geographic (longitude, latitude), so a
+    degree of longitude is drawn as short as it is on the ground."""
+    crs = str(G.graph.get("coordinates", "")).lower()
+    if xy.size and ("wgs 84" in crs or "epsg:4326" in crs or "longitude" in crs):
+        lat = float(np.clip(np.mean(xy[:, 1]), -85.0, 85.0))
+        return 1.0 / math.cos(math.radians(lat))
+    return 1.0
 
 
 def plot_walk(
@@ -70,7 +82,7 @@ def plot_walk(
         for v, (x, y) in pos.items():
             ax.annotate(str(v), (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.autoscale()
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect(map_aspect(G, xy), adjustable="datalim")
     ax.set_title(title)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize=8)
