@@ -134,3 +134,16 @@ def test_info_instance_count_stays_readable(capsys, tmp_path):
     assert main(["info", str(p), "--json"]) == 0
     count = json.loads(capsys.readouterr().out)["instance_count_C_n"]
     assert count.startswith("1.43e+24") and "2^68 * 70 * 69" in count  # C_70 = 1.4256e24
+
+
+def test_solve_probe_path_option(capsys):
+    from mustpass.cli import main
+
+    argv = ["solve", "maneuver", "--start", "2", "--end", "9", "--mandatory", "0,5,8", "--json"]
+    assert main([*argv, "--solver", "dp"]) == 0
+    ref = json.loads(capsys.readouterr().out)["cost"]
+    for path in ("follow", "dijkstra", "none"):
+        assert main([*argv, "--solver", "paper", "--probe-path", path, "--probe", "reversed"]) == 0
+        assert json.loads(capsys.readouterr().out)["cost"] == ref, path
+    assert main([*argv, "--solver", "bnb", "--probe-path", "follow"]) == 2
+    assert "--probe-path is an option of --solver paper" in capsys.readouterr().err

@@ -112,6 +112,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
             raise _UsageError(f"--probe orders the search of 'paper' or 'bnb' (and hints 'cpsat' with gcn), "
                               f"not of {args.solver!r}")
         options["ordering"] = _probe(args, G)
+    if args.probe_path is not None:
+        if args.solver != "paper":
+            raise _UsageError("--probe-path is an option of --solver paper")
+        options["probe"] = args.probe_path
     if args.every_node:
         if args.solver != "bnb" or args.probe != "gcn":
             raise _UsageError("--every-node needs --solver bnb --probe gcn")
@@ -239,6 +243,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--probe", default=None,
                    help="ordering of the root's children for paper/bnb: dijkstra, nearest, random, reversed, gcn")
     q.add_argument("--model", help="model directory for --probe gcn (from `mustpass train`)")
+    q.add_argument("--probe-path", choices=("follow", "dijkstra", "none"), default=None,
+                   help="paper: the probe labelled after the root decision: the shortest path on from the chosen "
+                        "first node (follow, default), the static start-to-end path (dijkstra), or none")
     q.add_argument("--every-node", action="store_true",
                    help="bnb with --probe gcn: the network orders the children of every search node "
                         "(one batched pass before the search), not only the root's")
