@@ -38,7 +38,7 @@ Complete depth-first branch and bound with backtracking:
 1. the root: the arc out of ``s`` (the first node after the start), children in
    the order of a pluggable :class:`~mustpass.search.ordering.Ordering` (the
    Dijkstra probe by default; a learned ordering plugs in here);
-2. a static probe: the arcs of the probe path labelled first, flow on first.
+2. the probe (computed before the search): its arcs labelled first, flow on first.
    The paper's probe is Dijkstra's shortest path ``s -> d``. By default
    (``probe="follow"``) it is the shortest path from the root child being
    searched on to ``d`` (all of them from one Dijkstra into ``d``): under the
