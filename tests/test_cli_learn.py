@@ -9,8 +9,9 @@ import pytest
 pytest.importorskip("torch")
 
 from mustpass.cli import main  # noqa: E402
-from mustpass.data import build_dataset, generate_directory, label_directory  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
+
+from _pipeline import maneuver_dataset  # noqa: E402
 
 pytestmark = pytest.mark.torch
 
@@ -18,11 +19,9 @@ pytestmark = pytest.mark.torch
 @pytest.fixture(scope="module")
 def model_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli-learn")
-    generate_directory(scenario("maneuver"), root / "d", cardinalities=(0, 1, 2, 3), per_pair=2, seed=1)
-    label_directory(root / "d", solver="dp", workers=1, progress=False)
-    build_dataset(root / "d", root / "d" / "data.parquet")
+    data = maneuver_dataset(root, cardinalities=(0, 1, 2, 3), per_pair=2, seed=1)
     out = root / "model"
-    assert main(["train", str(root / "d" / "data.parquet"), "--out", str(out), "--max-steps", "40",
+    assert main(["train", str(data), "--out", str(out), "--max-steps", "40",
                  "--lr", "3e-3", "--no-progress"]) == 0
     return out
 

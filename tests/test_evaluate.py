@@ -9,10 +9,11 @@ import pytest
 
 pytest.importorskip("torch")
 
-from mustpass.data import build_dataset, generate_directory, label_directory  # noqa: E402
 from mustpass.evaluate import evaluate, write_tables  # noqa: E402
 from mustpass.learn import train  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
+
+from _pipeline import maneuver_dataset  # noqa: E402
 
 pytestmark = pytest.mark.torch
 
@@ -20,10 +21,8 @@ pytestmark = pytest.mark.torch
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")
-    generate_directory(scenario("maneuver"), root / "d", cardinalities=(0, 1, 2, 3), per_pair=2, seed=0)
-    label_directory(root / "d", solver="dp", workers=1, progress=False)
-    build_dataset(root / "d", root / "d" / "data.parquet")
-    train(root / "d" / "data.parquet", root / "m", max_steps=40, lr=3e-3, progress=False)
+    data = maneuver_dataset(root, cardinalities=(0, 1, 2, 3), per_pair=2, seed=0)
+    train(data, root / "m", max_steps=40, lr=3e-3, progress=False)
     return root
 
 

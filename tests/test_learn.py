@@ -13,7 +13,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 import mustpass  # noqa: E402
-from mustpass.data import build_dataset, generate_directory, label_directory, read_dataset  # noqa: E402
+from mustpass.data import read_dataset  # noqa: E402
 from mustpass.errors import MustpassError  # noqa: E402
 from mustpass.learn import (  # noqa: E402
     GCNOrdering,
@@ -29,6 +29,8 @@ from mustpass.learn import (  # noqa: E402
 )
 from mustpass.problem import make_instance  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
+
+from _pipeline import maneuver_dataset  # noqa: E402
 
 pytestmark = pytest.mark.torch
 
@@ -120,10 +122,8 @@ def trained(tmp_path_factory: pytest.TempPathFactory):
     lr 3e-3 instead of the paper's 1e-4 so that a few hundred steps suffice here.
     """
     tmp = tmp_path_factory.mktemp("learn")
-    generate_directory(scenario("maneuver"), tmp / "d", cardinalities=(0, 1, 2, 3, 4), per_pair=3, seed=0)
-    label_directory(tmp / "d", solver="dp", workers=1, progress=False)
-    build_dataset(tmp / "d", tmp / "d" / "data.parquet")
-    model = train(tmp / "d" / "data.parquet", tmp / "m", epochs=50, lr=3e-3, max_steps=300, patience=50,
+    data = maneuver_dataset(tmp, cardinalities=(0, 1, 2, 3, 4), per_pair=3, seed=0)
+    model = train(data, tmp / "m", epochs=50, lr=3e-3, max_steps=300, patience=50,
                   eval_every=10, seed=0, device="cpu", progress=False)
     return tmp, model
 
@@ -151,8 +151,6 @@ def test_training_learns_and_beats_the_baseline(trained) -> None:
 def test_a_moved_dataset_still_finds_its_graph(trained, tmp_path) -> None:
     """The card records its source directory relative to itself: a dataset copied to
     another checkout trains without graph= (one step suffices to show it)."""
-    import shutil
-
     tmp, _ = trained
     card = json.loads((tmp / "d" / "data.card.json").read_text())
     assert card["source_directory"] == "."
