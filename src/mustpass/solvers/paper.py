@@ -196,23 +196,22 @@ def solve_paper(
     if sorted(ranked) != sorted(succ):
         raise SolverError("the ordering must return a permutation of the candidates")
     root_arcs = [succ[v] for v in ranked]
+    tl, hl = tails.tolist(), heads.tolist()
+    arc_of = {(tl[a], hl[a]): a for a in range(A)}
     # 2. the static probe: arcs of Dijkstra's shortest path s -> d
     probe_arcs: list[int] = []
     if probe == "dijkstra" and s != d:
         _, pred = dijkstra(cg.csr, directed=True, indices=s, return_predecessors=True)
-        arc_of = {(int(tails[a]), int(heads[a])): a for a in range(A)}
         v = d
         while v != s and pred[v] >= 0:
             probe_arcs.append(arc_of[(int(pred[v]), v)])
             v = int(pred[v])
         probe_arcs.reverse()
     must_reach = [d, *inst.mandatory]
-    tl, hl = tails.tolist(), heads.tolist()
     to_end, toward = dijkstra(cg.reverse_csr, directed=True, indices=d, return_predecessors=True)
     # probe == "follow": per root arc, that arc and then the shortest path on to d
     follow: dict[int, list[int]] = {}
     if probe == "follow":
-        arc_of = {(tl[a], hl[a]): a for a in range(A)}
         for a in root_arcs:
             arcs, v = [a], hl[a]
             while v != d and toward[v] >= 0 and (v, int(toward[v])) in arc_of:
