@@ -1,0 +1,51 @@
+"""Two runs of ``mustpass evaluate`` on the same instances, per configuration.
+
+For each configuration: instances proved in each run, and on the instances both runs
+proved, the geometric mean of backtracks run A / run B (above 1: B searched less).
+Backtracks do not depend on machine load, so this separates a change of the search
+from a change of the machine's speed under the wall-clock limit.
+
+    .venv/bin/python benchmarks/compare_evaluations.py \\
+        results/evaluation/maneuver-static-probe results/evaluation/maneuver
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import markdown_table  # noqa: E402
+
+from mustpass.evaluate import CONFIGS  # noqa: E402
+
+
+def _rows(run: Path) -> dict[tuple[str, str], dict[str, str]]:
+    with open(run / "instances.csv", newline="") as f:
+        return {(r["id"], r["config"]): r for r in csv.DictReader(f)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("a", type=Path, help="evaluation directory A")
+    ap.add_argument("b", type=Path, help="evaluation directory B")
+    args = ap.parse_args()
+    a, b = _rows(args.a), _rows(args.b)
+    table = []
+    for cfg in CONFIGS:
+        proved_a = {k for k, r in a.items() if k[1] == cfg and r["status"] == "optimal"}
+        proved_b = {k for k, r in b.items() if k[1] == cfg and r["status"] == "optimal"}
+        both = sorted(proved_a & proved_b)
+        logs = [math.log(max(1, int(a[k]["backtracks"])) / max(1, int(b[k]["backtracks"]))) for k in both]
+        geo = f"{math.exp(sum(logs) / len(logs)):.3f}" if logs else "-"
+        table.append([cfg, len(proved_a), len(proved_b), len(both), geo])
+    print(f"A = {args.a}, B = {args.b}\n")
+    print(markdown_table(["configuration", "proved in A", "proved in B", "proved in both",
+                          "backtracks A / B (geometric mean)"], table))
+
+
+if __name__ == "__main__":
+    main()
