@@ -12,9 +12,11 @@ from __future__ import annotations
 
 from mustpass.api import solve, solve_instance
 from mustpass.errors import (
+    DatasetError,
     GraphError,
     GraphFormatError,
     InvalidPathError,
+    ModelError,
     MustpassError,
     SolverError,
     SolverLimitError,
@@ -48,6 +50,8 @@ __all__ = [
     "GraphError",
     "GraphFormatError",
     "InvalidPathError",
+    "DatasetError",
+    "ModelError",
     "SolverError",
     "SolverLimitError",
     "UnknownNodeError",

@@ -17,6 +17,8 @@ __all__ = [
     "SolverError",
     "SolverLimitError",
     "InvalidPathError",
+    "DatasetError",
+    "ModelError",
 ]
 
 
@@ -71,3 +73,12 @@ class SolverLimitError(SolverError):
 
 class InvalidPathError(MustpassError):
     """A path given to :func:`mustpass.verify` is not a valid solution; the message says why."""
+
+
+class DatasetError(MustpassError):
+    """A dataset directory, instance file, label shard or dataset is malformed,
+    foreign, or inconsistent; or a data-pipeline parameter is out of range."""
+
+
+class ModelError(MustpassError):
+    """A model directory is malformed, or a model is used on a graph it was not trained on."""

@@ -46,7 +46,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mustpass._json import read_json
-from mustpass.errors import GraphFormatError, MustpassError
+from mustpass.errors import DatasetError, GraphFormatError, MustpassError
 from mustpass.info import instance_count
 
 __all__ = [
@@ -73,11 +73,6 @@ DEFAULT_CARDINALITIES = (0, 1, 2, 4, 6, 8, 10)
 _SAMPLER = "balanced-least-used/v1"
 # Past this many subsets a duplicate draw is retried at random instead of enumerated.
 _ENUMERATE_LIMIT = 200_000
-
-
-class DatasetError(MustpassError):
-    """A dataset directory, instance file, label shard or dataset is malformed,
-    foreign, or inconsistent; or a data-pipeline parameter is out of range."""
 
 
 @dataclass(frozen=True)

@@ -17,16 +17,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from mustpass.errors import MustpassError
+from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph
 from mustpass.learn.features import N_FEATURES, instance_features
 from mustpass.problem import Instance
 
 __all__ = ["ModelError", "ModelConfig", "GraphConv", "ProbeGCN", "ProbeModel"]
-
-
-class ModelError(MustpassError):
-    """A model directory is malformed, or a model is used on a graph it was not trained on."""
 
 
 @dataclass
