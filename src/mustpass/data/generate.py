@@ -46,7 +46,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mustpass._json import read_json
-from mustpass.errors import DatasetError, GraphFormatError, MustpassError
+from mustpass.errors import DatasetError, GraphFormatError
 from mustpass.info import instance_count
 
 __all__ = [
