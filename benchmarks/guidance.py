@@ -6,7 +6,7 @@ solver runs with its own default guidance and with the network's:
 * ``bnb``: ``nearest`` (default: children nearest first) vs the network ranking the
   root's children (``ordering=gcn``: a greedy rollout of the network) vs the network
   ordering every search node (``inner="ordering"``: one batched pass before the
-  search, :meth:`mustpass.learn.GCNOrdering.priorities`);
+  search, :meth:`mustpass.learn.GCNRolloutOrdering.priorities`);
 * ``cpsat``: its heuristic hint (default) vs the rollout as hint.
 
 Inference is part of each solve's time. Per (|M|, configuration): instances proved,
@@ -35,7 +35,7 @@ from _common import ROOT, machine, markdown_table  # noqa: E402
 import mustpass  # noqa: E402
 from mustpass.data.generate import generate_instances  # noqa: E402
 from mustpass.evaluate import _training_ids  # noqa: E402
-from mustpass.learn import GCNOrdering, load_model  # noqa: E402
+from mustpass.learn import GCNRolloutOrdering, load_model  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
 
 # (solver, configuration, default configuration of that solver, options maker)
@@ -44,7 +44,7 @@ CONFIGS = [
     ("bnb", "gcn root", "nearest", lambda g: {"ordering": g}),
     ("bnb", "gcn every node", "nearest", lambda g: {"ordering": g, "inner": "ordering"}),
     ("cpsat", "heuristic hint", "heuristic hint", lambda g: {"workers": 1}),
-    ("cpsat", "gcn hint", "heuristic hint", lambda g: {"ordering": g, "workers": 1}),
+    ("cpsat", "gcn hint", "heuristic hint", lambda g: {"hint": g, "workers": 1}),
 ]
 
 
@@ -65,7 +65,7 @@ def main() -> None:
 
     G = scenario(args.scenario)
     model_dir = Path(args.model or ROOT / "results" / "models" / args.scenario)
-    gcn = GCNOrdering(load_model(model_dir, G))
+    gcn = GCNRolloutOrdering(load_model(model_dir, G))
     cg = mustpass.compile_graph(G)
     seen = _training_ids(model_dir)
     pool = [r for r in generate_instances(G, cardinalities=args.ks, per_pair=1, seed=args.seed) if r.id not in seen]

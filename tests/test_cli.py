@@ -74,7 +74,11 @@ def test_directed_csv(capsys, tmp_path):
         (["--start", "a", "--solver", "nope"], "unknown solver 'nope'"),
         (["--start", "a", "--mandatory", "required"], "names no required nodes"),
         (["--start", "a", "--mandatory", "@/no/such/file"], "cannot read"),
-        (["--start", "a", "--time-limit", "-2"], "time_limit"),
+        (["--start", "a", "--time-limit", "-2"], "--time-limit: must be at least 0"),
+        (["--start", "a", "--workers", "0"], "--workers: must be at least 1"),
+        (["--start", "a", "--solver", "dp", "--workers", "2"], "--workers is not an option of solver 'dp'"),
+        (["--start", "a", "--solver", "dp", "--ordering", "nearest"], "--ordering is not an option of solver 'dp'"),
+        (["--start", "a", "--workers", "2"], "--workers needs a named --solver"),
     ],
 )
 def test_bad_usage_exit_2_one_line(capsys, csv_graph, argv, needle):
@@ -146,4 +150,4 @@ def test_solve_probe_path_option(capsys):
         assert main([*argv, "--solver", "paper", "--probe-path", path, "--probe", "reversed"]) == 0
         assert json.loads(capsys.readouterr().out)["cost"] == ref, path
     assert main([*argv, "--solver", "bnb", "--probe-path", "follow"]) == 2
-    assert "--probe-path is an option of --solver paper" in capsys.readouterr().err
+    assert "--probe-path is not an option of solver 'bnb'" in capsys.readouterr().err

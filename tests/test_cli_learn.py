@@ -44,8 +44,10 @@ def test_probe_errors(model_dir, capsys):
     base = ["solve", "maneuver", "--start", "0", "--end", "14", "--mandatory", "3"]
     assert main([*base, "--solver", "paper", "--probe", "gcn"]) == 2
     assert "needs --model" in capsys.readouterr().err
-    assert main([*base, "--solver", "dp", "--probe", "nearest"]) == 2
-    assert "orders the search" in capsys.readouterr().err
+    assert main([*base, "--solver", "dp", "--ordering", "nearest"]) == 2
+    assert "--ordering is not an option of solver 'dp'" in capsys.readouterr().err
+    assert main([*base, "--solver", "paper", "--probe", "nearest"]) == 0  # the deprecated spelling
+    assert "--probe is deprecated, use --ordering" in capsys.readouterr().err
     # a model trained on maneuver refuses the exploration graph
     assert main(["solve", "exploration", "--start", "0", "--end", "21", "--solver", "paper",
                  "--probe", "gcn", "--model", str(model_dir)]) == 2
@@ -58,22 +60,22 @@ def test_gcn_guides_bnb_and_hints_cpsat(model_dir, capsys):
     assert main([*argv, "--solver", "dp"]) == 0
     ref = json.loads(capsys.readouterr().out)["cost"]
     for solver in ("bnb", "cpsat"):
-        assert main([*argv, "--solver", solver, "--probe", "gcn", "--model", str(model_dir)]) == 0
+        assert main([*argv, "--solver", solver, "--ordering", "gcn", "--model", str(model_dir)]) == 0
         got = json.loads(capsys.readouterr().out)
         assert got["status"] == "optimal" and got["cost"] == ref, solver
-    assert main([*argv, "--solver", "bnb", "--probe", "gcn", "--model", str(model_dir), "--every-node"]) == 0
+    assert main([*argv, "--solver", "bnb", "--ordering", "gcn", "--model", str(model_dir), "--every-node"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["status"] == "optimal" and got["cost"] == ref
-    assert main([*argv, "--solver", "cpsat", "--probe", "gcn", "--model", str(model_dir), "--every-node"]) == 2
-    assert "--every-node needs --solver bnb --probe gcn" in capsys.readouterr().err
+    assert main([*argv, "--solver", "cpsat", "--ordering", "gcn", "--model", str(model_dir), "--every-node"]) == 2
+    assert "--every-node is not an option of solver 'cpsat'" in capsys.readouterr().err
 
 
 def test_rollout_and_hint_are_permutations(model_dir):
     import mustpass
-    from mustpass.learn import GCNOrdering, load_model
+    from mustpass.learn import GCNRolloutOrdering, load_model
 
     G = scenario("maneuver")
-    order = GCNOrdering(load_model(model_dir, G))
+    order = GCNRolloutOrdering(load_model(model_dir, G))
     inst = mustpass.make_instance(G, "2", "9", ["0", "5", "8", "12", "13"])
     roll = order.rollout(inst)
     assert sorted(roll) == sorted(inst.mandatory)
@@ -89,7 +91,7 @@ def test_rollout_jumps_out_of_cycles():
     import numpy as np
 
     import mustpass
-    from mustpass.learn import GCNOrdering
+    from mustpass.learn import GCNRolloutOrdering
 
     class TowardZero:
         calls = 0
@@ -103,6 +105,6 @@ def test_rollout_jumps_out_of_cycles():
     G = nx.path_graph(5)
     nx.set_edge_attributes(G, 1, "weight")
     inst = mustpass.make_instance(G, 1, 0, [4, 3])
-    order = GCNOrdering(TowardZero()).rollout(inst)
+    order = GCNRolloutOrdering(TowardZero()).rollout(inst)
     assert [inst.graph.nodes[v] for v in order] == [3, 4]
     assert TowardZero.calls <= 2 * G.number_of_nodes()

@@ -49,7 +49,9 @@ def test_evaluate_end_to_end_and_resume(trained):
     evaluate(G, trained / "m", out, per_cardinality=2, cardinalities=(3, 5), time_limit=1.0, progress=False)
     assert len(_rows(path)) == len(rows)  # resumed: nothing solved twice
     text = write_tables(out, command="test")
-    assert "Table 2" in text and "geometric mean" in text or "No instance" in text
+    assert "Table 2" in text and "Table 3" in text
+    both = [i for i, res in by.items() if res["reference"]["status"] == res["probing"]["status"] == "optimal"]
+    assert ("geometric mean" in text) == bool(both)
     for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "solved_vs_time.png", "summary.md"):
         assert (out / name).is_file()
     assert (out / "solved_vs_time.png").read_bytes()[:4] == b"\x89PNG"
@@ -87,7 +89,12 @@ def test_evaluate_refuses_to_resume_with_other_settings(trained):
     out = trained / "ev-settings"
     kw = dict(per_cardinality=1, cardinalities=(3,), progress=False)
     evaluate(G, trained / "m", out, time_limit=1.0, **kw)
-    with pytest.raises(MustpassError, match=r"probe 'follow' here, 'dijkstra' asked"):
-        evaluate(G, trained / "m", out, time_limit=1.0, probe="dijkstra", **kw)
+    with pytest.raises(MustpassError, match=r"probe_path 'follow' here, 'dijkstra' asked"):
+        evaluate(G, trained / "m", out, time_limit=1.0, probe_path="dijkstra", **kw)
     with pytest.raises(MustpassError, match=r"time_limit 1.0 here, 2.0 asked"):
         evaluate(G, trained / "m", out, time_limit=2.0, **kw)
+    # another model (same graph, other weights) must not add its rows to this run
+    other = trained / "m-other"
+    train(trained / "d" / "data.parquet", other, max_steps=3, lr=3e-3, seed=7, progress=False)
+    with pytest.raises(MustpassError, match=r"model_sha256"):
+        evaluate(G, other, out, time_limit=1.0, **kw)

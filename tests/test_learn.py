@@ -16,7 +16,8 @@ import mustpass  # noqa: E402
 from mustpass.data import read_dataset  # noqa: E402
 from mustpass.errors import MustpassError  # noqa: E402
 from mustpass.learn import (  # noqa: E402
-    GCNOrdering,
+    GCNRolloutOrdering,
+    GCNRootOrdering,
     ModelError,
     ProbeGCN,
     edge_affinity,
@@ -208,19 +209,22 @@ def test_gcn_ordering_ranks_root_by_probability_and_falls_back(trained) -> None:
     _, model = trained
     G = scenario("maneuver")
     inst = make_instance(G, "0", "7", ["3", "11"])
-    order = GCNOrdering(model)
+    order = GCNRootOrdering(model)
     cands = sorted(int(j) for j in inst.graph.csr[[inst.start]].indices)
     ranked = order.rank(inst, inst.start, list(inst.mandatory), cands)
     p = model.probabilities(inst)
     assert sorted(ranked) == cands
     assert [p[v] for v in ranked] == sorted((p[v] for v in cands), reverse=True)
     assert order.last_inference_s is not None and order.last_inference_s >= 0
-    # any candidate list (bnb: the mandatory nodes)
-    assert sorted(order.rank(inst, inst.start, [], list(inst.mandatory))) == sorted(inst.mandatory)
+    # mandatory-node candidates (bnb) are refused: that is GCNRolloutOrdering's job
+    with pytest.raises(mustpass.SolverError, match="GCNRolloutOrdering"):
+        order.rank(inst, inst.start, [], list(inst.mandatory))
+    rolled = GCNRolloutOrdering(model).rank(inst, inst.start, [], list(inst.mandatory))
+    assert sorted(rolled) == sorted(inst.mandatory)
     # other nodes: the base ordering, no inference
     order.last_inference_s = None
     other = cands[0]
-    base = mustpass.search.ordering.DijkstraProbe().rank(inst, other, [], list(range(5)))
+    base = mustpass.search.ordering.TowardsEnd().rank(inst, other, [], list(range(5)))
     assert order.rank(inst, other, [], list(range(5))) == base
     assert order.last_inference_s is None
 
@@ -233,8 +237,10 @@ def test_probing_never_changes_the_optimum(trained) -> None:
     for _ in range(4):
         s, d, *M = (str(v) for v in rng.choice(nodes, size=5, replace=False))
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        for solver, opts in (("paper", {}), ("bnb", {}), ("bnb", {"inner": "ordering"}), ("cpsat", {})):
-            sol = mustpass.solve(G, s, d, M, solver=solver, ordering=GCNOrdering(model), time_limit=30, **opts)
+        root, rollout = GCNRootOrdering(model), GCNRolloutOrdering(model)
+        for solver, opts in (("paper", {"ordering": root}), ("bnb", {"ordering": rollout}),
+                             ("bnb", {"ordering": rollout, "inner": "ordering"}), ("cpsat", {"hint": rollout})):
+            sol = mustpass.solve(G, s, d, M, solver=solver, time_limit=30, **opts)
             assert sol.status == "optimal", (solver, opts, s, d, M)
             assert sol.cost == pytest.approx(ref.cost), (solver, opts, s, d, M)
 
@@ -249,7 +255,7 @@ def test_batched_probabilities_and_every_node_priorities(trained) -> None:
     batch = model.probabilities_batch([inst, *others])
     for row, i in zip(batch, [inst, *others]):
         np.testing.assert_allclose(row, model.probabilities(i), rtol=1e-5, atol=1e-7)
-    order = GCNOrdering(model)
+    order = GCNRolloutOrdering(model)
     P = order.priorities(inst)
     T = len(inst.closure.terminals)
     assert P.shape == (T, T)

@@ -46,6 +46,8 @@ __all__ = [
     "register",
     "get_solver",
     "solver_names",
+    "scenario",
+    "scenario_names",
     "MustpassError",
     "GraphError",
     "GraphFormatError",
@@ -73,3 +75,18 @@ def write_graph(G, path, format=None, **kwargs):  # noqa: A002
     from mustpass.io import write_graph as _write
 
     return _write(G, path, format, **kwargs)
+
+
+def scenario(name: str, **read_kwargs):  # noqa: ANN201 - a networkx graph
+    """A bundled scenario graph by name (``"maneuver"``, ``"exploration"``); see
+    :func:`mustpass.scenarios.scenario`."""
+    from mustpass.scenarios import scenario as _scenario
+
+    return _scenario(name, **read_kwargs)
+
+
+def scenario_names() -> list[str]:
+    """Names of the bundled scenario graphs."""
+    from mustpass.scenarios import scenario_names as _names
+
+    return list(_names())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import time
 from typing import Any, Hashable, Iterable
@@ -10,13 +11,14 @@ import networkx as nx
 
 from mustpass.errors import SolverError
 from mustpass.graph import CompiledGraph
-from mustpass.problem import Instance, make_instance
+from mustpass.problem import Instance, make_instance, node_list
 from mustpass.solvers.portfolio import choose_solver
 from mustpass.solvers.registry import get_solver
 from mustpass.solvers.result import Solution, SolverResult, Stats, Status
+from mustpass.solvers.spec import SolverSpec
 from mustpass.verify import verify
 
-__all__ = ["solve", "solve_instance", "check_time_limit"]
+__all__ = ["solve", "solve_instance", "check_time_limit", "check_options"]
 
 
 def check_time_limit(time_limit: Any) -> float | None:
@@ -61,11 +63,15 @@ def solve(
         Seconds for the whole solve, closure included; ``None`` for no limit.
         On time-out the status is ``feasible`` (with a walk) or ``unknown``.
     weight:
-        Edge attribute of the weights; ``None`` for unit weights.
+        Edge attribute of the weights; ``None`` for unit weights. A
+        :class:`~mustpass.CompiledGraph` keeps the attribute it was compiled
+        with: any value here but that one or the default is an error.
     check:
         Re-check the returned walk with :func:`mustpass.verify` (on by default).
     **options:
-        Passed to the solver (for example ``workers=`` and ``hint=`` for ``cpsat``).
+        Options of the solver: the keyword parameters of its engine (for example
+        ``workers=`` and ``hint=`` for ``cpsat``; ``get_solver(name).accepted_options``).
+        An option the solver does not take is an error naming the ones it takes.
 
     Returns
     -------
@@ -74,8 +80,9 @@ def solve(
     Raises
     ------
     MustpassError
-        For bad input: unknown node, bad weight, unknown solver, instance beyond
-        the solver's reach. Infeasibility and time-outs are statuses, not errors.
+        For bad input: unknown node, bad weight, unknown solver or option,
+        instance beyond the solver's reach. Infeasibility and time-outs are
+        statuses, not errors.
 
     Examples
     --------
@@ -88,6 +95,10 @@ def solve(
     """
     t0 = time.perf_counter()
     time_limit = check_time_limit(time_limit)
+    if isinstance(G, CompiledGraph) and weight != G.weight and weight != "weight":
+        raise SolverError(f"this CompiledGraph was compiled with weight={G.weight!r}, not {weight!r}: "
+                          "compile the graph again with that attribute")
+    mandatory = node_list(mandatory)  # read once: any iterable
     inst = make_instance(G, start, end, mandatory, weight)
     requested = [inst.graph.node_index(v, "mandatory node") for v in dict.fromkeys(mandatory)]
     return solve_instance(inst, solver, time_limit, requested=requested, check=check, t0=t0, **options)
@@ -114,6 +125,7 @@ def solve_instance(
         label = spec.name  # a solver beyond its reach raises SolverLimitError itself
         if time_limit is None:
             time_limit = spec.default_time_limit
+    check_options(spec, options, chosen_by_auto=solver == "auto")
     deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
     cg = inst.graph
     closure = inst.closure
@@ -126,6 +138,23 @@ def solve_instance(
     else:
         res = spec.run(inst, deadline=deadline, **options)
     return _finish(inst, res, label, reason, requested, check, t0)
+
+
+#: solve()'s own keyword parameters (suggested when an option looks like a typo of one).
+_SOLVE_PARAMETERS = ("solver", "time_limit", "weight", "check")
+
+
+def check_options(spec: SolverSpec, options: dict[str, Any], *, chosen_by_auto: bool = False) -> None:
+    """:class:`SolverError` naming every option ``spec`` does not take, and those it takes."""
+    unknown = sorted(set(options) - set(spec.accepted_options))
+    if unknown:
+        takes = ", ".join(spec.accepted_options) or "no options"
+        who = f"auto chose {spec.name!r}, which" if chosen_by_auto else f"solver {spec.name!r}"
+        known = [*spec.accepted_options, *_SOLVE_PARAMETERS]
+        near = [m for u in unknown for m in difflib.get_close_matches(u, known, n=1)]
+        hint = f" (did you mean {', '.join(map(repr, near))}?)" if near else ""
+        raise SolverError(f"{who} does not take option{'s' if len(unknown) > 1 else ''} "
+                          f"{', '.join(map(repr, unknown))}{hint}; it takes: {takes}")
 
 
 def _simple_bound(inst: Instance) -> float:

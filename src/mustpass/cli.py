@@ -11,10 +11,11 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Hashable, Sequence
+from typing import Hashable, NoReturn, Sequence
 
 import networkx as nx
 
+from mustpass._argtypes import non_negative_float, positive_int
 from mustpass.errors import MustpassError, UnknownNodeError
 
 __all__ = ["main"]
@@ -94,6 +95,46 @@ def _summary(sol) -> str:  # noqa: ANN001
     return "\n".join(lines)
 
 
+#: Solver options the ``solve`` flags set, and the flag that sets each (for messages).
+_OPTION_FLAGS = {"workers": "--workers", "ordering": "--ordering", "hint": "--ordering gcn",
+                 "probe": "--probe-path", "inner": "--every-node"}
+
+
+def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
+    """The solver options the flags ask for; a flag the solver does not take is refused."""
+    from mustpass.solvers.registry import get_solver
+
+    if args.model and args.ordering != "gcn":
+        raise _UsageError("--model is only used with --ordering gcn")
+    if args.every_node and args.ordering != "gcn":
+        raise _UsageError("--every-node needs --solver bnb --ordering gcn")
+    options: dict[str, object] = {}
+    if args.workers is not None:
+        options["workers"] = args.workers
+    if args.ordering is not None:
+        if args.solver == "cpsat":
+            if args.ordering != "gcn":
+                raise _UsageError("cpsat takes only --ordering gcn (the network's rollout as its hint)")
+            options["hint"] = _gcn_ordering(args, G, rollout=True)
+        elif args.ordering == "gcn":
+            options["ordering"] = _gcn_ordering(args, G, rollout=args.solver != "paper")
+        else:
+            options["ordering"] = args.ordering  # a built-in ordering by name
+    if args.probe_path is not None:
+        options["probe"] = args.probe_path
+    if args.every_node:
+        options["inner"] = "ordering"
+    if args.solver != "auto":
+        spec = get_solver(args.solver)
+        for name in options:
+            if name not in spec.accepted_options:
+                raise _UsageError(f"{_OPTION_FLAGS[name]} is not an option of solver {spec.name!r}")
+    elif options:
+        flags = ", ".join(_OPTION_FLAGS[name] for name in options)
+        raise _UsageError(f"{flags} needs a named --solver (auto may choose a solver that does not take it)")
+    return options
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     import mustpass
 
@@ -102,24 +143,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     s = _node(ids, args.start, "start node")
     d = _node(ids, args.end if args.end is not None else args.start, "end node")
     M = _mandatory(G, ids, args.mandatory, s, d)
-    options = {}
-    if args.workers is not None:
-        options["workers"] = args.workers
-    if args.model and args.probe != "gcn":
-        raise _UsageError("--model is only used with --probe gcn")
-    if args.probe is not None:
-        if args.solver not in ("paper", "bnb", "cpsat") or (args.solver == "cpsat" and args.probe != "gcn"):
-            raise _UsageError(f"--probe orders the search of 'paper' or 'bnb' (and hints 'cpsat' with gcn), "
-                              f"not of {args.solver!r}")
-        options["ordering"] = _probe(args, G)
-    if args.probe_path is not None:
-        if args.solver != "paper":
-            raise _UsageError("--probe-path is an option of --solver paper")
-        options["probe"] = args.probe_path
-    if args.every_node:
-        if args.solver != "bnb" or args.probe != "gcn":
-            raise _UsageError("--every-node needs --solver bnb --probe gcn")
-        options["inner"] = "ordering"
+    if args.plot:
+        _check_png(args.plot, "--plot")
+    options = _solve_options(args, G)
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
     if args.plot:
@@ -136,16 +162,20 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0 if sol.status.has_path else 1
 
 
-def _probe(args: argparse.Namespace, G: nx.Graph):  # noqa: ANN202
-    if args.probe != "gcn":
-        return args.probe  # a built-in ordering by name
+def _check_png(path: str, flag: str) -> None:
+    if Path(path).suffix.lower() != ".png":
+        raise _UsageError(f"{flag} {path}: the plot is a PNG file, name it *.png")
+
+
+def _gcn_ordering(args: argparse.Namespace, G: nx.Graph, *, rollout: bool):  # noqa: ANN202
     if not args.model:
-        raise _UsageError("--probe gcn needs --model MODEL_DIR (from `mustpass train`)")
+        raise _UsageError("--ordering gcn needs --model MODEL_DIR (from `mustpass train`)")
     try:
-        from mustpass.learn import GCNOrdering, load_model
+        from mustpass.learn import GCNRolloutOrdering, GCNRootOrdering, load_model
     except ImportError:
-        raise _UsageError("--probe gcn needs PyTorch: pip install -e '.[learn]'") from None
-    return GCNOrdering(load_model(args.model, G))
+        raise _UsageError("--ordering gcn needs PyTorch: pip install -e '.[learn]'") from None
+    model = load_model(args.model, G)
+    return GCNRolloutOrdering(model) if rollout else GCNRootOrdering(model)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -171,9 +201,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     G = _read(args)
     per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
-             workers=args.workers, probe=args.probe, progress=not args.no_progress)
+             workers=args.workers, probe_path=args.probe_path, progress=not args.no_progress)
     cmd = (f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
-           + (f" --probe-path {args.probe}" if args.probe != "follow" else ""))
+           + (f" --probe-path {args.probe_path}" if args.probe_path != "follow" else ""))
     print(write_tables(args.out, command=cmd))
     print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
     return 0
@@ -215,11 +245,31 @@ def cmd_solvers(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors on one line (``mustpass solve: error: ...``), exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+class _OrderingAction(argparse.Action):
+    """``--ordering``; warns when it is spelt ``--probe`` (deprecated)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001
+        if option_string == "--probe":
+            print("mustpass: warning: --probe is deprecated, use --ordering", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mustpass", description="Shortest walks through mandatory nodes.")
+    from mustpass import __version__
+    from mustpass.search.ordering import ORDERING_NAMES
+
+    p = _Parser(prog="mustpass", description="Shortest walks through mandatory nodes.")
+    p.add_argument("--version", action="version", version=f"mustpass {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    def graph_args(q: argparse.ArgumentParser) -> None:
+    def graph_args(q: argparse.ArgumentParser, *, json_flag: bool = True) -> None:
         from mustpass.scenarios import scenario_names
 
         q.add_argument("graph", help="graph file (GraphML, JSON, CSV, DIMACS .gr, .cnode/.cedge, TSPLIB, .sttsp) "
@@ -227,7 +277,8 @@ def _parser() -> argparse.ArgumentParser:
         q.add_argument("--format", help="file format (default: from the extension)")
         q.add_argument("--directed", action="store_true", help="read a CSV edge list as arcs")
         q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
-        q.add_argument("--json", action="store_true", help="print one JSON object")
+        if json_flag:
+            q.add_argument("--json", action="store_true", help="print one JSON object")
 
     q = sub.add_parser("solve", help="solve one instance")
     graph_args(q)
@@ -235,19 +286,22 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--end", help="end node id (default: the start, a closed walk)")
     q.add_argument("--mandatory", default="", help="A,B,C | all | required | @FILE (one id a line)")
     q.add_argument("--solver", default="auto", help="solver name (see `mustpass solvers`)")
-    q.add_argument("--time-limit", type=float, default=None, help="seconds for the whole solve")
-    q.add_argument("--workers", type=int, default=None, help="search workers (cpsat)")
+    q.add_argument("--time-limit", type=non_negative_float, default=None,
+                   help="seconds for the whole solve (default: none; the paper solver: 3)")
+    q.add_argument("--workers", type=positive_int, default=None, help="search workers (cpsat)")
     q.add_argument("--duplicates", choices=["min", "first"], default=None,
                    help="rule for duplicate edges in edge lists: cheapest (default) or first listed")
     q.add_argument("--plot", help="draw the graph and the walk to this PNG")
-    q.add_argument("--probe", default=None,
-                   help="ordering of the root's children for paper/bnb: dijkstra, nearest, random, reversed, gcn")
-    q.add_argument("--model", help="model directory for --probe gcn (from `mustpass train`)")
+    q.add_argument("--ordering", "--probe", dest="ordering", default=None, action=_OrderingAction,
+                   choices=(*ORDERING_NAMES, "gcn"),
+                   help="order of the search's children: paper (the start's neighbours), bnb (the first "
+                        "mandatory node); gcn: the network (also cpsat's hint). --probe is a deprecated alias")
+    q.add_argument("--model", help="model directory for --ordering gcn (from `mustpass train`)")
     q.add_argument("--probe-path", choices=("follow", "dijkstra", "none"), default=None,
                    help="paper: the probe labelled after the root decision: the shortest path on from the chosen "
                         "first node (follow, default), the static start-to-end path (dijkstra), or none")
     q.add_argument("--every-node", action="store_true",
-                   help="bnb with --probe gcn: the network orders the children of every search node "
+                   help="bnb with --ordering gcn: the network orders the children of every search node "
                         "(one batched pass before the search), not only the root's")
     q.set_defaults(func=cmd_solve)
 
@@ -264,18 +318,19 @@ def _parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_train)
 
     q = sub.add_parser("evaluate", help="reference vs network probing on fresh instances (paper section 6)")
-    graph_args(q)
+    graph_args(q, json_flag=False)
     q.add_argument("--model", required=True, help="model directory from `mustpass train`")
     q.add_argument("--out", required=True, help="output directory (resumable)")
-    q.add_argument("--per-cardinality", type=int, default=None,
+    q.add_argument("--per-cardinality", type=positive_int, default=None,
                    help="instances per |M| in 3,5,7,9 (default: the paper's 252 / 552)")
-    q.add_argument("--time-limit", type=float, default=3.0)
-    q.add_argument("--seed", type=int, default=1)
-    q.add_argument("--workers", type=int, default=1, help="solver processes (each loads the model)")
-    q.add_argument("--probe-path", dest="probe", choices=("follow", "dijkstra"), default="follow",
+    q.add_argument("--time-limit", type=non_negative_float, default=3.0,
+                   help="seconds per solve (paper: 3)")
+    q.add_argument("--seed", type=int, default=1, help="seed of the instance draw")
+    q.add_argument("--workers", type=positive_int, default=1, help="solver processes (each loads the model)")
+    q.add_argument("--probe-path", choices=("follow", "dijkstra"), default="follow",
                    help="the paper solver's probe after the root decision: the shortest path on from the chosen "
                         "first node (follow, default) or the static start-to-end path (dijkstra)")
-    q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_evaluate)
 
     q = sub.add_parser("info", help="describe a graph file")

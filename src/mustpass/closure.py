@@ -22,14 +22,14 @@ leaves ``d``, and no solver reads it).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-if TYPE_CHECKING:
-    from mustpass.problem import Instance
+from mustpass.graph import CompiledGraph
 
 __all__ = ["Closure"]
 
@@ -60,16 +60,16 @@ class Closure:
     time_s: float = 0.0
 
     @classmethod
-    def build(cls, inst: Instance) -> Closure:
-        """Run Dijkstra out of ``s`` and every mandatory node."""
-        import time
+    def build(cls, graph: CompiledGraph, terminals: Sequence[int]) -> Closure:
+        """Run Dijkstra out of every terminal but the last.
 
+        ``terminals`` are graph indices ``[s, m_1, ..., m_k, d]``.
+        """
         t0 = time.perf_counter()
-        terminals = np.array([inst.start, *inst.mandatory, inst.end], dtype=np.int64)
-        sources = list(dict.fromkeys([inst.start, *inst.mandatory]))
-        full, pred = dijkstra(
-            inst.graph.csr, directed=True, indices=sources, return_predecessors=True
-        )
+        terminals = np.asarray(terminals, dtype=np.int64)
+        start, end = int(terminals[0]), int(terminals[-1])
+        sources = list(dict.fromkeys(int(t) for t in terminals[:-1]))
+        full, pred = dijkstra(graph.csr, directed=True, indices=sources, return_predecessors=True)
         full = np.atleast_2d(full)
         pred = np.atleast_2d(pred)
         source_row = {g: r for r, g in enumerate(sources)}
@@ -77,9 +77,9 @@ class Closure:
         dist = np.full((T, T), math.inf)
         for i in range(T - 1):
             dist[i] = full[source_row[int(terminals[i])], terminals]
-        if inst.end in source_row:  # closed walk: d is s
-            dist[T - 1] = full[source_row[inst.end], terminals]
-        elif not inst.graph.directed:
+        if end in source_row:  # closed walk: d is s (or a mandatory node)
+            dist[T - 1] = full[source_row[end], terminals]
+        elif not graph.directed:
             dist[T - 1] = dist[:, T - 1]
         np.fill_diagonal(dist, 0.0)
         return cls(terminals, dist, pred, source_row, time.perf_counter() - t0)

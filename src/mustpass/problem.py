@@ -10,17 +10,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Hashable, Iterable
+from typing import Hashable, Iterable
 
 import networkx as nx
 
+from mustpass.closure import Closure
 from mustpass.errors import MustpassError
 from mustpass.graph import CompiledGraph, compile_graph
 
-if TYPE_CHECKING:
-    from mustpass.closure import Closure
-
-__all__ = ["Instance", "make_instance"]
+__all__ = ["Instance", "make_instance", "node_list"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,9 +49,7 @@ class Instance:
     @cached_property
     def closure(self) -> Closure:
         """Metric closure over ``[s, *M, d]`` (computed on first use)."""
-        from mustpass.closure import Closure
-
-        return Closure.build(self)
+        return Closure.build(self.graph, [self.start, *self.mandatory, self.end])
 
     def node(self, i: int) -> Hashable:
         """Node id of index ``i``."""
@@ -79,20 +75,27 @@ def make_instance(
     cg = compile_graph(G, weight)
     s = cg.node_index(start, "start node")
     d = cg.node_index(end, "end node")
-    if isinstance(mandatory, (str, bytes)):
-        raise MustpassError(
-            f"mandatory must be a collection of nodes, not the string {mandatory!r}"
-        )
     seen: set[int] = {s, d}
     ms: list[int] = []
-    try:
-        items = list(mandatory)
-    except TypeError:
-        raise MustpassError(f"mandatory must be a collection of nodes, got {mandatory!r}") from None
-    for v in items:
+    for v in node_list(mandatory):
         i = cg.node_index(v, "mandatory node")
         if i not in seen:
             seen.add(i)
             ms.append(i)
     return Instance(cg, s, d, tuple(ms))
 
+
+def node_list(mandatory: Iterable[Hashable]) -> list[Hashable]:
+    """``mandatory`` as a list, read once (any iterable, a generator included).
+
+    Raises
+    ------
+    MustpassError
+        ``mandatory`` is a string or not iterable.
+    """
+    if isinstance(mandatory, (str, bytes)):
+        raise MustpassError(f"mandatory must be a collection of nodes, not the string {mandatory!r}")
+    try:
+        return list(mandatory)
+    except TypeError:
+        raise MustpassError(f"mandatory must be a collection of nodes, got {mandatory!r}") from None

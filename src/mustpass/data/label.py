@@ -390,11 +390,9 @@ def _check_solver(solver: str, time_limit: float | None, options: dict[str, Any]
     if not isinstance(solver, str):
         raise SolverError(f"solver must be a name, got {solver!r}")
     if solver != "auto":
-        spec = get_solver(solver)
-        unknown = sorted(set(options) - set(spec.options))
-        if unknown:
-            known = ", ".join(spec.options) or "none"
-            raise SolverError(f"solver {solver!r} has no option {unknown[0]!r} (options: {known})")
+        from mustpass.api import check_options
+
+        check_options(get_solver(solver), options)
     try:
         json.dumps(options)
     except (TypeError, ValueError):

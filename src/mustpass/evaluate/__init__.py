@@ -7,7 +7,7 @@ same time-out:
 
 * ``reference``: the ``paper`` solver with the Dijkstra probe;
 * ``probing``: the ``paper`` solver with the network ordering the root's children
-  (:class:`~mustpass.learn.GCNOrdering`; its inference time is part of the solve);
+  (:class:`~mustpass.learn.GCNRootOrdering`; its inference time is part of the solve);
   after the root decision both label the probe's arcs first: by default
   (``probe="follow"``) the shortest path on from the chosen root child, so a learned
   first step is not contradicted by a probe that leaves the start elsewhere;
@@ -25,22 +25,26 @@ share proved within each time.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import os
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import networkx as nx
 import numpy as np
 
+from mustpass._parallel import bounded_map
 from mustpass.errors import MustpassError
 
 __all__ = ["evaluate", "write_tables", "CONFIGS", "PAPER_SIZES"]
 
 CONFIGS = ("reference", "probing", "auto")
 PAPER_SIZES = {"maneuver": 252, "exploration": 552}  # instances per cardinality in the paper
+#: The ``paper`` solver's option for its probe path.
+PAPER_PROBE_PATH = "probe"
 _FIELDS = ["id", "cardinality", "config", "status", "cost", "time_s", "backtracks", "nodes", "solver"]
 
 
@@ -78,7 +82,7 @@ def evaluate(
     time_limit: float = 3.0,
     seed: int = 1,
     workers: int = 1,
-    probe: str = "follow",
+    probe_path: str = "follow",
     progress: bool = True,
 ) -> Path:
     """Solve fresh instances with each configuration; returns the per-instance CSV path.
@@ -88,12 +92,13 @@ def evaluate(
     kept pair to reach ``per_cardinality``; instances of the model's training
     directory are left out. ``workers > 1`` solves in that many spawned processes
     (each loads the model once); rows are written by this process as they complete.
-    ``probe`` is the ``paper`` solver's probe for both paper configurations.
+    ``probe_path`` is the ``paper`` solver's probe path for both paper configurations.
 
     Raises
     ------
     MustpassError
-        ``out_dir`` holds a run with other settings (resuming would mix them).
+        ``out_dir`` holds a run with other settings, the model included (resuming
+        would mix them).
     """
     from mustpass.data.generate import generate_instances, kept_pairs
     from mustpass.learn import load_model
@@ -109,9 +114,10 @@ def evaluate(
     todo = []
     for c in cardinalities:
         todo += [r for r in pool if r.cardinality == c][:per_cardinality]
-    settings = {"graph": graph.graph.get("name", ""), "model": str(model_dir), "time_limit": time_limit,
+    settings = {"graph": graph.graph.get("name", ""), "model": str(model_dir),
+                "model_sha256": _model_digest(model_dir), "time_limit": time_limit,
                 "seed": seed, "per_cardinality": per_cardinality, "cardinalities": list(cardinalities),
-                "probe": probe, "count": len(todo)}
+                "probe_path": probe_path, "count": len(todo)}
     path = out / "instances.csv"
     meta = out / "instances.json"
     if path.is_file() and meta.is_file():
@@ -119,9 +125,13 @@ def evaluate(
             old = json.loads(meta.read_text())
         except json.JSONDecodeError:
             old = {}
-        old.setdefault("probe", "dijkstra")  # runs before the option existed
-        diff = [k for k in ("time_limit", "seed", "per_cardinality", "cardinalities", "probe")
-                if old.get(k) != settings[k]]
+        old.setdefault("probe_path", old.pop("probe", "dijkstra"))  # its name / runs before the option
+        # every setting the old run recorded; the model by content (by path for runs
+        # recorded before digests were kept)
+        keys = [k for k in settings if k in old and k != "model"]
+        if "model_sha256" not in old:
+            keys.append("model")
+        diff = [k for k in keys if old.get(k) != settings[k]]
         if diff:
             raise MustpassError(f"{out} holds a run with other settings ("
                                 + ", ".join(f"{k} {old.get(k)!r} here, {settings[k]!r} asked" for k in diff)
@@ -138,7 +148,7 @@ def evaluate(
         w = csv.DictWriter(f, fieldnames=_FIELDS)
         if new:
             w.writeheader()
-        for row in _solve_all(graph, model_dir, jobs, time_limit, workers, probe):
+        for row in _solve_all(graph, model_dir, jobs, time_limit, workers, probe_path):
             w.writerow(row)
             f.flush()
             bar.update()
@@ -148,15 +158,26 @@ def evaluate(
 _WORKER: dict[str, Any] = {}
 
 
-def _init(graph: nx.Graph, model_dir: Path, probe: str) -> None:
+def _model_digest(model_dir: Path) -> str:
+    """SHA-256 over the model directory's config and weights (what makes it this model)."""
+    h = hashlib.sha256()
+    for name in sorted(p.name for p in model_dir.iterdir() if p.suffix in (".json", ".safetensors")):
+        if name == "metrics.json":
+            continue
+        h.update(name.encode() + b"\0" + (model_dir / name).read_bytes())
+    return h.hexdigest()
+
+
+def _init(graph: nx.Graph, model_dir: Path, probe_path: str) -> None:
     """Per process: the compiled graph and the model, loaded once."""
     import mustpass
-    from mustpass.learn import GCNOrdering, load_model
+    from mustpass.learn import GCNRootOrdering, load_model
 
     _WORKER["cg"] = mustpass.compile_graph(graph)
-    gcn = GCNOrdering(load_model(model_dir, graph))
-    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", probe=probe),
-                         "probing": dict(solver="paper", ordering=gcn, probe=probe), "auto": dict(solver="auto")}
+    gcn = GCNRootOrdering(load_model(model_dir, graph))
+    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", **{PAPER_PROBE_PATH: probe_path}),
+                         "probing": dict(solver="paper", ordering=gcn, **{PAPER_PROBE_PATH: probe_path}),
+                         "auto": dict(solver="auto")}
 
 
 def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
@@ -170,27 +191,11 @@ def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
             "nodes": sol.stats.nodes, "solver": sol.solver}
 
 
-def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int, probe: str):
+def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int,
+               probe_path: str) -> Iterator[dict[str, Any]]:
     """Rows as they complete: in this process, or over ``workers`` spawned processes."""
-    if workers <= 1:
-        _init(graph, model_dir, probe)
-        for job in jobs:
-            yield _solve_one(job, time_limit)
-        return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    ctx = multiprocessing.get_context("spawn")  # torch and OR-Tools threads do not survive fork
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(graph, model_dir, probe)) as ex:
-        pending, it = set(), iter(jobs)
-        for job in it:  # a bounded window keeps memory flat and lets a kill lose little
-            pending.add(ex.submit(_solve_one, job, time_limit))
-            if len(pending) >= 4 * workers:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    yield fut.result()
-        for fut in pending:
-            yield fut.result()
+    return bounded_map(_solve_one, jobs, workers, args=(time_limit,), initializer=_init,
+                       initargs=(graph, model_dir, probe_path), window=4 * workers)
 
 
 def _read(path: Path) -> list[dict[str, Any]]:

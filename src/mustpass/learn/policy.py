@@ -1,13 +1,18 @@
-"""The learned root ordering (paper §6): the network probes the search once, at the root.
+"""Learned orderings (paper §6): the network's next-node probabilities guide a search.
 
-:class:`GCNOrdering` satisfies :class:`mustpass.search.ordering.Ordering`, so any
-solver that takes ``ordering=`` uses it without importing torch: ``paper`` (candidates:
-graph neighbours of the start: ranked by the network's probabilities) and ``bnb``
-(candidates: mandatory nodes: ranked by a greedy walk of the network,
-:meth:`GCNOrdering.rollout`; with ``inner="ordering"`` also every node below the
-root, by :meth:`GCNOrdering.priorities`, one batched forward pass); ``cpsat`` takes :meth:`GCNOrdering.hint` as its
-solution hint. Orderings only reorder children or hint, so the optimum and its
-proof never depend on the model.
+One class per use, each satisfying the protocols of :mod:`mustpass.search.ordering`
+that its solver checks, so no solver imports torch and no ordering guesses its caller:
+
+* :class:`GCNRootOrdering` (an ``Ordering``) — the ``paper`` solver: the start's
+  neighbours ranked by the network's probability (the paper's neural-net probing);
+* :class:`GCNRolloutOrdering` (``Ordering``, ``PriorityOrdering``, ``HintOrdering``)
+  — ``bnb`` and ``cpsat``: mandatory nodes ranked by a greedy walk of the network
+  (:meth:`~GCNRolloutOrdering.rollout`); with ``inner="ordering"`` ``bnb`` also
+  ranks every node below the root by :meth:`~GCNRolloutOrdering.priorities` (one
+  batched forward pass); ``cpsat`` takes :meth:`~GCNRolloutOrdering.hint`.
+
+Orderings only reorder children or hint, so the optimum and its proof never depend
+on the model.
 """
 
 from __future__ import annotations
@@ -17,15 +22,16 @@ from typing import Sequence
 
 import numpy as np
 
+from mustpass.errors import SolverError
 from mustpass.learn.model import ProbeModel
 from mustpass.problem import Instance
-from mustpass.search.ordering import DijkstraProbe, Ordering
+from mustpass.search.ordering import Ordering, TowardsEnd
 
-__all__ = ["GCNOrdering"]
+__all__ = ["GCNRootOrdering", "GCNRolloutOrdering", "GCNOrdering"]
 
 
-class GCNOrdering:
-    """Rank the root's children by the network's probability, highest first.
+class GCNRootOrdering:
+    """Rank the start's neighbours by the network's probability, highest first.
 
     Parameters
     ----------
@@ -33,7 +39,7 @@ class GCNOrdering:
         A trained :class:`~mustpass.learn.model.ProbeModel` (:func:`mustpass.learn.load_model`).
     base:
         The ordering used everywhere but at the root (``current != inst.start``);
-        default :class:`~mustpass.search.ordering.DijkstraProbe`. The paper runs the
+        default :class:`~mustpass.search.ordering.TowardsEnd`. The paper runs the
         network at the root only: a forward pass per choice point would cost more
         than it saves.
 
@@ -44,13 +50,14 @@ class GCNOrdering:
         ``None`` before the first. It is spent inside the solver's call, so it is
         part of the solve time.
 
-    Ties keep the candidates' input order (a stable sort). The ranking works for any
-    candidate list: each candidate is ranked by the probability of its own node.
+    Ties keep the candidates' input order (a stable sort). At the root the
+    candidates must be neighbours of the start (the ``paper`` solver's root
+    children); for mandatory-node candidates use :class:`GCNRolloutOrdering`.
 
     Examples
     --------
     >>> import mustpass
-    >>> sol = mustpass.solve(G, s, d, M, solver="paper", ordering=GCNOrdering(model))  # doctest: +SKIP
+    >>> sol = mustpass.solve(G, s, d, M, solver="paper", ordering=GCNRootOrdering(model))  # doctest: +SKIP
     """
 
     def __init__(self, model: ProbeModel, base: Ordering | None = None) -> None:
@@ -60,18 +67,42 @@ class GCNOrdering:
 
     def rank(self, inst: Instance, current: int, remaining: Sequence[int], candidates: Sequence[int]) -> list[int]:
         if current != inst.start:
-            return (self.base or DijkstraProbe()).rank(inst, current, remaining, candidates)
+            return (self.base or TowardsEnd()).rank(inst, current, remaining, candidates)
         cg = inst.graph
-        row = slice(cg.csr.indptr[current], cg.csr.indptr[current + 1])
-        neighbours = set(cg.csr.indices[row].tolist())
+        neighbours = set(cg.csr.indices[cg.csr.indptr[current]:cg.csr.indptr[current + 1]].tolist())
         if not set(candidates) <= neighbours:
-            # candidates are mandatory nodes (bnb): rank them by the rolled-out walk
-            pos = {v: i for i, v in enumerate(self.rollout(inst))}
-            return sorted(candidates, key=lambda v: pos.get(v, len(pos)))
+            raise SolverError("GCNRootOrdering ranks the start's neighbours (the paper solver's root); "
+                              "to rank mandatory nodes (bnb, cpsat) use GCNRolloutOrdering")
         t0 = time.perf_counter()
         p = self.model.probabilities(inst)
         self.last_inference_s = time.perf_counter() - t0
         return sorted(candidates, key=lambda v: -float(p[v]))
+
+
+class GCNRolloutOrdering:
+    """Rank mandatory nodes in the order a greedy walk of the network visits them.
+
+    For ``bnb`` (root children: mandatory nodes; with ``inner="ordering"`` every
+    search node, :meth:`priorities`) and ``cpsat`` (:meth:`hint`).
+
+    Parameters
+    ----------
+    model:
+        A trained :class:`~mustpass.learn.model.ProbeModel`.
+
+    Attributes
+    ----------
+    last_inference_s:
+        Wall time of the last rollout / batched pass, seconds (part of the solve time).
+    """
+
+    def __init__(self, model: ProbeModel) -> None:
+        self.model = model
+        self.last_inference_s: float | None = None
+
+    def rank(self, inst: Instance, current: int, remaining: Sequence[int], candidates: Sequence[int]) -> list[int]:
+        pos = {v: i for i, v in enumerate(self.rollout(inst))}
+        return sorted(candidates, key=lambda v: pos.get(v, len(pos)))
 
     def rollout(self, inst: Instance, max_steps: int | None = None) -> list[int]:
         """Mandatory nodes (graph indices) in the order a greedy walk of the network
@@ -82,8 +113,6 @@ class GCNOrdering:
         distance) and goes on from there, so it takes at most ``n`` steps per mandatory
         node. A walk that exceeds ``max_steps`` (default ``4 n (k + 1)``) is completed
         by the remaining nodes in input order."""
-        from mustpass.problem import Instance as _Instance
-
         t0 = time.perf_counter()
         cg, cl = inst.graph, inst.closure
         row_of = {int(t): i for i, t in enumerate(cl.terminals[:-1])}
@@ -94,7 +123,7 @@ class GCNOrdering:
         steps = max_steps if max_steps is not None else 4 * cg.n * (inst.k + 1)
         while left and steps > 0:
             steps -= 1
-            p = self.model.probabilities(_Instance(cg, cur, inst.end, tuple(left)))
+            p = self.model.probabilities(Instance(cg, cur, inst.end, tuple(left)))
             row = slice(cg.csr.indptr[cur], cg.csr.indptr[cur + 1])
             nbrs = cg.csr.indices[row]
             nxt = int(nbrs[int(p[nbrs].argmax())]) if nbrs.size else -1
@@ -121,12 +150,10 @@ class GCNOrdering:
         search node is smaller than the one the row was computed for: the price of
         not calling the network at every node).
         """
-        from mustpass.problem import Instance as _Instance
-
         t0 = time.perf_counter()
         cl, cg = inst.closure, inst.graph
         T = len(cl.terminals)
-        rows = [_Instance(cg, int(cl.terminals[i]), inst.end,
+        rows = [Instance(cg, int(cl.terminals[i]), inst.end,
                           tuple(int(m) for m in inst.mandatory if m != int(cl.terminals[i]))) for i in range(T - 1)]
         p = self.model.probabilities_batch(rows)
         D = np.asarray(cl.dist, dtype=np.float64)
@@ -146,3 +173,7 @@ class GCNOrdering:
         """A full terminal order ``[0, ..., k+1]`` from :meth:`rollout`, for CP-SAT's hint."""
         pos = {int(t): i for i, t in enumerate(inst.closure.terminals[1:-1], start=1)}
         return [0, *(pos[v] for v in self.rollout(inst)), inst.k + 1]
+
+
+#: Deprecated: the ``paper`` solver's root ordering, :class:`GCNRootOrdering`.
+GCNOrdering = GCNRootOrdering

@@ -1,8 +1,13 @@
-"""The value-ordering protocol: who orders a search node's children.
+"""The ordering protocols: who orders a search node's children, or hints a solver.
 
 A solver that branches over "which node next" hands the candidates to an ordering
 object and explores them in the order it returns. The solvers never import an ML
-library: a learned ordering (issue 5) is just another object with this method.
+library: a learned ordering is just another object with these methods. Three
+protocols, each checked with ``isinstance`` by the solver that needs it:
+
+* :class:`Ordering` — ``rank(...)``: every solver that takes ``ordering=``;
+* :class:`PriorityOrdering` — ``priorities(inst)``: ``bnb`` with ``inner="ordering"``;
+* :class:`HintOrdering` — ``hint(inst)``: ``cpsat``'s solution hint.
 
 ``rank(inst, current, remaining, candidates)``:
 
@@ -13,6 +18,10 @@ library: a learned ordering (issue 5) is just another object with this method.
   the ``paper`` solver's root; mandatory nodes for ``bnb``);
 
 returns the candidates, reordered (a permutation of them).
+
+``priorities(inst)`` returns a ``(k+2, k+2)`` array over the closure terminals:
+``P[i, j]`` ranks terminal ``j`` as the next mandatory node after terminal ``i``
+(lower first). ``hint(inst)`` returns a full terminal order ``[0, ..., k+1]``.
 """
 
 from __future__ import annotations
@@ -23,9 +32,22 @@ from typing import Protocol, Sequence, runtime_checkable
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from mustpass.errors import SolverError
 from mustpass.problem import Instance
 
-__all__ = ["Ordering", "DijkstraProbe", "NearestFirst", "RandomOrder", "ReversedOrder", "FixedOrder", "make_ordering"]
+__all__ = [
+    "Ordering",
+    "PriorityOrdering",
+    "HintOrdering",
+    "TowardsEnd",
+    "DijkstraProbe",
+    "NearestFirst",
+    "RandomOrder",
+    "ReversedOrder",
+    "FixedOrder",
+    "make_ordering",
+    "ORDERING_NAMES",
+]
 
 
 @runtime_checkable
@@ -37,6 +59,20 @@ class Ordering(Protocol):
     ) -> list[int]: ...
 
 
+@runtime_checkable
+class PriorityOrdering(Protocol):
+    """Child priorities for every search node at once (see the module docstring)."""
+
+    def priorities(self, inst: Instance) -> np.ndarray: ...
+
+
+@runtime_checkable
+class HintOrdering(Protocol):
+    """A full order of the terminals, as a solver's starting solution."""
+
+    def hint(self, inst: Instance) -> list[int]: ...
+
+
 def _to_end(inst: Instance) -> np.ndarray:
     """Shortest distance from every node to the end (Dijkstra on the reverse graph)."""
     cache = inst.__dict__.setdefault("_dist_to_end", None)
@@ -46,8 +82,8 @@ def _to_end(inst: Instance) -> np.ndarray:
     return cache
 
 
-class DijkstraProbe:
-    """The paper's static probe: the child on the shortest path to the end first.
+class TowardsEnd:
+    """The paper's Dijkstra probe as an ordering: the child on the shortest path to the end first.
 
     Candidates are ranked by ``w(current, v) + dist(v, d)``, so the first child is
     the next node of Dijkstra's shortest path ``current -> d``; ties keep input order.
@@ -91,7 +127,7 @@ class ReversedOrder:
         self.base = base
 
     def rank(self, inst: Instance, current: int, remaining: Sequence[int], candidates: Sequence[int]) -> list[int]:
-        base = self.base or DijkstraProbe()
+        base = self.base or TowardsEnd()
         return list(reversed(base.rank(inst, current, remaining, candidates)))
 
 
@@ -106,7 +142,12 @@ class FixedOrder:
         return sorted(candidates, key=lambda v: pos.get(v, len(pos)))
 
 
-_NAMED = {"dijkstra": DijkstraProbe, "nearest": NearestFirst, "random": RandomOrder, "reversed": ReversedOrder}
+#: Deprecated name of :class:`TowardsEnd`.
+DijkstraProbe = TowardsEnd
+
+_NAMED = {"dijkstra": TowardsEnd, "nearest": NearestFirst, "random": RandomOrder, "reversed": ReversedOrder}
+#: Names :func:`make_ordering` accepts.
+ORDERING_NAMES = tuple(_NAMED)
 
 
 def make_ordering(spec: str | Ordering | None, default: str = "dijkstra") -> Ordering:
@@ -114,14 +155,10 @@ def make_ordering(spec: str | Ordering | None, default: str = "dijkstra") -> Ord
     if spec is None:
         spec = default
     if isinstance(spec, str):
-        from mustpass.errors import SolverError
-
         try:
             return _NAMED[spec]()
         except KeyError:
             raise SolverError(f"unknown ordering {spec!r}; known: {', '.join(_NAMED)}") from None
     if not isinstance(spec, Ordering):
-        from mustpass.errors import SolverError
-
         raise SolverError(f"an ordering needs a rank(inst, current, remaining, candidates) method, got {spec!r}")
     return spec

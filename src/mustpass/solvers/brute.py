@@ -16,7 +16,7 @@ import networkx as nx
 
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
 __all__ = ["solve_brute", "MAX_K"]
@@ -78,14 +78,12 @@ def solve_brute(inst: Instance, *, deadline: float | None = None, **_: Any) -> S
                         lower_bound=float(best) if status is Status.OPTIMAL else None, nodes=tried)
 
 
-register(
-    SolverSpec(
-        name="brute",
-        run=solve_brute,
-        exact=True,
-        anytime=False,
-        max_k=MAX_K,
-        estimate=None,  # an oracle for tests: auto never picks it
-        description=f"permutation oracle on networkx distances (tests; at most {MAX_K} mandatory nodes)",
-    )
+SPEC = SolverSpec(
+    name="brute",
+    run=solve_brute,
+    exact=True,
+    anytime=False,
+    max_k=MAX_K,
+    estimate=None,  # an oracle for tests: auto never picks it
+    description=f"permutation oracle on networkx distances (tests; at most {MAX_K} mandatory nodes)",
 )

@@ -17,10 +17,12 @@ import time
 from typing import Any
 
 
+from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.search.costs import integer_costs
 from mustpass.search.heuristics import heuristic_order
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.search.ordering import HintOrdering
+from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
 __all__ = ["solve_cpsat"]
@@ -31,8 +33,7 @@ def solve_cpsat(
     *,
     deadline: float | None = None,
     workers: int = 1,
-    hint: list[int] | None = None,
-    ordering: Any = None,
+    hint: list[int] | HintOrdering | None = None,
     use_heuristic_hint: bool = True,
     log: bool = False,
     **_: Any,
@@ -44,12 +45,10 @@ def solve_cpsat(
     workers:
         CP-SAT search workers (1: deterministic, the benchmark setting).
     hint:
-        A terminal order ``[0, ..., k+1]`` given to CP-SAT as a solution hint.
-        Without it, a heuristic order is hinted.
-    ordering:
-        An object with ``hint(inst) -> order`` (a learned probe,
-        :class:`mustpass.learn.GCNOrdering`), used when no ``hint`` is given; its
-        time counts in the solve.
+        A terminal order ``[0, ..., k+1]`` given to CP-SAT as a solution hint, or
+        a :class:`~mustpass.search.ordering.HintOrdering` that computes one (a
+        learned probe: :class:`mustpass.learn.GCNRolloutOrdering`; its time
+        counts in the solve). Without it, a heuristic order is hinted.
     """
     from ortools.sat.python import cp_model
 
@@ -72,12 +71,10 @@ def solve_cpsat(
     arcs.append((T - 1, 0, back))
     model.add_circuit(arcs)
     model.minimize(sum(obj))
-    if hint is None and ordering is not None:
-        if not hasattr(ordering, "hint"):
-            from mustpass.errors import SolverError
-
-            raise SolverError("cpsat takes an ordering only as a hint: it needs a hint(inst) method")
-        hint = list(ordering.hint(inst))
+    if isinstance(hint, HintOrdering):
+        hint = list(hint.hint(inst))
+    elif hint is not None and not isinstance(hint, (list, tuple)):
+        raise SolverError(f"cpsat's hint is a terminal order or an object with hint(inst), got {hint!r}")
     if hint is None and use_heuristic_hint:
         hint = heuristic_order(D)
     if hint is not None:
@@ -123,15 +120,12 @@ def _estimate(inst: Instance) -> float:
     return 3e-3 * 1.3 ** inst.k
 
 
-register(
-    SolverSpec(
-        name="cpsat",
-        run=solve_cpsat,
-        exact=True,
-        anytime=True,
-        max_k=None,
-        estimate=_estimate,
-        description="OR-Tools CP-SAT, AddCircuit over the closure; exact and anytime",
-        options=("workers", "hint", "ordering", "log"),
-    )
+SPEC = SolverSpec(
+    name="cpsat",
+    run=solve_cpsat,
+    exact=True,
+    anytime=True,
+    max_k=None,
+    estimate=_estimate,
+    description="OR-Tools CP-SAT, AddCircuit over the closure; exact and anytime",
 )

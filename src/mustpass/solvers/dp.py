@@ -31,7 +31,7 @@ import numpy as np
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
 __all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT"]
@@ -172,15 +172,12 @@ def _estimate(inst: Instance) -> float:
     return 2e-5 + (1 << k) * k * k * 1e-9  # benchmarks/exact.py: ~1 ms at k=12, ~7 ms at k=15
 
 
-register(
-    SolverSpec(
-        name="dp",
-        run=solve_dp,
-        exact=True,
-        anytime=False,
-        max_k=23,
-        estimate=_estimate,
-        description="Held–Karp DP over the metric closure (numba); exact, up to ~23 mandatory nodes",
-        options=("memory_limit",),
-    )
+SPEC = SolverSpec(
+    name="dp",
+    run=solve_dp,
+    exact=True,
+    anytime=False,
+    max_k=23,
+    estimate=_estimate,
+    description="Held–Karp DP over the metric closure (numba); exact, up to ~23 mandatory nodes",
 )

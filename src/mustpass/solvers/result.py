@@ -45,7 +45,9 @@ class Stats:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"nodes": self.nodes, "backtracks": self.backtracks, "time_s": self.time_s, **self.extra}
+        """Counters as JSON: the solver's own ``extra`` stays under its key, so it can
+        never overwrite ``nodes``, ``backtracks`` or ``time_s`` (the whole solve)."""
+        return {"nodes": self.nodes, "backtracks": self.backtracks, "time_s": self.time_s, "extra": dict(self.extra)}
 
 
 @dataclass
