@@ -151,7 +151,7 @@ def check_options(spec: SolverSpec, options: dict[str, Any], *, chosen_by_auto: 
         takes = ", ".join(spec.accepted_options) or "no options"
         who = f"auto chose {spec.name!r}, which" if chosen_by_auto else f"solver {spec.name!r}"
         known = [*spec.accepted_options, *_SOLVE_PARAMETERS]
-        near = [m for u in unknown for m in difflib.get_close_matches(u, known, n=1)]
+        near = [m for u in unknown for m in difflib.get_close_matches(u, known, n=1, cutoff=0.8)]
         hint = f" (did you mean {', '.join(map(repr, near))}?)" if near else ""
         raise SolverError(f"{who} does not take option{'s' if len(unknown) > 1 else ''} "
                           f"{', '.join(map(repr, unknown))}{hint}; it takes: {takes}")

@@ -1,0 +1,144 @@
+"""Strict, declared interfaces: each case here was silently accepted before."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import networkx as nx
+import pytest
+
+import mustpass
+from mustpass.cli import main
+from mustpass.search.ordering import HintOrdering, Ordering, PriorityOrdering, TowardsEnd
+from mustpass.solvers.registry import get_solver
+from mustpass.solvers.spec import SolverSpec
+
+
+@pytest.fixture
+def G() -> nx.Graph:
+    g = nx.cycle_graph(6)
+    nx.set_edge_attributes(g, 1, "weight")
+    return g
+
+
+@pytest.mark.parametrize("solver", ["dp", "bnb", "ilp", "cpsat", "paper", "brute"])
+def test_unknown_option_is_refused_naming_the_accepted_ones(G, solver):
+    with pytest.raises(mustpass.SolverError, match=r"does not take option 'bogus_option'; it takes: "):
+        mustpass.solve(G, 0, 3, [1], solver=solver, bogus_option=5)
+
+
+def test_a_typo_of_a_solve_parameter_is_refused_with_a_suggestion(G):
+    with pytest.raises(mustpass.SolverError, match=r"'time_limt' \(did you mean 'time_limit'\?\)"):
+        mustpass.solve(G, 0, 3, [1], time_limt=0.001)
+
+
+def test_an_option_of_another_solver_is_refused(G):
+    with pytest.raises(mustpass.SolverError, match=r"solver 'dp' does not take option 'ordering'"):
+        mustpass.solve(G, 0, 3, [1], solver="dp", ordering="nearest")
+    with pytest.raises(mustpass.SolverError, match=r"solver 'ilp' does not take option 'workers'"):
+        mustpass.solve(G, 0, 3, [1], solver="ilp", workers=2)
+
+
+def test_options_are_the_engine_keyword_parameters():
+    assert get_solver("dp").accepted_options == ("memory_limit", "chunk")
+    assert "workers" in get_solver("cpsat").accepted_options
+    assert get_solver("brute").accepted_options == ()
+
+    def engine(inst, *, deadline=None, depth=3, **_):
+        raise NotImplementedError
+
+    spec = SolverSpec(name="mine", run=engine, exact=True, anytime=False)
+    assert spec.accepted_options == ("depth",)
+    with pytest.raises(mustpass.SolverError, match="declares options"):
+        SolverSpec(name="mine", run=engine, exact=True, anytime=False, options=("width",))
+
+
+def test_register_refuses_what_is_not_a_spec():
+    with pytest.raises(mustpass.SolverError, match="register\\(\\) takes a SolverSpec"):
+        mustpass.register("x")
+
+
+def test_weight_on_a_compiled_graph_must_match(G):
+    cg = mustpass.compile_graph(G)
+    with pytest.raises(mustpass.SolverError, match="compiled with weight='weight', not 'other'"):
+        mustpass.solve(cg, 0, 3, [1], weight="other")
+    assert mustpass.solve(cg, 0, 3, [1]).cost == 3
+
+
+def test_any_iterable_for_mandatory_is_read_once(G):
+    sol = mustpass.solve(G, 0, 2, (v for v in [4, 5]))
+    assert sol.mandatory_order == [5, 4] and sol.cost == 4  # 0-5-4-5-0-1-2 or the like
+    assert mustpass.solve(G, 0, 2, iter([4])).mandatory_order == [4]
+
+
+def test_stats_extra_never_overwrites_the_fixed_keys(G):
+    sol = mustpass.solve(G, 0, 3, [1, 4], solver="ilp")
+    st = sol.to_dict()["stats"]
+    assert st["time_s"] == sol.stats.time_s and st["nodes"] == sol.stats.nodes
+    assert set(st) == {"nodes", "backtracks", "time_s", "extra"}
+    assert st["extra"]["k"] == 2
+    s = mustpass.Stats(nodes=3, time_s=1.0, extra={"nodes": 99, "time_s": 0.5})
+    assert s.to_dict()["nodes"] == 3 and s.to_dict()["time_s"] == 1.0
+
+
+def test_scenario_at_the_top_level():
+    assert mustpass.scenario("maneuver").number_of_nodes() == 15
+    assert "exploration" in mustpass.scenario_names()
+
+
+def test_ordering_protocols_are_runtime_checkable():
+    assert isinstance(TowardsEnd(), Ordering)
+    assert not isinstance(TowardsEnd(), PriorityOrdering)
+    assert not isinstance(TowardsEnd(), HintOrdering)
+
+
+def test_cpsat_hint_takes_an_order_or_a_hint_ordering(G):
+    class Hint:
+        def hint(self, inst):
+            return list(range(inst.k + 2))
+
+    ref = mustpass.solve(G, 0, 3, [1, 4], solver="dp").cost
+    assert mustpass.solve(G, 0, 3, [1, 4], solver="cpsat", hint=Hint()).cost == ref
+    with pytest.raises(mustpass.SolverError, match="cpsat's hint"):
+        mustpass.solve(G, 0, 3, [1, 4], solver="cpsat", hint=TowardsEnd())
+
+
+def test_import_mustpass_loads_no_solver_backend():
+    code = ("import sys, mustpass; mustpass.scenario('maneuver'); "
+            "print([m for m in ('numba', 'highspy', 'ortools', 'torch') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_cli_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"mustpass {mustpass.__version__}"
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["evaluate", "maneuver", "--model", "m", "--out", "o", "--per-cardinality", "0"],
+         "--per-cardinality: must be at least 1, got 0"),
+        (["evaluate", "maneuver", "--model", "m", "--out", "o", "--per-cardinality", "-1"],
+         "--per-cardinality: must be at least 1, got -1"),
+        (["evaluate", "maneuver", "--model", "m", "--out", "o", "--workers", "0"], "--workers: must be at least 1"),
+        (["evaluate", "maneuver", "--model", "m", "--out", "o", "--json"], "unrecognized arguments: --json"),
+        (["solve", "maneuver", "--start", "0", "--time-limit", "soon"], "--time-limit: 'soon' is not a number"),
+    ],
+)
+def test_cli_numbers_are_validated_on_one_line(capsys, argv, needle):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_probe_is_a_deprecated_alias_of_ordering(capsys):
+    argv = ["solve", "maneuver", "--start", "2", "--end", "9", "--mandatory", "0,5", "--solver", "paper", "--json"]
+    assert main([*argv, "--ordering", "nearest"]) == 0
+    new = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--probe", "nearest"]) == 0
+    cap = capsys.readouterr()
+    assert "--probe is deprecated" in cap.err and json.loads(cap.out)["cost"] == new["cost"]
