@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import markdown_table  # noqa: E402
+
+from mustpass._tables import ratio_geometric_mean  # noqa: E402
 
 from mustpass.evaluate import CONFIGS  # noqa: E402
 
@@ -39,8 +40,8 @@ def main() -> None:
         proved_a = {k for k, r in a.items() if k[1] == cfg and r["status"] == "optimal"}
         proved_b = {k for k, r in b.items() if k[1] == cfg and r["status"] == "optimal"}
         both = sorted(proved_a & proved_b)
-        logs = [math.log(max(1, int(a[k]["backtracks"])) / max(1, int(b[k]["backtracks"]))) for k in both]
-        geo = f"{math.exp(sum(logs) / len(logs)):.3f}" if logs else "-"
+        pairs = [(int(a[k]["backtracks"]), int(b[k]["backtracks"])) for k in both]
+        geo = f"{ratio_geometric_mean(pairs, floor=1):.3f}" if pairs else "-"
         table.append([cfg, len(proved_a), len(proved_b), len(both), geo])
     print(f"A = {args.a}, B = {args.b}\n")
     print(markdown_table(["configuration", "proved in A", "proved in B", "proved in both",

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import sys
 import time
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+from _common import ROOT, geometric_mean, machine, markdown_table  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.data.generate import generate_instances  # noqa: E402
@@ -46,10 +45,6 @@ CONFIGS = [
     ("cpsat", "heuristic hint", "heuristic hint", lambda g: {"workers": 1}),
     ("cpsat", "gcn hint", "heuristic hint", lambda g: {"hint": g, "workers": 1}),
 ]
-
-
-def _geo(xs: list[float]) -> float:
-    return math.exp(float(np.mean(np.log(xs)))) if xs else float("nan")
 
 
 def main() -> None:
@@ -106,8 +101,8 @@ def main() -> None:
         for solver, name, base, _ in CONFIGS:
             mine = [key[(i, name)] for i in ids]
             both = [i for i in ids if key[(i, name)]["status"] == key[(i, base)]["status"] == "optimal"]
-            rt = _geo([key[(i, base)]["time_s"] / key[(i, name)]["time_s"] for i in both])
-            rn = _geo([max(1, key[(i, base)]["nodes"]) / max(1, key[(i, name)]["nodes"]) for i in both])
+            rt = geometric_mean([key[(i, base)]["time_s"] / key[(i, name)]["time_s"] for i in both])
+            rn = geometric_mean([max(1, key[(i, base)]["nodes"]) / max(1, key[(i, name)]["nodes"]) for i in both])
             ratios[(k, name)] = rt
             table.append([k, solver, name, f"{sum(x['status'] == 'optimal' for x in mine)}/{len(mine)}",
                           f"{1000 * np.median([x['time_s'] for x in mine]):.2f}",

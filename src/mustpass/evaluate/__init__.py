@@ -37,6 +37,7 @@ import networkx as nx
 import numpy as np
 
 from mustpass._parallel import bounded_map
+from mustpass._tables import markdown_table, ratio_geometric_mean
 from mustpass.errors import MustpassError
 
 __all__ = ["evaluate", "write_tables", "CONFIGS", "PAPER_SIZES"]
@@ -224,17 +225,15 @@ def write_tables(out_dir: str | os.PathLike[str], command: str = "") -> str:
     ref = {r["id"]: r for r in proved["reference"]}
     both = [(ref[r["id"]], r) for r in proved["probing"] if r["id"] in ref]
     if both:
-        gb = math.exp(np.mean([math.log(max(a["backtracks"], 1) / max(b["backtracks"], 1)) for a, b in both]))
-        gt = math.exp(np.mean([math.log(a["time_s"] / b["time_s"]) for a, b in both]))
+        gb = ratio_geometric_mean(((a["backtracks"], b["backtracks"]) for a, b in both), floor=1)
+        gt = ratio_geometric_mean((a["time_s"], b["time_s"]) for a, b in both)
         ratios = (f"On the {len(both)} instances both proved, geometric mean of reference / probing: "
                   f"backtracks {gb:.3f}, time {gt:.3f} (above 1: probing is better).")
     else:
         ratios = "No instance was proved by both configurations."
 
     def md(t: list[list[Any]]) -> str:
-        head, *body = t
-        lines = ["| " + " | ".join(map(str, head)) + " |", "|" + "---|" * len(head)]
-        return "\n".join(lines + ["| " + " | ".join(map(str, r)) + " |" for r in body])
+        return markdown_table(t[0], t[1:])
 
     for name, t in (("table2", t2), ("table3", t3)):
         (out / f"{name}.md").write_text((f"Command: `{command}`\n\n" if command else "") + md(t) + "\n")
