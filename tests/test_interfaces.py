@@ -142,3 +142,30 @@ def test_cli_probe_is_a_deprecated_alias_of_ordering(capsys):
     assert main([*argv, "--probe", "nearest"]) == 0
     cap = capsys.readouterr()
     assert "--probe is deprecated" in cap.err and json.loads(cap.out)["cost"] == new["cost"]
+
+
+def test_every_module_imports_first_without_a_cycle():
+    """Each module imported first, in a fresh module table: a hidden import cycle
+    fails with a partially-initialised module in one of these orders."""
+    code = r'''
+import importlib, pkgutil, sys
+import mustpass
+names = [m.name for m in pkgutil.walk_packages(mustpass.__path__, "mustpass.") if m.name != "mustpass.__main__"]
+try:
+    import torch  # noqa: F401
+except ImportError:
+    names = [n for n in names if not n.startswith("mustpass.learn")]
+bad = []
+for name in names:
+    for key in [k for k in sys.modules if k == "mustpass" or k.startswith("mustpass.")]:
+        del sys.modules[key]
+    try:
+        importlib.import_module(name)
+    except Exception as e:
+        bad.append(f"{name}: {type(e).__name__}: {e}")
+print(len(names))
+print("\n".join(bad))
+'''
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    count, *bad = out.strip().splitlines()
+    assert int(count) > 30 and bad == []

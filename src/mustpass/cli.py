@@ -15,8 +15,13 @@ from typing import Hashable, NoReturn, Sequence
 
 import networkx as nx
 
+import mustpass
 from mustpass._argtypes import non_negative_float, positive_int
 from mustpass.errors import MustpassError, UnknownNodeError
+from mustpass.info import graph_info
+from mustpass.scenarios import resolve_graph, scenario_names
+from mustpass.search.ordering import ORDERING_NAMES
+from mustpass.solvers.registry import get_solver, solver_specs
 
 __all__ = ["main"]
 
@@ -26,8 +31,6 @@ class _UsageError(MustpassError):
 
 
 def _read(args: argparse.Namespace) -> nx.Graph:
-    from mustpass.scenarios import resolve_graph
-
     kwargs = {"weight": args.weight or "weight"}
     if args.directed:
         kwargs["directed"] = True
@@ -102,8 +105,6 @@ _OPTION_FLAGS = {"workers": "--workers", "ordering": "--ordering", "hint": "--or
 
 def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
     """The solver options the flags ask for; a flag the solver does not take is refused."""
-    from mustpass.solvers.registry import get_solver
-
     if args.model and args.ordering != "gcn":
         raise _UsageError("--model is only used with --ordering gcn")
     if args.every_node and args.ordering != "gcn":
@@ -136,8 +137,6 @@ def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    import mustpass
-
     G = _read(args)
     ids = _lookup(G)
     s = _node(ids, args.start, "start node")
@@ -210,8 +209,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from mustpass.info import graph_info
-
     G = _read(args)
     info = graph_info(G, args.weight or "weight")
     if args.json:
@@ -237,8 +234,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_solvers(args: argparse.Namespace) -> int:
-    from mustpass.solvers.registry import solver_specs
-
     print(f"{'auto':<8}  pick the fastest prover for the instance size (see docs)")
     for spec in solver_specs():
         print(f"{spec.name:<8}  {spec.description}")
@@ -262,16 +257,11 @@ class _OrderingAction(argparse.Action):
 
 
 def _parser() -> argparse.ArgumentParser:
-    from mustpass import __version__
-    from mustpass.search.ordering import ORDERING_NAMES
-
     p = _Parser(prog="mustpass", description="Shortest walks through mandatory nodes.")
-    p.add_argument("--version", action="version", version=f"mustpass {__version__}")
+    p.add_argument("--version", action="version", version=f"mustpass {mustpass.__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     def graph_args(q: argparse.ArgumentParser, *, json_flag: bool = True) -> None:
-        from mustpass.scenarios import scenario_names
-
         q.add_argument("graph", help="graph file (GraphML, JSON, CSV, DIMACS .gr, .cnode/.cedge, TSPLIB, .sttsp) "
                        f"or a bundled scenario name ({', '.join(scenario_names())})")
         q.add_argument("--format", help="file format (default: from the extension)")

@@ -30,6 +30,7 @@ from typing import Any
 import networkx as nx
 
 from mustpass.errors import GraphError, GraphFormatError
+from mustpass.io import read_graph
 
 __all__ = ["scenario", "scenario_names", "scenario_card", "scenario_path", "graph_hash", "resolve_graph"]
 
@@ -69,8 +70,6 @@ def scenario(name: str, **read_kwargs) -> nx.Graph:
     ``read_kwargs`` go to :func:`mustpass.io.read_graph` (``weight``, ``directed``,
     ``duplicates``); ``format`` may only be ``None`` or ``"json"``.
     """
-    from mustpass.io import read_graph
-
     key = _known(name)
     fmt = read_kwargs.pop("format", None)
     if fmt is not None and str(fmt).strip().lower().lstrip(".") not in ("json", "node-link", "node_link"):
@@ -149,8 +148,6 @@ def resolve_graph(spec, **read_kwargs) -> nx.Graph:
     nor a scenario name raises :class:`GraphFormatError` saying both and listing
     the scenario names.
     """
-    from mustpass.io import read_graph
-
     if not isinstance(spec, (str, os.PathLike)):
         raise GraphFormatError(f"a graph is a file path or a scenario name, got {type(spec).__name__}")
     if _key(spec) is not None:
