@@ -281,7 +281,7 @@ def test_dask_cluster_labels_equal_local_labels(tmp_path):
 def test_label_rejects_bad_settings(labelled, tmp_path):
     with pytest.raises(MustpassError, match="unknown solver"):
         label_directory(labelled, solver="nope", progress=False)
-    with pytest.raises(MustpassError, match="no option"):
+    with pytest.raises(MustpassError, match="no option|does not take option"):
         label_directory(labelled, solver="dp", workers=1, progress=False, bogus=1)
     with pytest.raises(DatasetError, match="already has labels"):
         label_directory(labelled, solver="bnb", workers=1, progress=False)
@@ -337,9 +337,11 @@ def test_build_dataset(labelled, tmp_path, split):
     out = tmp_path / f"{split}.parquet"
     card = build_dataset(labelled, out, split=split, seed=1)
     t = read_dataset(out)
-    assert t.column_names == ["start", "end", "mandatory", "target", "root_id", "depth", "solver", "split"]
-    mtype = t.schema.field("mandatory").type
-    assert pa.types.is_list(mtype) and pa.types.is_string(mtype.value_type)
+    assert t.column_names == ["start", "end", "mandatory", "target", "optimal", "root_id", "depth", "solver",
+                              "split"]
+    for col in ("mandatory", "optimal"):
+        mtype = t.schema.field(col).type
+        assert pa.types.is_list(mtype) and pa.types.is_string(mtype.value_type)
     rows = t.to_pylist()
     N = len(rows)
     c = card["counts"]
@@ -348,32 +350,108 @@ def test_build_dataset(labelled, tmp_path, split):
     assert c["roots"] == len(dd.instances)
     assert c["samples_before_dedup"] == sum(len(labs[r.id]["path"]) - 1 for r in dd.instances)
     assert c["samples"] == N == c["samples_before_dedup"] - c["duplicates_removed"] - c["conflicts"]
-    assert c["duplicates_removed"] > 0
+    assert c["duplicates_removed"] > 0 and c["held_out"] == 0
     keys = [(r["start"], r["end"], frozenset(r["mandatory"])) for r in rows]
-    assert len(set(keys)) == N  # no instance twice, so none on both sides
-    n_test = sum(r["split"] == "test" for r in rows)
-    assert c["test"] == n_test and c["train"] == N - n_test
-    assert abs(n_test - 0.2 * N) <= 1
+    assert len(set(keys)) == N  # no instance twice, so none on two sides
+    assert all(r["target"] in r["optimal"] for r in rows)
+    assert any(len(r["optimal"]) > 1 for r in rows)  # ties exist
+    n = {side: sum(r["split"] == side for r in rows) for side in ("train", "val", "test")}
+    assert sum(n.values()) == N and {side: c[side] for side in n} == n
+    val_share, test_share = (0.15, 0.15) if split == "root" else (0.0, 0.2)
+    assert abs(n["test"] - test_share * N) <= 1 and abs(n["val"] - val_share * N) <= 1
     sides = {}
     for r in rows:
         sides.setdefault(r["root_id"], set()).add(r["split"])
-    both = sum(len(s) == 2 for s in sides.values())
+    several = sum(len(s) >= 2 for s in sides.values())
     if split == "root":
-        assert both == 0
+        assert several == 0
     else:
-        assert both > 0  # the leak the root split avoids
-    assert card["split"] == {**card["split"], "kind": split, "seed": 1, "test_share": 0.2}
+        assert several > 0  # the leak the root split avoids
+    assert card["split"] == {**card["split"], "kind": split, "seed": 1, "test_share": test_share,
+                             "val_share": val_share}
     assert card["graph_hash"] == dd.manifest["graph_hash"] and card["graph_id"] == "maneuver"
     assert card["generator"]["per_pair"] == 3
     assert card["labelling"]["requested_solver"] == "dp" and card["labelling"]["time_limit"] == 3.0
     assert read_card(out) == card == json.loads(out.with_suffix(".card.json").read_text())
     assert {r["depth"] for r in rows} >= {0, 1} and all(r["solver"] == "dp" for r in rows)
-    assert len(read_dataset(out, "test")) == n_test
+    for side in ("train", "val", "test"):
+        assert len(read_dataset(out, side)) == n[side]
     # same seed, same bytes of content; another seed, another order
     again = build_dataset(labelled, tmp_path / "again.parquet", split=split, seed=1)
     assert read_dataset(tmp_path / "again.parquet").to_pylist() == rows and again["counts"] == c
     build_dataset(labelled, tmp_path / "other.parquet", split=split, seed=2)
     assert read_dataset(tmp_path / "other.parquet").to_pylist() != rows
+
+
+def test_optimal_column_is_exact(labelled, tmp_path):
+    """Every stored optimal set against exact solves of each neighbour (dp)."""
+    out = tmp_path / "d.parquet"
+    build_dataset(labelled, out)
+    G = load_directory(labelled).graph
+    cg = mustpass.compile_graph(G)
+    for r in read_dataset(out).to_pylist()[::23]:
+        here = mustpass.solve(cg, r["start"], r["end"], r["mandatory"], solver="dp").cost
+        want = [v for v in G.neighbors(r["start"])
+                if math.isclose(G[r["start"]][v]["weight"] + mustpass.solve(
+                    cg, v, r["end"], [m for m in r["mandatory"] if m != v], solver="dp").cost, here, rel_tol=1e-9)]
+        assert sorted(r["optimal"], key=int) == sorted(want, key=int)
+
+
+def test_three_way_split_never_shares_a_root(tmp_path):
+    d = tmp_path / "big"
+    generate_directory(scenario("exploration"), d, count=400, cardinalities=range(1, 8), seed=4)
+    for val, test in [(0.15, 0.15), (0.3, 0.1), (0.0, 0.5)]:
+        card = build_dataset(d, d / "x.parquet", walks="oracle", val_share=val, test_share=test, seed=int(val * 10))
+        rows = read_dataset(d / "x.parquet").to_pylist()
+        sides = {}
+        for r in rows:
+            sides.setdefault(r["root_id"], set()).add(r["split"])
+        assert all(len(s) == 1 for s in sides.values())
+        N = len(rows)
+        c = card["counts"]
+        assert abs(c["val"] - val * N) <= 1 and abs(c["test"] - test * N) <= 1
+    with pytest.raises(DatasetError, match="at most 1"):
+        build_dataset(d, d / "y.parquet", walks="oracle", val_share=0.6, test_share=0.5)
+
+
+def test_oracle_walks_and_holdout(tmp_path):
+    from mustpass.data import Holdout, dataset_keys, exact_dataset, fresh_test_set
+    from mustpass.data.oracle import fresh_instances
+
+    G = scenario("maneuver")
+    d = tmp_path / "exact"
+    hold = (Holdout("longest", 60, (1, 3), 7), Holdout("all", 40, (1, 10), 8))
+    card = exact_dataset(G, d, 600, graph_id="maneuver", cardinalities=range(1, 4), holdout=hold, seed=3)
+    assert card["labelling"]["requested_solver"] == "oracle-dp" and card["walks"] == "oracle"
+    assert card["counts"]["roots"] == 600 and card["counts"]["held_out"] > 0
+    assert card["holdout"][0] == {"pairs": "longest", "n": 60, "k_range": [1, 3], "seed": 7}
+    rows = read_dataset(d / "data.parquet").to_pylist()
+    assert all(r["solver"] == "oracle-dp" and r["target"] in r["optimal"] for r in rows)
+    keys = dataset_keys(d / "data.parquet")
+    fresh = fresh_test_set(d / "data.parquet", "longest")
+    # the held-out instances come back, and none is a sample of the dataset
+    assert [x.key for x in fresh] == [x.key for x in fresh_instances(G, 60, "longest", (1, 3), 7)]
+    assert not keys & {x.key for x in fresh}
+    assert len(fresh_test_set(d / "data.parquet", "all")) == 40
+    # |M| = 1 on the paper's pairs has only 13 * 21 instances: without the holdout the
+    # 600 roots and their children would leave few of them fresh
+    m = json.loads((d / "manifest.json").read_text())
+    assert m["generator"]["count"] == 600 and m["generator"]["sampler"] == "uniform-distinct/v1"
+
+
+def test_reads_format_1_datasets(labelled, tmp_path):
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "new.parquet"
+    build_dataset(labelled, out, split="paper")
+    old = pq.read_table(out).drop_columns(["optimal"])
+    pq.write_table(old, tmp_path / "old.parquet")
+    t = read_dataset(tmp_path / "old.parquet")
+    assert t.column_names[4] == "optimal"
+    assert all(r["optimal"] == [r["target"]] for r in t.to_pylist())
+    assert len(read_dataset(tmp_path / "old.parquet", "val")) == 0
+    with pytest.raises(DatasetError, match="split must be"):
+        read_dataset(out, "validation")
 
 
 def test_dataset_conflicts_keep_one_target(tmp_path):
@@ -505,6 +583,16 @@ def test_cli_pipeline(tmp_path, capsys):
     assert cli("dataset", d, "--out", d / "data.parquet", "--split", "paper", "--seed", "3") == 0
     assert "samples from" in capsys.readouterr().out
     assert read_card(d / "data.parquet")["split"]["kind"] == "paper"
+    big = tmp_path / "big"
+    assert cli("generate", "exploration", "--out", big, "--count", "300", "--cardinalities", "1-4,6",
+               "--all-pairs-share", "0.5") == 0
+    m = json.loads((big / "manifest.json").read_text())
+    assert m["instances"] == 300 and m["generator"]["cardinalities"] == [1, 2, 3, 4, 6]
+    assert 0 < m["generator"]["instances_from_kept_pairs"] < 300
+    assert cli("dataset", big, "--out", big / "data.parquet", "--oracle", "--holdout", "50") == 0
+    assert "val" in capsys.readouterr().out
+    card = read_card(big / "data.parquet")
+    assert card["split"]["val_share"] == 0.15 and [h["n"] for h in card["holdout"]] == [50, 50]
     g = tmp_path / "g.json"
     mustpass.write_graph(geo(7), g)
     assert cli("generate", g, "--out", tmp_path / "file", "--cardinalities", "1") == 0

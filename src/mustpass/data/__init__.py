@@ -7,13 +7,30 @@ Three stages pass one *dataset directory* along (layout in
     label_directory("runs/maneuver", solver="paper") # labels/shard-*.jsonl, table1.md/.csv
     build_dataset("runs/maneuver", "runs/maneuver/data.parquet")   # Lemma 1 samples
 
+Every sample carries its exact set of optimal next nodes (:mod:`mustpass.data.oracle`,
+one backward Held–Karp DP per root). At scale no solver is needed:
+``exact_dataset(G, "runs/big", 50_000)`` draws the roots, walks them with the oracle
+and writes the dataset; :func:`fresh_test_set` draws test instances none of which is
+a sample of it.
+
 The command line offers the same as ``mustpass generate | label | dataset``
 (:func:`mustpass.data.cli.add_subcommands`).
 """
 
 from __future__ import annotations
 
-from mustpass.data.dataset import Sample, build_dataset, lemma_split, read_card, read_dataset
+from mustpass.data.dataset import (
+    DEFAULT_HOLDOUT,
+    Holdout,
+    Sample,
+    build_dataset,
+    dataset_keys,
+    exact_dataset,
+    fresh_test_set,
+    lemma_split,
+    read_card,
+    read_dataset,
+)
 from mustpass.data.generate import (
     DatasetDirectory,
     DatasetError,
@@ -25,6 +42,17 @@ from mustpass.data.generate import (
     instance_id,
     kept_pairs,
     load_directory,
+    sample_instances,
+)
+from mustpass.data.oracle import (
+    Oracle,
+    cost_to_go,
+    fresh_instances,
+    lemma_samples,
+    optimal_next,
+    rule_nearest_mandatory,
+    rule_towards_end,
+    score_ordering,
 )
 from mustpass.data.label import LabelSummary, Table1, label_directory, read_labels, table1, write_table1
 
@@ -34,6 +62,7 @@ __all__ = [
     "DatasetDirectory",
     "generate_instances",
     "generate_directory",
+    "sample_instances",
     "load_directory",
     "kept_pairs",
     "instance_id",
@@ -50,4 +79,17 @@ __all__ = [
     "build_dataset",
     "read_dataset",
     "read_card",
+    "Holdout",
+    "DEFAULT_HOLDOUT",
+    "exact_dataset",
+    "dataset_keys",
+    "fresh_test_set",
+    "Oracle",
+    "optimal_next",
+    "cost_to_go",
+    "lemma_samples",
+    "fresh_instances",
+    "score_ordering",
+    "rule_nearest_mandatory",
+    "rule_towards_end",
 ]

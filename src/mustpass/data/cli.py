@@ -11,6 +11,11 @@ subclass, which the main CLI prints as one line before exiting with 2.
     mustpass label runs/maneuver --solver paper --time-limit 3
     mustpass label runs/maneuver --scheduler tcp://scheduler-host:8786
     mustpass dataset runs/maneuver --out runs/maneuver/data.parquet --split root
+
+At scale, without a solver: uniform draws, walked and labelled by the exact oracle::
+
+    mustpass generate maneuver --out runs/big --count 50000 --cardinalities 1-10
+    mustpass dataset runs/big --out runs/big/data.parquet --oracle --holdout 2000
 """
 
 from __future__ import annotations
@@ -25,13 +30,20 @@ __all__ = ["add_subcommands", "cmd_generate", "cmd_label", "cmd_dataset"]
 
 
 def _cardinalities(text: str) -> tuple[int, ...]:
+    """``"0,1,2"`` or ranges ``"1-10"`` (inclusive), or both: ``"0,2-4"``."""
+    cards: list[int] = []
     try:
-        cards = tuple(int(t) for t in text.split(",") if t.strip())
+        for t in (t.strip() for t in text.split(",")):
+            if not t:
+                continue
+            lo, sep, hi = t.partition("-")
+            cards.extend(range(int(lo), int(hi) + 1) if sep else [int(t)])
     except ValueError:
-        raise DatasetError(f"--cardinalities: expected integers separated by commas, got {text!r}") from None
+        raise DatasetError(f"--cardinalities: expected integers or ranges like 1-10 separated by commas, "
+                           f"got {text!r}") from None
     if not cards:
         raise DatasetError("--cardinalities: give at least one size")
-    return cards
+    return tuple(cards)
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -43,7 +55,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     graph_id = spec if spec in scenario_names() else (G.graph.get("name") or str(args.graph))
     m = generate_directory(G, args.out, graph_id=graph_id, decimation=args.decimation,
                            cardinalities=_cardinalities(args.cardinalities), per_pair=args.per_pair,
-                           seed=args.seed)
+                           seed=args.seed, count=args.count, all_pairs_share=args.all_pairs_share)
     counts = ", ".join(f"|M|={c}: {k}" for c, k in m["counts"].items())
     print(f"{m['instances']} instances of {m['graph_id']} ({m['pairs']['kept']} of "
           f"{m['pairs']['reachable']} pairs kept) in {args.out}")
@@ -74,13 +86,26 @@ def cmd_label(args: argparse.Namespace) -> int:
     return 0
 
 
+def _holdout(args: argparse.Namespace) -> tuple[Any, ...]:
+    from mustpass.data.dataset import Holdout
+
+    if not args.holdout:
+        return ()
+    k = _cardinalities(args.holdout_cardinalities)
+    k_range = (min(k), max(k))
+    return tuple(Holdout(pairs, args.holdout, k_range, args.holdout_seed + i)
+                 for i, pairs in enumerate(("longest", "all")))
+
+
 def cmd_dataset(args: argparse.Namespace) -> int:
     from mustpass.data.dataset import build_dataset, card_path
 
-    card = build_dataset(args.dir, args.out, split=args.split, test_share=args.test_share, seed=args.seed)
+    card = build_dataset(args.dir, args.out, split=args.split, val_share=args.val_share, test_share=args.test_share,
+                         seed=args.seed, walks="oracle" if args.oracle else "labels", holdout=_holdout(args))
     c = card["counts"]
     print(f"{c['samples']} samples from {c['roots']} roots ({c['duplicates_removed']} duplicates removed, "
-          f"{c['conflicts']} conflicts): train {c['train']}, test {c['test']}, split {args.split}")
+          f"{c['conflicts']} conflicts, {c['held_out']} held out): train {c['train']}, val {c['val']}, "
+          f"test {c['test']}, split {args.split}")
     print(f"wrote {args.out} and {card_path(args.out)}")
     return 0
 
@@ -95,6 +120,10 @@ def add_subcommands(sub: Any) -> None:
     q.add_argument("--cardinalities", default=",".join(map(str, DEFAULT_CARDINALITIES)),
                    help="mandatory-set sizes, comma separated (default 0,1,2,4,6,8,10)")
     q.add_argument("--per-pair", type=int, default=1, help="mandatory sets per pair and size (default 1)")
+    q.add_argument("--count", type=int, default=None,
+                   help="draw this many distinct instances uniformly (pair, size, set) instead of per pair")
+    q.add_argument("--all-pairs-share", type=float, default=0.0,
+                   help="with --count: share of draws from all reachable pairs, not only the kept ones (default 0)")
     q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     q.set_defaults(func=cmd_generate)
 
@@ -113,7 +142,19 @@ def add_subcommands(sub: Any) -> None:
     q.add_argument("dir", help="labelled dataset directory")
     q.add_argument("--out", default="data.parquet", help="Parquet file (default data.parquet)")
     q.add_argument("--split", choices=["root", "paper"], default="root",
-                   help="root: a root's samples on one side (default); paper: shuffle then cut")
-    q.add_argument("--test-share", type=float, default=0.2, help="share of samples in the test set (default 0.2)")
+                   help="root: a root's samples on one side, train/val/test (default); "
+                        "paper: shuffle then cut, 80/20 train/test")
+    q.add_argument("--val-share", type=float, default=None,
+                   help="share of samples on the val side (default 0.15 by root, 0 for paper)")
+    q.add_argument("--test-share", type=float, default=None,
+                   help="share of samples on the test side (default 0.15 by root, 0.2 for paper)")
     q.add_argument("--seed", type=int, default=0, help="shuffle seed (default 0)")
+    q.add_argument("--oracle", action="store_true",
+                   help="no labels needed: every instance is a root, walked by the exact oracle (solver oracle-dp)")
+    q.add_argument("--holdout", type=int, default=0, metavar="N",
+                   help="drop the samples equal to the first N fresh instances on the paper's pairs and on all "
+                        "pairs (recorded in the card; mustpass.data.fresh_test_set draws them back)")
+    q.add_argument("--holdout-seed", type=int, default=1000,
+                   help="seed of the paper's-pairs holdout, +1 for all pairs (default 1000)")
+    q.add_argument("--holdout-cardinalities", default="1-10", help="|M| range of the holdout (default 1-10)")
     q.set_defaults(func=cmd_dataset)

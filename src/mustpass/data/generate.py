@@ -39,7 +39,7 @@ from collections import Counter
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Hashable, Iterable, Sequence
+from typing import Any, Callable, Hashable, Iterable, Iterator, Sequence
 
 import networkx as nx
 import numpy as np
@@ -54,6 +54,7 @@ __all__ = [
     "InstanceRecord",
     "DatasetDirectory",
     "generate_instances",
+    "sample_instances",
     "generate_directory",
     "load_directory",
     "kept_pairs",
@@ -71,8 +72,11 @@ FORMAT_VERSION = 1
 #: The paper's Table 1 columns.
 DEFAULT_CARDINALITIES = (0, 1, 2, 4, 6, 8, 10)
 _SAMPLER = "balanced-least-used/v1"
+_UNIFORM = "uniform-distinct/v1"
 # Past this many subsets a duplicate draw is retried at random instead of enumerated.
 _ENUMERATE_LIMIT = 200_000
+# The uniform sampler stops after this many consecutive draws that give nothing new.
+_MISS_LIMIT = 5000
 
 
 @dataclass(frozen=True)
@@ -198,6 +202,127 @@ def _pick(rng: np.random.Generator, cands: np.ndarray, c: int, counts: np.ndarra
             return pick
 
 
+def _uniform_draws(pairs: Sequence[tuple[int, int]], cardinalities: Sequence[int],
+                   candidates: Callable[[int, int], np.ndarray], rng: np.random.Generator,
+                   other_pairs: Sequence[tuple[int, int]] = (), other_share: float = 0.0,
+                   ) -> Iterator[tuple[int, int, tuple[int, ...]]]:
+    """Endless stream of distinct ``(s, d, M)`` by index: pair, then size, then set, uniformly.
+
+    A pair is drawn uniformly from ``pairs`` (from ``other_pairs`` with probability
+    ``other_share``), ``|M|`` uniformly from ``cardinalities``, ``M`` uniformly among
+    the ``|M|``-subsets of ``candidates(s, d)`` (returned increasing). A draw made
+    before, or a size above what the pair offers, is drawn again; the stream ends
+    after ``_MISS_LIMIT`` consecutive draws that give nothing new (the space is
+    exhausted, or nearly).
+    """
+    cache: dict[tuple[int, int], np.ndarray] = {}
+    drawn: set[tuple[int, int, tuple[int, ...]]] = set()
+    misses = 0
+    while misses < _MISS_LIMIT:
+        src = other_pairs if other_share > 0 and rng.random() < other_share else pairs
+        s, d = src[int(rng.integers(len(src)))]
+        k = int(cardinalities[int(rng.integers(len(cardinalities)))])
+        c = cache.get((s, d))
+        if c is None:
+            c = cache[(s, d)] = candidates(s, d)
+        if k > c.size:
+            misses += 1
+            continue
+        M = tuple(sorted(int(v) for v in rng.choice(c, size=k, replace=False)))
+        if (s, d, M) in drawn:
+            misses += 1
+            continue
+        misses = 0
+        drawn.add((s, d, M))
+        yield s, d, M
+
+
+def _walk_candidates(D: np.ndarray) -> Callable[[int, int], np.ndarray]:
+    """``V_sd`` from the all-pairs distances: nodes on some ``s -> d`` walk, not ``s`` or ``d``."""
+    def cands(i: int, j: int) -> np.ndarray:
+        ok = np.isfinite(D[i]) & np.isfinite(D[:, j])
+        ok[[i, j]] = False
+        return np.flatnonzero(ok)
+
+    return cands
+
+
+def sample_instances(
+    G: nx.Graph,
+    count: int,
+    *,
+    decimation: float = 0.9,
+    cardinalities: Sequence[int] = tuple(range(1, 11)),
+    all_pairs_share: float = 0.0,
+    seed: int = 0,
+) -> list[InstanceRecord]:
+    """``count`` distinct instances drawn uniformly, for datasets of any size.
+
+    Each draw takes a pair uniformly among the pairs kept by ``decimation``
+    (:func:`kept_pairs`; with probability ``all_pairs_share`` among *all* reachable
+    pairs instead), ``|M|`` uniformly among ``cardinalities`` and ``M`` uniformly
+    among the ``|M|``-subsets of ``V_sd`` (see :func:`generate_instances`). Repeats
+    are drawn again, so a size with few subsets (``|M| = 1``: ``|V_sd|`` of them) runs
+    out and the others fill the count; fewer than ``count`` come back only when the
+    space is exhausted. Unlike :func:`generate_instances` nothing is balanced: the
+    draws are independent, as the fresh instances of evaluation
+    (:func:`mustpass.data.oracle.fresh_instances`, the same stream for the same seed).
+    """
+    recs, _ = _sample(G, count, decimation, cardinalities, all_pairs_share, seed)
+    return recs
+
+
+def _index_pairs(G: nx.Graph, decimation: float, index: dict[Hashable, int]) -> list[tuple[int, int]]:
+    return [(index[s], index[d]) for s, d, _ in kept_pairs(G, decimation)]
+
+
+def _sample(G: nx.Graph, count: int, decimation: float, cardinalities: Sequence[int], all_pairs_share: float,
+            seed: int) -> tuple[list[InstanceRecord], dict[str, Any]]:
+    cards = _check_params(decimation, cardinalities, 1)
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise DatasetError(f"count must be an integer >= 1, got {count!r}")
+    share = float(all_pairs_share)
+    if not 0.0 <= share <= 1.0:
+        raise DatasetError(f"all_pairs_share must be in [0, 1], got {all_pairs_share!r}")
+    if G.number_of_nodes() < 2:
+        raise DatasetError("the graph needs at least two nodes to have a pair (s, d)")
+    nodes, D = _distances(G)
+    index = {v: i for i, v in enumerate(nodes)}
+    pairs = _index_pairs(G, decimation, index)
+    every = _index_pairs(G, 0.0, index) if share > 0 else []
+    if not pairs:
+        raise DatasetError("the graph has no reachable pair (s, d)")
+    digest = graph_hash(G)
+    names = [str(v) for v in nodes]
+    draws = _uniform_draws(pairs, cards, _walk_candidates(D), np.random.default_rng(seed), every, share)
+    recs = []
+    for i, j, pick in itertools.islice(draws, int(count)):
+        M = tuple(names[v] for v in pick)
+        recs.append(InstanceRecord(instance_id(digest, names[i], names[j], M), names[i], names[j], M, len(M)))
+    kept = set(pairs)
+    per_card = Counter(r.cardinality for r in recs)
+    stats = {
+        "graph_hash": digest,
+        "pairs": _pair_stats(D, pairs, nodes),
+        "counts": {str(c): per_card.get(c, 0) for c in cards},
+        "instances_from_kept_pairs": sum((index[r.start], index[r.end]) in kept for r in recs),
+        "pairs_short_of_per_pair": {},
+        "pairs_without_cardinality": {},
+    }
+    return recs, stats
+
+
+def _pair_stats(D: np.ndarray, pairs: Sequence[tuple[int, int]], nodes: Sequence[Hashable]) -> dict[str, Any]:
+    n = len(nodes)
+    return {
+        "ordered": n * (n - 1),
+        "reachable": sum(1 for a in range(n) for b in range(n) if a != b and math.isfinite(D[a, b])),
+        "kept": len(pairs),
+        "shortest_kept_distance": float(D[pairs[-1]]) if pairs else None,
+        "longest_distance": float(D[pairs[0]]) if pairs else None,
+    }
+
+
 def generate_instances(
     G: nx.Graph,
     *,
@@ -263,6 +388,7 @@ def _generate(G: nx.Graph, decimation: float, cardinalities: Sequence[int], per_
     n = len(nodes)
     index = {v: i for i, v in enumerate(nodes)}
     pairs = kept_pairs(G, decimation)
+    candidates = _walk_candidates(D)
     digest = graph_hash(G)
     rng = np.random.default_rng(seed)
     counts = {c: np.zeros(n, dtype=np.int64) for c in cards}
@@ -272,9 +398,7 @@ def _generate(G: nx.Graph, decimation: float, cardinalities: Sequence[int], per_
     skipped: Counter[int] = Counter()  # pairs with fewer candidates than c
     for s, d, _dist in pairs:
         i, j = index[s], index[d]
-        ok = np.isfinite(D[i]) & np.isfinite(D[:, j])
-        ok[[i, j]] = False
-        cands = np.flatnonzero(ok)
+        cands = candidates(i, j)
         for c in cards:
             if c > cands.size:
                 skipped[c] += 1
@@ -300,13 +424,7 @@ def _generate(G: nx.Graph, decimation: float, cardinalities: Sequence[int], per_
     per_card = Counter(r.cardinality for r in recs)
     stats = {
         "graph_hash": digest,
-        "pairs": {
-            "ordered": n * (n - 1),
-            "reachable": sum(1 for a in range(n) for b in range(n) if a != b and math.isfinite(D[a, b])),
-            "kept": len(pairs),
-            "shortest_kept_distance": pairs[-1][2] if pairs else None,
-            "longest_distance": pairs[0][2] if pairs else None,
-        },
+        "pairs": _pair_stats(D, [(index[a], index[b]) for a, b, _ in pairs], nodes),
         "counts": {str(c): per_card.get(c, 0) for c in cards},
         "pairs_short_of_per_pair": {str(c): short[c] for c in cards if short[c]},
         "pairs_without_cardinality": {str(c): skipped[c] for c in cards if skipped[c]},
@@ -355,8 +473,15 @@ def generate_directory(
     cardinalities: Sequence[int] = DEFAULT_CARDINALITIES,
     per_pair: int = 1,
     seed: int = 0,
+    count: int | None = None,
+    all_pairs_share: float = 0.0,
 ) -> dict[str, Any]:
     """Generate instances of ``G`` into the dataset directory ``out``; returns the manifest.
+
+    Without ``count``, the paper's generator (:func:`generate_instances`: every kept
+    pair, every cardinality, ``per_pair`` sets, balanced). With ``count``, that many
+    independent uniform draws (:func:`sample_instances`, with ``all_pairs_share``),
+    the way to tens of thousands of roots.
 
     ``G`` is stored as ``out/graph.json`` (node ids as strings) and the instances are
     generated on the graph read back from that file, so ids and hashes are those any
@@ -372,6 +497,8 @@ def generate_directory(
     from mustpass.io import read_graph, write_graph
 
     _check_params(decimation, cardinalities, per_pair)
+    if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
+        raise DatasetError(f"count must be an integer >= 1, got {count!r}")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise DatasetError(f"{out} exists and is not a directory")
@@ -387,7 +514,13 @@ def generate_directory(
     gpath = out / "graph.json"
     write_graph(H, gpath, "json")
     G2 = read_graph(gpath, "json")
-    recs, stats = _generate(G2, decimation, cardinalities, per_pair, seed)
+    if count is None:
+        recs, stats = _generate(G2, decimation, cardinalities, per_pair, seed)
+        sampling = {"per_pair": int(per_pair), "sampler": _SAMPLER}
+    else:
+        recs, stats = _sample(G2, count, decimation, cardinalities, all_pairs_share, seed)
+        sampling = {"count": int(count), "all_pairs_share": float(all_pairs_share), "sampler": _UNIFORM,
+                    "instances_from_kept_pairs": stats["instances_from_kept_pairs"]}
     lines = "".join(json.dumps(r.to_dict(), separators=(",", ":")) + "\n" for r in recs)
     _write_atomic(out / "instances.jsonl", lines)
     n = G2.number_of_nodes()
@@ -404,9 +537,8 @@ def generate_directory(
         "generator": {
             "decimation": float(decimation),
             "cardinalities": [int(c) for c in cardinalities],
-            "per_pair": int(per_pair),
+            **sampling,
             "seed": int(seed),
-            "sampler": _SAMPLER,
             "distance": "weighted shortest-path cost",
         },
         "pairs": stats["pairs"],
