@@ -53,6 +53,22 @@ __all__ = ["solve_bnb"]
 
 _TABLE_BITS = 20
 
+# Slots of the int64 ``state`` array that carries the DFS's position and counters
+# between calls of the resumable kernel (plain module-level ints: numba reads them
+# as compile-time constants).
+_DEPTH = 0  # stack depth to resume at (0: the tree is exhausted)
+_NODES = 1  # search nodes expanded (complete orders included)
+_PRUNED = 2  # children pruned by the incumbent (cost or bound)
+_SWAPS = 3  # children pruned by swap dominance
+_TABLE_HITS = 4  # children pruned by the transposition table
+_STATUS = 5  # why the kernel returned, one of the three values below
+_STATE_SIZE = 6
+
+# Values of ``state[_STATUS]``.
+_BUDGET_USED = 0  # ``budget`` bound evaluations done: call again to resume
+_NEW_INCUMBENT = 1  # ``best`` improved: call again to resume
+_FINISHED = 2  # the tree is exhausted: ``best`` is optimal
+
 
 @numba.njit(cache=True)
 def _lb(C, D, pi, directed, nodes, m, cur, end):
@@ -67,10 +83,12 @@ def _lb(C, D, pi, directed, nodes, m, cur, end):
 @numba.njit(cache=True)
 def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
          best_path, best, budget, eps):
-    """Resumable DFS. ``state = [depth, nodes, pruned, swaps, table_hits, status]``.
+    """Resumable DFS over the stack ``path, g, cand, ncand, pos``.
 
-    status on return: 0 = budget used (resume), 1 = new incumbent (resume),
-    2 = finished (tree exhausted).
+    ``state`` holds the depth to resume at and the counters, in the slots
+    ``_DEPTH, _NODES, _PRUNED, _SWAPS, _TABLE_HITS``; on return ``state[_STATUS]``
+    says why: ``_BUDGET_USED`` or ``_NEW_INCUMBENT`` (call again to resume) or
+    ``_FINISHED`` (tree exhausted).
     """
     T = D.shape[0]
     end = T - 1
@@ -78,7 +96,7 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
     nodes_buf = np.empty(T, dtype=np.int64)
     mask_bits = _TABLE_BITS
     tmask = (1 << mask_bits) - 1
-    depth = state[0]
+    depth = state[_DEPTH]
     used = 0
     while depth >= 1:
         cur = path[depth - 1]
@@ -92,14 +110,14 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
         pos[depth - 1] += 1
         gc = g[depth - 1] + D[cur, c]
         if gc >= best[0] - eps:
-            state[2] += 1
+            state[_PRUNED] += 1
             continue
         # swap dominance: ... x, a, cur, c  vs  ... x, cur, a, c
         if depth >= 3:
             a = path[depth - 2]
             x = path[depth - 3]
             if D[x, cur] + D[cur, a] + D[a, c] < D[x, a] + D[a, cur] + D[cur, c] - eps:
-                state[3] += 1
+                state[_SWAPS] += 1
                 continue
         # the remaining set after moving to c
         m = 0
@@ -116,31 +134,31 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
         m += 1
         if m == 2:  # every mandatory terminal visited: close at d
             total = gc + D[c, end]
-            state[1] += 1
+            state[_NODES] += 1
             if total < best[0] - eps:
                 best[0] = total
                 for i in range(depth):
                     best_path[i] = path[i]
                 best_path[depth] = c
                 best_path[depth + 1] = end
-                state[0] = depth
-                state[5] = 1
+                state[_DEPTH] = depth
+                state[_STATUS] = _NEW_INCUMBENT
                 return
-            state[2] += 1
+            state[_PRUNED] += 1
             continue
         slot = h & tmask
         if tkeys[slot] == h and tvals[slot] <= gc + eps:
-            state[4] += 1
+            state[_TABLE_HITS] += 1
             continue
         lb = _lb(C, D, pi, directed, nodes_buf, m, c, end)
         used += 1
         if used >= budget:  # resume this child later: undo its consumption
             pos[depth - 1] -= 1
-            state[0] = depth
-            state[5] = 0
+            state[_DEPTH] = depth
+            state[_STATUS] = _BUDGET_USED
             return
         if gc + lb >= best[0] - eps:
-            state[2] += 1
+            state[_PRUNED] += 1
             continue
         tkeys[slot] = h
         tvals[slot] = gc
@@ -164,9 +182,9 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
         ncand[depth] = n
         pos[depth] = 0
         depth += 1
-        state[1] += 1
-    state[0] = 0
-    state[5] = 2
+        state[_NODES] += 1
+    state[_DEPTH] = 0
+    state[_STATUS] = _FINISHED
 
 
 @numba.njit(cache=True)
@@ -293,25 +311,25 @@ def solve_bnb(
     inpath[0] = True
     cand[0, : T - 2] = root_children
     ncand[0] = T - 2
-    state = np.zeros(6, dtype=np.int64)
-    state[0] = 1
+    state = np.zeros(_STATE_SIZE, dtype=np.int64)
+    state[_DEPTH] = 1
     if chunk is None:  # bound evaluations between clock checks: ~10 ms of work
         chunk = max(16, int(2e6 // (T * T)))
     timed_out = False
     while True:
         _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
              best_path, best, chunk, eps)
-        if state[5] == 1:
+        if state[_STATUS] == _NEW_INCUMBENT:
             incumbents.append((time.perf_counter() - t_start, float(best[0])))
-        if state[5] == 2:
+        if state[_STATUS] == _FINISHED:
             break
         if deadline is not None and time.perf_counter() > deadline:
             timed_out = True
             break
-    extra.update(nodes=int(state[1]), pruned=int(state[2]), swap_pruned=int(state[3]),
-                 table_pruned=int(state[4]), incumbents=len(incumbents),
+    extra.update(nodes=int(state[_NODES]), pruned=int(state[_PRUNED]), swap_pruned=int(state[_SWAPS]),
+                 table_pruned=int(state[_TABLE_HITS]), incumbents=len(incumbents),
                  time_to_first_incumbent_s=incumbents[0][0] if incumbents else None)
-    nodes, backtracks = int(state[1]), int(state[2] + state[3] + state[4])
+    nodes, backtracks = int(state[_NODES]), int(state[_PRUNED] + state[_SWAPS] + state[_TABLE_HITS])
     cost = float(best[0])
     if not timed_out:
         if not math.isfinite(cost):
@@ -319,7 +337,7 @@ def solve_bnb(
                                 extra=extra, message="no order of the mandatory nodes can be walked")
         return SolverResult(Status.OPTIMAL, order=[int(v) for v in best_path], cost=cost, lower_bound=cost,
                             nodes=nodes, backtracks=backtracks, extra=extra, incumbents=incumbents)
-    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[0]), cost, 5e7)
+    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[_DEPTH]), cost, 5e7)
     bound = float(max(min(low, cost), min(root_lb, cost)))
     if not math.isfinite(cost):
         return SolverResult(Status.UNKNOWN, nodes=nodes, backtracks=backtracks, extra=extra,
