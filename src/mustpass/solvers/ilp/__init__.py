@@ -1,0 +1,97 @@
+"""``ilp``: branch and cut over the metric closure with HiGHS.
+
+Notes
+-----
+Circuit nodes are the terminals ``0 = s, 1..k, k+1 = d`` (``T = k + 2``); a
+Hamiltonian path ``s -> d`` is a Hamiltonian circuit through a fixed link
+``d -> s``. Two formulations:
+
+* Directed graphs (asymmetric closure): a binary ``x_ij`` per usable arc (finite
+  distance, not into ``s``, not out of ``d``, not ``s -> d`` since ``k >= 1``).
+  The fixed arc ``d -> s`` is implicit: out-degree 1 for every terminal but
+  ``d``, in-degree 1 for every terminal but ``s``. Only sets ``S`` of mandatory
+  terminals need subtour elimination (by flow conservation a set holding ``s``
+  or ``d`` but not both is always entered); the cut ``x(delta-(S)) >= 1`` and
+  the clique form ``x(E(S)) <= |S| - 1`` are equivalent under the degree rows,
+  and the one with fewer non-zeros is added.
+* Undirected graphs (symmetric closure): one binary per unordered pair, degree
+  2 everywhere, the edge ``{s, d}`` fixed to 1 at cost 0 (distinct circuit nodes
+  even when ``s`` and ``d`` are the same graph node). Subtour cuts
+  ``x(delta(S)) >= 2``, or ``x(E(S)) <= |S| - 1`` on ``S`` or its complement,
+  whichever is sparsest.
+
+``T = 3`` (one mandatory node) has a single order and is answered directly.
+
+Subtour cuts are added lazily. At the root, LP relaxations are separated exactly
+(support components, then Stoer–Wagner minimum cuts — every phase cut below 2 is
+added — for the symmetric model, or a max-flow ``s -> t`` per terminal with
+``scipy.sparse.csgraph.maximum_flow`` for the directed one) until no cut is
+violated or the bound stalls for 20 rounds. The last root LP gives a greedy tour
+(arcs by decreasing LP value) and reduced costs: before each MIP a column whose
+reduced cost lifts the root bound above the incumbent is fixed (it is 0 in every
+better tour; a MIP made infeasible by this proves the incumbent optimal). Then
+a loop of MIP solves: HiGHS 1.16's Python interface cannot add lazy rows from a
+callback (``kCallbackMipDefineLazyConstraints`` exists but
+``HighsCallbackInput`` carries no cut fields), so each MIP is solved to
+optimality over the current cuts, the subtours of its optimum *and* of every
+integer solution HiGHS met on the way (``cbMipSolution``) are cut off, and the
+MIP is solved again. Subtour solutions are patched into tours (cheapest splice
+of each cycle into the ``s -> d`` path, then 2-opt/or-opt) to improve the
+incumbent, whose first value is
+:func:`~mustpass.search.heuristics.heuristic_order`. The deadline reaches HiGHS
+as ``time_limit`` and through ``cbMipInterrupt``.
+
+Fractional separation at the root pays by large factors from k = 40 on, and
+reduced-cost fixing by about 2x on undirected graphs; no MIP start is given
+(with presolve on, HiGHS 1.16 can then declare a wrong optimum). The
+measurements, and what else was tried and dropped, are in
+``benchmarks/results/ilp_notes.md``.
+
+The package holds the model (:mod:`~mustpass.solvers.ilp.model`), the
+separation routines (:mod:`~mustpass.solvers.ilp.separation`) and the run
+(:mod:`~mustpass.solvers.ilp.loop`).
+
+Tolerances: an arc is "in" an integer solution when ``x > 0.5``; HiGHS runs with
+``mip_rel_gap = 0`` and its default ``mip_abs_gap = 1e-6``, so optimality is
+exact for integral costs and up to ``1e-6`` for float costs. A tour is declared
+optimal when its closure cost is within ``1e-6 + 1e-9 |cost|`` of the best
+bound. ``lower_bound`` is the largest bound proved by any relaxation (root LP,
+or a MIP's dual bound, which with fixed columns bounds every tour better than
+the incumbent), capped at the incumbent's cost; the reported cost is
+``inst.closure.order_cost(order)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mustpass.problem import Instance
+from mustpass.solvers.ilp.loop import solve_ilp
+from mustpass.solvers.registry import SolverSpec, register
+
+__all__ = ["solve_ilp"]
+
+
+def _estimate(inst: Instance) -> float:
+    # Median seconds to prove optimality on 1000-node random geometric graphs (5
+    # instances per k, 2 shared cores; see the module notes): undirected /
+    # directed 0.003/0.004 s at k=10, 0.04/0.04 at k=40, 0.06/0.08 at k=60,
+    # 0.16/0.27 at k=100, 0.35/1.5 at k=150, 12/3 at k=200 (heavy tail: 1 of 5
+    # undirected instances at k=150 and k=200 took over 60 s).
+    k = inst.k
+    return 2e-3 + 2e-5 * k * k + 1e-3 * math.exp(k / 22.0)
+
+
+register(
+    SolverSpec(
+        name="ilp",
+        run=solve_ilp,
+        exact=True,
+        anytime=True,
+        max_k=None,
+        estimate=_estimate,
+        description="HiGHS branch and cut over the closure (lazy subtour cuts, min-cut separation at the root); exact and anytime",
+        options=("root_cuts", "max_root_rounds", "max_rounds", "solution_cuts", "reduced_cost_fixing",
+                 "formulation", "highs_options", "log", "log_rounds"),
+    )
+)
