@@ -9,7 +9,7 @@ from typing import Any, Hashable, Iterable
 
 import networkx as nx
 
-from mustpass.errors import SolverError
+from mustpass.errors import GraphError, SolverError, WeightError
 from mustpass.graph import CompiledGraph
 from mustpass.problem import Instance, make_instance, node_list
 from mustpass.solvers.portfolio import choose_solver
@@ -21,8 +21,13 @@ from mustpass.verify import verify
 __all__ = ["solve", "solve_instance", "check_time_limit", "check_options"]
 
 
+#: Time limits from this many seconds on (about 32 years) mean "no limit" (``inf``).
+NO_LIMIT_ABOVE = 1e9
+
+
 def check_time_limit(time_limit: Any) -> float | None:
-    """``time_limit`` as float seconds (``None``: no limit); :class:`SolverError` if invalid."""
+    """``time_limit`` as float seconds (``None``: no limit; ``inf`` from
+    :data:`NO_LIMIT_ABOVE` on); :class:`SolverError` if invalid."""
     if time_limit is None:
         return None
     try:
@@ -31,7 +36,7 @@ def check_time_limit(time_limit: Any) -> float | None:
         raise SolverError(f"time_limit must be a number of seconds, got {time_limit!r}") from None
     if math.isnan(value) or value < 0:
         raise SolverError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
-    return value
+    return math.inf if value >= NO_LIMIT_ABOVE else value
 
 
 def solve(
@@ -126,6 +131,9 @@ def solve_instance(
         if time_limit is None:
             time_limit = spec.default_time_limit
     check_options(spec, options, chosen_by_auto=solver == "auto")
+    if not math.isfinite((inst.k + 1) * inst.graph.weight_sum):
+        raise WeightError(f"a walk through {inst.k} mandatory nodes could cost beyond the float range "
+                          f"(the weights sum to {inst.graph.weight_sum:g}): rescale the weights")
     deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
     cg = inst.graph
     closure = inst.closure
@@ -184,11 +192,13 @@ def _finish(
     path = [cg.nodes[i] for i in idx_path]
     cost: float | None = None
     if path:
+        cost = float(sum(cg.arc_weight(a, b) for a, b in zip(idx_path, idx_path[1:])))  # the snapshot's
         if check and cg.source is not None:
             m_nodes = [cg.nodes[i] for i in inst.mandatory]
-            cost = verify(cg.source, cg.nodes[inst.start], cg.nodes[inst.end], m_nodes, path, weight=cg.weight)
-        else:
-            cost = float(sum(cg.arc_weight(a, b) for a, b in zip(idx_path, idx_path[1:])))
+            now = verify(cg.source, cg.nodes[inst.start], cg.nodes[inst.end], m_nodes, path, weight=cg.weight)
+            if not math.isclose(now, cost, rel_tol=1e-9, abs_tol=1e-9):
+                raise GraphError(f"the graph changed after compile_graph: the walk found costs {cost:g} as "
+                                 f"compiled but {now:g} in the graph now; compile the graph again")
     req = requested if requested is not None else list(inst.mandatory)
     first: dict[int, int] = {}
     for pos, v in enumerate(idx_path):

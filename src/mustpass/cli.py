@@ -147,18 +147,25 @@ def cmd_solve(args: argparse.Namespace) -> int:
     options = _solve_options(args, G)
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
-    if args.plot:
-        from mustpass.plot import plot_walk
-
-        plot_walk(G, args.plot, start=s, end=d, mandatory=M, path=sol.path,
-                  title=f"{G.graph.get('name', '')} {sol.status.value} cost {_fmt(sol.cost)}")
     if args.json:
-        print(json.dumps(sol.to_dict()))
+        print(json.dumps(sol.to_dict()), flush=True)
     else:
-        print(_summary(sol))
-        if args.plot:
+        print(_summary(sol), flush=True)
+    if args.plot:  # after the result is out: a failing plot never loses it
+        _plot(G, args.plot, start=s, end=d, mandatory=M, path=sol.path,
+              title=f"{G.graph.get('name', '')} {sol.status.value} cost {_fmt(sol.cost)}")
+        if not args.json:
             print(f"plot: {args.plot}")
     return 0 if sol.status.has_path else 1
+
+
+def _plot(G: nx.Graph, out: str | Path, **kwargs: object) -> None:
+    from mustpass.plot import plot_walk
+
+    try:
+        plot_walk(G, out, **kwargs)
+    except OSError as e:
+        raise _UsageError(f"cannot write the plot {out}: {e.strerror or e}") from None
 
 
 def _check_png(path: str, flag: str) -> None:
@@ -182,11 +189,17 @@ def cmd_train(args: argparse.Namespace) -> int:
         from mustpass.learn import train
     except ImportError:
         raise _UsageError("mustpass train needs PyTorch: pip install -e '.[learn]'") from None
-    train(args.dataset, args.out, epochs=args.epochs, lr=args.lr, batch_size=args.batch_size,
-          patience=args.patience, seed=args.seed, max_steps=args.max_steps, progress=not args.no_progress)
-    metrics = json.loads((Path(args.out) / "config.json").read_text()).get("metrics", {})
-    print(f"model written to {args.out}: " + ", ".join(
-        f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in metrics.items()))
+    model = train(args.dataset, args.out, arch=args.arch, loss=args.loss, epochs=args.epochs, lr=args.lr,
+                  batch_size=args.batch_size, patience=args.patience, seed=args.seed, max_steps=args.max_steps,
+                  lr_decay=args.lr_decay, device=args.device, progress=not args.no_progress)
+    m, t = model.meta["metrics"], model.meta["training"]
+    print(f"model written to {args.out} ({model.config.arch}, best epoch {t['best_epoch']} of {t['epochs_run']}, "
+          f"{t['seconds']:.0f} s)")
+    for side in ("val", "test"):
+        if m[side].get("samples"):
+            rules = ", ".join(f"{name} {r[side]['top1']:.4f}" for name, r in m["rules"].items() if side in r)
+            print(f"{side} ({m[side]['samples']} samples): top-1 {m[side]['top1']:.4f}, label accuracy "
+                  f"{m[side]['label_accuracy']:.4f}, top-3 {m[side]['top3']:.4f}; rules: {rules}")
     return 0
 
 
@@ -197,6 +210,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         import mustpass.learn  # noqa: F401
     except ImportError:
         raise _UsageError("mustpass evaluate needs PyTorch: pip install -e '.[learn]'") from None
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise _UsageError(f"--out {args.out}: exists and is not a directory")
     G = _read(args)
     per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
@@ -223,12 +238,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     import re
 
-    from mustpass.plot import plot_walk
-
     G = _read(args)
     name = str(G.graph.get("name") or Path(args.graph).stem)
     out = Path(args.out) if args.out else Path(f"{re.sub(r'[^A-Za-z0-9._-]+', '_', name) or 'graph'}.png")
-    plot_walk(G, out, title=f"{name}: {G.number_of_nodes()} nodes, {G.number_of_edges()} edges")
+    _check_png(str(out), "--out")
+    _plot(G, out, title=f"{name}: {G.number_of_nodes()} nodes, {G.number_of_edges()} edges")
     print(json.dumps({"plot": str(out)}) if args.json else str(out))
     return 0
 
@@ -295,15 +309,33 @@ def _parser() -> argparse.ArgumentParser:
                         "(one batched pass before the search), not only the root's")
     q.set_defaults(func=cmd_solve)
 
-    q = sub.add_parser("train", help="train the GCN probe on a dataset (paper section 5.4)")
+    q = sub.add_parser("train", help="train the probe network on a dataset (paper section 5.4)")
+    from mustpass._argtypes import positive_float
+    from mustpass.learn.model import ARCHS
+    from mustpass.learn.train import ARCH_DEFAULTS, LOSSES
+
     q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`")
     q.add_argument("--out", required=True, help="model directory to write")
-    q.add_argument("--epochs", type=int, default=200)
-    q.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (paper: 1e-4)")
-    q.add_argument("--batch-size", type=int, default=32, help="mini-batch size (paper: 32)")
-    q.add_argument("--patience", type=int, default=10, help="early stopping: epochs without a better test loss")
+    q.add_argument("--arch", choices=ARCHS, default="mpnn",
+                   help="mpnn: message passing with distance features and a per-neighbour head (default); "
+                        "paper: the paper's GCN with a |V|-wide output")
+    q.add_argument("--loss", choices=LOSSES, default="set",
+                   help="set: -log of the probability of the optimal next nodes (default); "
+                        "label: the paper's cross-entropy against the one target")
+    q.add_argument("--epochs", type=positive_int, default=200)
+    q.add_argument("--lr", type=positive_float, default=None,
+                   help="Adam learning rate (default: " + ", ".join(f"{a} {v[0]:g}" for a, v in ARCH_DEFAULTS.items())
+                        + "; the paper's is 1e-4)")
+    q.add_argument("--batch-size", type=positive_int, default=None,
+                   help="mini-batch size (default: " + ", ".join(f"{a} {v[1]}" for a, v in ARCH_DEFAULTS.items())
+                        + "; the paper's is 32)")
+    q.add_argument("--lr-decay", type=positive_float, default=1.0, help="learning rate factor after each epoch")
+    q.add_argument("--patience", type=positive_int, default=10,
+                   help="early stopping: epochs without a better validation top-1")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--max-steps", type=int, default=None)
+    q.add_argument("--max-steps", type=positive_int, default=None)
+    q.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),
+                   help="where to train (default cpu; auto: CUDA when available)")
     q.add_argument("--no-progress", action="store_true")
     q.set_defaults(func=cmd_train)
 

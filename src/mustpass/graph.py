@@ -51,6 +51,15 @@ class CompiledGraph:
     source:
         The networkx graph it was compiled from, when there was one (used for
         coordinates, plotting and independent validation).
+
+    Notes
+    -----
+    A compiled graph is a **snapshot**: solving on it answers for the weights as
+    they were when it was compiled. :func:`mustpass.solve` re-checks every walk on
+    :attr:`source` too, and refuses (:class:`~mustpass.errors.GraphError`) when the
+    walk costs there differs from the snapshot (the source was changed after
+    compiling): compile again after changing a graph, or use a planner that tracks
+    the changes.
     """
 
     nodes: tuple[Hashable, ...]
@@ -59,6 +68,11 @@ class CompiledGraph:
     csr: sp.csr_array
     weight: str | None
     source: nx.Graph | None = field(default=None, repr=False)
+
+    @property
+    def weight_sum(self) -> float:
+        """Sum of every stored arc weight: no shortest path costs more."""
+        return float(self.csr.data.sum())
 
     @property
     def n(self) -> int:
@@ -101,6 +115,9 @@ def _edge_weight(data: dict[str, Any], weight: str | None, u: Any, v: Any) -> fl
     raw = data[weight]
     try:
         w = float(raw)
+    except OverflowError:
+        raise WeightError(f"edge ({u!r}, {v!r}) has {weight!r} beyond the float range "
+                          f"({len(str(raw))} digits)") from None
     except (TypeError, ValueError):
         raise WeightError(f"edge ({u!r}, {v!r}) has non-numeric {weight!r} = {raw!r}") from None
     if math.isnan(w):
@@ -157,6 +174,13 @@ def compile_graph(G: nx.Graph | CompiledGraph, weight: str | None = "weight") ->
         rows, cols = np.concatenate([rows, cols]), np.concatenate([cols, rows])
         vals = np.concatenate([vals, vals])
     csr = _min_csr(rows, cols, vals, len(nodes))
+    with np.errstate(over="ignore"):
+        total = float(csr.data.sum())
+    if not math.isfinite(total):
+        i = int(np.argmax(vals))
+        raise WeightError(f"the edge weights sum beyond the float range (the largest, edge "
+                          f"({nodes[rows[i]]!r}, {nodes[cols[i]]!r}), weighs {vals[i]:g}): "
+                          "shortest-path sums would overflow; rescale the weights")
     return CompiledGraph(nodes, index, directed, csr, weight, G)
 
 

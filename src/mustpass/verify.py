@@ -84,7 +84,12 @@ def verify(
     >>> verify(G, 1, 3, [2], [1, 2, 3])
     3.0
     """
-    path = list(path)
+    if isinstance(path, (str, bytes)):
+        raise InvalidPathError(f"the path must be a sequence of nodes, not the string {path!r}")
+    try:
+        path = list(path)
+    except TypeError:
+        raise InvalidPathError(f"the path must be a sequence of nodes, got {path!r}") from None
     if not path:
         raise InvalidPathError("the path is empty")
     for v in path:
