@@ -1,46 +1,93 @@
-"""``auto``: pick the fastest registered solver that proves optimality at this size.
+"""``auto``: pick the registered solver that proves fastest, or under a short limit
+the one expected to stop closest to the optimum.
 
 Rule
 ----
 1. Candidates: every registered solver with an ``estimate`` whose ``max_k``
-   admits the instance (the ``brute`` oracle has none and is never chosen).
+   admits the instance (the ``brute`` oracle and the ``paper`` baseline have none
+   and are never chosen).
 2. Take the exact candidate with the smallest estimated time to prove optimality.
-3. Under a ``time_limit`` shorter than that estimate, take the *anytime*
-   candidate with the smallest estimate instead, so that a walk comes back in time
-   (status ``feasible`` with a bound when the proof does not fit).
+3. Under a ``time_limit`` shorter than that estimate no proof is expected in time:
+   take the *anytime* candidate with the smallest expected gap at that limit (ties:
+   the smaller time estimate), so that the walk that comes back (status
+   ``feasible``, with a bound) is as good as the calibration predicts.
 
-Estimates are per-solver functions of the instance, calibrated by
-``benchmarks/exact.py``; a solver registered later takes part with no change here.
+Estimates of the built-in solvers come from :mod:`mustpass.solvers.calibration`
+(fitted by ``benchmarks/calibrate.py``, overridable with ``$MUSTPASS_CALIBRATION``);
+a solver registered by the caller brings its own ``estimate`` and takes part with no
+change here. Having no gap model, it counts as expected gap 0 when its estimate fits
+the limit and 1 otherwise.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from mustpass.problem import Instance
+from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
 from mustpass.solvers.registry import SolverSpec, solver_specs
 
 __all__ = ["choose_solver"]
 
 
-def choose_solver(inst: Instance, time_limit: float | None = None) -> tuple[SolverSpec, str]:
-    """The solver ``auto`` runs on ``inst``, and a one-line reason."""
-    cands = [
-        (s.estimate(inst), s)
-        for s in solver_specs()
-        if s.estimate is not None and (s.max_k is None or inst.k <= s.max_k)
-    ]
-    exact = sorted([c for c in cands if c[1].exact and math.isfinite(c[0])], key=lambda c: c[0])
+@dataclass(frozen=True)
+class _Candidate:
+    spec: SolverSpec
+    seconds: float
+    calibrated: bool
+
+
+def _is_builtin(spec: SolverSpec, cal: Calibration) -> bool:
+    """A solver of this package that the calibration has a model for (a caller's
+    solver registered under a built-in name keeps its own estimate)."""
+    module = getattr(spec.run, "__module__", "") or ""
+    return spec.name in cal.time and module.startswith("mustpass.solvers.")
+
+
+def _candidates(inst: Instance, cal: Calibration) -> list[_Candidate]:
+    out = []
+    for spec in solver_specs():
+        if spec.estimate is None or (spec.max_k is not None and inst.k > spec.max_k):
+            continue
+        if _is_builtin(spec, cal):
+            out.append(_Candidate(spec, estimate_time(spec.name, inst, calibration=cal), True))
+        else:
+            out.append(_Candidate(spec, float(spec.estimate(inst)), False))
+    return out
+
+
+def _gap(c: _Candidate, inst: Instance, time_limit: float, cal: Calibration) -> float:
+    if c.calibrated:
+        return expected_gap(c.spec.name, inst, time_limit, calibration=cal)
+    return 0.0 if c.seconds <= time_limit else 1.0
+
+
+def choose_solver(
+    inst: Instance, time_limit: float | None = None, *, calibration: Calibration | None = None
+) -> tuple[SolverSpec, str]:
+    """The solver ``auto`` runs on ``inst``, and a one-line reason.
+
+    ``calibration`` defaults to :func:`~mustpass.solvers.calibration.load_calibration`
+    (the shipped file, or ``$MUSTPASS_CALIBRATION``).
+    """
+    cal = calibration or load_calibration()
+    cands = _candidates(inst, cal)
+    exact = sorted((c for c in cands if c.spec.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
         raise RuntimeError("no registered solver can take this instance")
-    est, best = exact[0]
-    reason = f"{inst.k} mandatory nodes: {best.name} is the fastest prover (est. {est:.2g} s)"
-    if time_limit is not None and est > time_limit:
-        anytime = sorted([c for c in cands if c[1].anytime], key=lambda c: c[0])
-        if anytime:
-            a_est, a = anytime[0]
-            head = f"{inst.k} mandatory nodes: proof by {best.name} est. {est:.2g} s exceeds the {time_limit:g} s limit; "
-            if a is best:
-                return a, head + f"{a.name} is anytime and returns its best walk in time"
-            return a, head + f"{a.name} is anytime (est. {a_est:.2g} s)"
-    return best, reason
+    best = exact[0]
+    ranking = " < ".join(f"{c.spec.name} {c.seconds:.2g} s" for c in exact)
+    head = f"{inst.k} mandatory nodes"
+    if time_limit is None or math.isinf(time_limit) or best.seconds <= time_limit:
+        within = "" if time_limit is None or math.isinf(time_limit) else f", within the {time_limit:g} s limit"
+        return best.spec, f"{head}: {best.spec.name} is the fastest prover{within} (est. {ranking})"
+    anytime = [c for c in cands if c.spec.anytime]
+    over = f"{head}: proof by {best.spec.name} est. {best.seconds:.2g} s exceeds the {time_limit:g} s limit"
+    if not anytime:
+        return best.spec, f"{over}; no anytime solver, so the fastest prover runs"
+    scored = sorted(((_gap(c, inst, time_limit, cal), c.seconds, c) for c in anytime), key=lambda x: x[:2])
+    gap, _, pick = scored[0]
+    gaps = ", ".join(f"{c.spec.name} {100 * g:.3g} %" for g, _, c in scored)
+    also = ", also the fastest prover" if pick is best else ""
+    return pick.spec, f"{over}; {pick.spec.name} has the smallest expected gap at that limit{also} ({gaps})"
