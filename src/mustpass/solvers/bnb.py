@@ -45,8 +45,8 @@ import numpy as np
 from mustpass.problem import Instance
 from mustpass.search.bounds import entry_bound, held_karp_multipliers, mst_bound
 from mustpass.search.heuristics import heuristic_order
-from mustpass.search.ordering import Ordering, make_ordering
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.search.ordering import Ordering, PriorityOrdering, make_ordering
+from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
 __all__ = ["solve_bnb"]
@@ -251,7 +251,7 @@ def solve_bnb(
         Child order inside the search: ``nearest``, ``random`` (seeded by ``seed``),
         or ``ordering``: the ordering's ``priorities(inst)`` matrix (``P[i, j]``, lower
         first: terminal ``j`` after terminal ``i``), computed once before the search
-        (:meth:`mustpass.learn.GCNOrdering.priorities`: the network for every
+        (:meth:`mustpass.learn.GCNRolloutOrdering.priorities`: the network for every
         terminal in one batched pass).
     """
     from mustpass.errors import SolverError
@@ -282,7 +282,7 @@ def solve_bnb(
     elif inner == "random":
         P = np.random.default_rng(seed).random((T, T))
     elif inner == "ordering":
-        if not hasattr(rank, "priorities"):
+        if not isinstance(rank, PriorityOrdering):
             raise SolverError(f"inner='ordering' needs an ordering with priorities(inst) (a learned one); "
                               f"{type(rank).__name__} has none")
         P = np.ascontiguousarray(rank.priorities(inst), dtype=np.float64)
@@ -352,15 +352,12 @@ def _estimate(inst: Instance) -> float:
     return 1e-3 * 1.25 ** inst.k
 
 
-register(
-    SolverSpec(
-        name="bnb",
-        run=solve_bnb,
-        exact=True,
-        anytime=True,
-        max_k=None,
-        estimate=_estimate,
-        description="depth-first branch and bound over the closure, Held–Karp bounds, dominance; anytime",
-        options=("ordering", "inner", "seed", "subgradient_iters"),
-    )
+SPEC = SolverSpec(
+    name="bnb",
+    run=solve_bnb,
+    exact=True,
+    anytime=True,
+    max_k=None,
+    estimate=_estimate,
+    description="depth-first branch and bound over the closure, Held–Karp bounds, dominance; anytime",
 )

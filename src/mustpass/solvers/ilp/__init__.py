@@ -67,7 +67,7 @@ import math
 
 from mustpass.problem import Instance
 from mustpass.solvers.ilp.loop import solve_ilp
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.spec import SolverSpec
 
 __all__ = ["solve_ilp"]
 
@@ -82,16 +82,12 @@ def _estimate(inst: Instance) -> float:
     return 2e-3 + 2e-5 * k * k + 1e-3 * math.exp(k / 22.0)
 
 
-register(
-    SolverSpec(
-        name="ilp",
-        run=solve_ilp,
-        exact=True,
-        anytime=True,
-        max_k=None,
-        estimate=_estimate,
-        description="HiGHS branch and cut over the closure (lazy subtour cuts, min-cut separation at the root); exact and anytime",
-        options=("root_cuts", "max_root_rounds", "max_rounds", "solution_cuts", "reduced_cost_fixing",
-                 "formulation", "highs_options", "log", "log_rounds"),
-    )
+SPEC = SolverSpec(
+    name="ilp",
+    run=solve_ilp,
+    exact=True,
+    anytime=True,
+    max_k=None,
+    estimate=_estimate,
+    description="HiGHS branch and cut over the closure (lazy subtour cuts, min-cut separation at the root); exact and anytime",
 )
