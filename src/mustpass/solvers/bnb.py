@@ -46,6 +46,7 @@ from mustpass.problem import Instance
 from mustpass.search.bounds import entry_bound, held_karp_multipliers, mst_bound
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import Ordering, PriorityOrdering, make_ordering
+from mustpass.solvers.calibration import estimate_time
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
@@ -348,8 +349,8 @@ def solve_bnb(
 
 
 def _estimate(inst: Instance) -> float:
-    # Calibrated with benchmarks/exact.py; see the README.
-    return 1e-3 * 1.25 ** inst.k
+    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
+    return estimate_time("bnb", inst)
 
 
 SPEC = SolverSpec(

@@ -22,6 +22,7 @@ from mustpass.problem import Instance
 from mustpass.search.costs import integer_costs
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import HintOrdering
+from mustpass.solvers.calibration import estimate_time
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
@@ -116,8 +117,8 @@ def solve_cpsat(
 
 
 def _estimate(inst: Instance) -> float:
-    # Measured with benchmarks/exact.py (one worker): ~3 ms at k=5, ~0.3 s at k=18.
-    return 3e-3 * 1.3 ** inst.k
+    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
+    return estimate_time("cpsat", inst)
 
 
 SPEC = SolverSpec(

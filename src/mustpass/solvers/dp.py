@@ -31,6 +31,7 @@ import numpy as np
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
+from mustpass.solvers.calibration import dp_memory_bytes, estimate_time
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
@@ -38,11 +39,6 @@ __all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT"]
 
 DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 _MAX_K = 60  # int64 masks; the memory guard bites long before
-
-
-def dp_memory_bytes(k: int) -> int:
-    """Bytes of DP state for ``k`` mandatory nodes."""
-    return (1 << k) * k * 9
 
 
 @numba.njit(cache=True, nogil=True)
@@ -166,10 +162,8 @@ def solve_dp(
 
 
 def _estimate(inst: Instance) -> float:
-    k = inst.k
-    if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
-        return math.inf
-    return 2e-5 + (1 << k) * k * k * 1e-9  # benchmarks/exact.py: ~1 ms at k=12, ~7 ms at k=15
+    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
+    return estimate_time("dp", inst)
 
 
 SPEC = SolverSpec(

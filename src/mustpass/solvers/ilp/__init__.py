@@ -63,9 +63,8 @@ the incumbent), capped at the incumbent's cost; the reported cost is
 
 from __future__ import annotations
 
-import math
-
 from mustpass.problem import Instance
+from mustpass.solvers.calibration import estimate_time
 from mustpass.solvers.ilp.loop import solve_ilp
 from mustpass.solvers.spec import SolverSpec
 
@@ -73,13 +72,8 @@ __all__ = ["solve_ilp"]
 
 
 def _estimate(inst: Instance) -> float:
-    # Median seconds to prove optimality on 1000-node random geometric graphs (5
-    # instances per k, 2 shared cores; see the module notes): undirected /
-    # directed 0.003/0.004 s at k=10, 0.04/0.04 at k=40, 0.06/0.08 at k=60,
-    # 0.16/0.27 at k=100, 0.35/1.5 at k=150, 12/3 at k=200 (heavy tail: 1 of 5
-    # undirected instances at k=150 and k=200 took over 60 s).
-    k = inst.k
-    return 2e-3 + 2e-5 * k * k + 1e-3 * math.exp(k / 22.0)
+    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
+    return estimate_time("ilp", inst)
 
 
 SPEC = SolverSpec(
