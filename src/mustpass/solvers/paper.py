@@ -64,8 +64,10 @@ propagation run in Python, once per search node.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -113,6 +115,310 @@ def _euler_walk(n_arcs: int, tails: np.ndarray, heads: np.ndarray, flow: np.ndar
     return walk
 
 
+@dataclass(frozen=True)
+class _Arcs:
+    """The arcs between useful nodes (an undirected edge gives two arcs).
+
+    Arc ``a`` is ``tails[a] -> heads[a]`` of weight ``w[a]``; ``tl``/``hl`` are the
+    same ends as Python lists (read once per search node), ``arc_of`` maps
+    ``(tail, head)`` to the arc, ``out_arcs``/``in_arcs`` a node to its arcs.
+    """
+
+    tails: np.ndarray
+    heads: np.ndarray
+    w: np.ndarray
+    tl: list[int]
+    hl: list[int]
+    arc_of: dict[tuple[int, int], int]
+    out_arcs: dict[int, list[int]]
+    in_arcs: dict[int, list[int]]
+
+    @property
+    def n(self) -> int:
+        return self.tails.size
+
+
+def _useful_arcs(inst: Instance, keep: np.ndarray) -> _Arcs:
+    """The arcs of ``inst.graph`` between nodes of the mask ``keep``."""
+    coo = inst.graph.csr.tocoo()
+    sel = keep[coo.row] & keep[coo.col]
+    tails, heads, w = coo.row[sel].astype(np.int64), coo.col[sel].astype(np.int64), coo.data[sel]
+    out_arcs: dict[int, list[int]] = {}
+    in_arcs: dict[int, list[int]] = {}
+    for a in range(tails.size):
+        out_arcs.setdefault(int(tails[a]), []).append(a)
+        in_arcs.setdefault(int(heads[a]), []).append(a)
+    tl, hl = tails.tolist(), heads.tolist()
+    arc_of = {(tl[a], hl[a]): a for a in range(tails.size)}
+    return _Arcs(tails, heads, w, tl, hl, arc_of, out_arcs, in_arcs)
+
+
+def _flow_model(
+    solver: Any, inst: Instance, arcs: _Arcs, nodes: np.ndarray, N: int, W: np.ndarray
+) -> tuple[list[Any], Any] | None:
+    """The paper's flow model (eqs. 1-4) on ``solver``: the flow variables and the
+    objective; ``None`` when a terminal has no arc (no walk exists)."""
+    s, d = inst.start, inst.end
+    upper = 1 if not inst.graph.directed else N
+    x = [solver.IntVar(0, upper, f"phi{a}") for a in range(arcs.n)]
+    out_arcs, in_arcs = arcs.out_arcs, arcs.in_arcs
+    for v in nodes:
+        v = int(v)
+        o = solver.Sum([x[a] for a in out_arcs.get(v, [])]) if v in out_arcs else None
+        i = solver.Sum([x[a] for a in in_arcs.get(v, [])]) if v in in_arcs else None
+        b = (1 if v == s else 0) - (1 if v == d else 0)
+        lhs_o = o if o is not None else 0
+        lhs_i = i if i is not None else 0
+        if o is None and i is None:
+            if b != 0:
+                return None
+            continue
+        solver.Add(lhs_o - lhs_i == b)
+        if o is not None:
+            solver.Add(o <= N)
+    for m in set(inst.mandatory):
+        solver.Add(solver.Sum([x[a] for a in in_arcs.get(m, [])]) >= 1)
+    if inst.k > 0 or s != d:
+        solver.Add(solver.Sum([x[a] for a in out_arcs.get(s, [])]) >= 1)
+        solver.Add(solver.Sum([x[a] for a in in_arcs.get(d, [])]) >= 1)
+    cost = solver.ScalProd(x, [int(c) for c in W]).Var()
+    return x, solver.Minimize(cost, 1)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What the labeling decides by, all fixed before the search.
+
+    Attributes
+    ----------
+    start, mandatory:
+        ``s`` and the mandatory nodes.
+    must_reach:
+        ``d`` and the mandatory nodes: they must stay reachable from ``s``.
+    balance:
+        ``out - in`` required at ``s`` and ``d`` (absent: 0).
+    root_arcs:
+        The arcs out of ``s`` in the ordering's order (the root's children).
+    probe_arcs:
+        The static probe (``probe="dijkstra"``): Dijkstra's shortest path ``s -> d``.
+    follow:
+        The following probe (``probe="follow"``): per root arc, that arc and the
+        shortest path on from its head to ``d``.
+    out_ranked, in_ranked:
+        A node's out- and in-arcs in the static value order (arc weight plus its
+        head's distance to ``d``).
+    """
+
+    start: int
+    mandatory: tuple[int, ...]
+    must_reach: list[int]
+    balance: dict[int, int]
+    root_arcs: list[int]
+    probe_arcs: list[int]
+    follow: dict[int, list[int]]
+    out_ranked: dict[int, list[int]]
+    in_ranked: dict[int, list[int]]
+
+
+def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe: str) -> _Plan:
+    """Root children (ranked by ``order_obj``), probe paths and the static value order."""
+    cg = inst.graph
+    s, d = inst.start, inst.end
+    tl, hl, arc_of = arcs.tl, arcs.hl, arcs.arc_of
+    # 1. root: which arc leaves the start, children in the ordering's order
+    succ = {int(arcs.heads[a]): a for a in arcs.out_arcs.get(s, [])}
+    ranked = order_obj.rank(inst, s, list(inst.mandatory), list(succ))
+    if sorted(ranked) != sorted(succ):
+        raise SolverError("the ordering must return a permutation of the candidates")
+    root_arcs = [succ[v] for v in ranked]
+    # 2. the static probe: arcs of Dijkstra's shortest path s -> d
+    probe_arcs: list[int] = []
+    if probe == "dijkstra" and s != d:
+        _, pred = dijkstra(cg.csr, directed=True, indices=s, return_predecessors=True)
+        v = d
+        while v != s and pred[v] >= 0:
+            probe_arcs.append(arc_of[(int(pred[v]), v)])
+            v = int(pred[v])
+        probe_arcs.reverse()
+    to_end, toward = dijkstra(cg.reverse_csr, directed=True, indices=d, return_predecessors=True)
+    # probe == "follow": per root arc, that arc and then the shortest path on to d
+    follow: dict[int, list[int]] = {}
+    if probe == "follow":
+        for a in root_arcs:
+            path, v = [a], hl[a]
+            while v != d and toward[v] >= 0 and (v, int(toward[v])) in arc_of:
+                path.append(arc_of[(v, int(toward[v]))])
+                v = int(toward[v])
+            follow[a] = path
+    # static value order: an arc ranks by its weight plus its head's distance to d
+    arc_rank = sorted(range(arcs.n), key=lambda a: (float(arcs.w[a]) + float(to_end[hl[a]]), a))
+    out_ranked = {v: [a for a in arc_rank if tl[a] == v] for v in arcs.out_arcs}
+    in_ranked = {v: [a for a in arc_rank if hl[a] == v] for v in arcs.in_arcs}
+    balance = {s: 1}
+    balance[d] = balance.get(d, 0) - 1
+    return _Plan(s, tuple(inst.mandatory), [d, *inst.mandatory], balance, root_arcs, probe_arcs, follow,
+                 out_ranked, in_ranked)
+
+
+class _Labeling:
+    """Root branching, probe, first-fail and the connectivity constraint.
+
+    Connectivity is propagated at every search node: ``d``, every mandatory
+    node and the tail of every arc with flow must stay reachable from ``s``
+    through arcs whose flow may still be positive; once every variable is
+    bound this is exactly connectivity of the chosen arcs.
+
+    First-fail picks the most constrained flow variable: an arc out of a node
+    whose balance still needs outgoing flow (or into a mandatory node still
+    unvisited), at the node with the fewest free arcs; flow on first, arcs in
+    the static value order. When no balance is open, the free arcs get no flow.
+
+    The logic of an OR-Tools decision builder; :func:`_decision_builder` makes
+    one of it (OR-Tools is imported on first use only).
+
+    Parameters
+    ----------
+    x:
+        The flow variables, one per arc.
+    tl, hl:
+        Arc ``a`` is ``tl[a] -> hl[a]``.
+    plan:
+        Root children, probes and value order.
+    deadline:
+        ``time.perf_counter()`` value at which every open node fails.
+    """
+
+    def __init__(self, x: list[Any], tl: list[int], hl: list[int], plan: _Plan, deadline: float | None) -> None:
+        super().__init__()
+        self.x = x
+        self.tl = tl
+        self.hl = hl
+        self.plan = plan
+        self.deadline = deadline
+        self.connectivity_failures = 0
+        self.timed_out = False
+
+    def Next(self, slv: Any) -> Any:  # noqa: N802 - OR-Tools' name
+        x, tl, hl, plan, deadline = self.x, self.tl, self.hl, self.plan, self.deadline
+        if self.timed_out or (deadline is not None and time.perf_counter() > deadline):
+            # Out of time: fail every open node; depth-first, the search unwinds
+            # in as many steps as it has open choice points.
+            self.timed_out = True
+            slv.Fail()
+        A = len(x)
+        mins = [v.Min() for v in x]
+        maxs = [v.Max() for v in x]
+        live: dict[int, list[int]] = {}
+        out_min: dict[int, int] = {}
+        in_min: dict[int, int] = {}
+        forced = []
+        for a in range(A):
+            if maxs[a] > 0:
+                t = tl[a]
+                live.setdefault(t, []).append(hl[a])
+                if mins[a] > 0:
+                    forced.append(t)
+                    out_min[t] = out_min.get(t, 0) + mins[a]
+                    in_min[hl[a]] = in_min.get(hl[a], 0) + mins[a]
+        s = plan.start
+        seen, todo = {s}, [s]
+        while todo:
+            for u in live.get(todo.pop(), ()):
+                if u not in seen:
+                    seen.add(u)
+                    todo.append(u)
+        if not (all(v in seen for v in plan.must_reach) and all(t in seen for t in forced)):
+            self.connectivity_failures += 1
+            slv.Fail()
+        root_arcs = plan.root_arcs
+        chosen = next((a for a in root_arcs if mins[a] >= 1), -1)
+        if chosen < 0:
+            for a in root_arcs:  # root children: "flow on this arc" in ranked order
+                if maxs[a] > 0:
+                    return slv.SplitVariableDomain(x[a], 0, False)
+        follow = plan.follow
+        for a in (follow.get(chosen, ()) if follow else plan.probe_arcs):  # flow on the probe's arcs first
+            if mins[a] == 0 and maxs[a] > 0:
+                return slv.SplitVariableDomain(x[a], 0, False)
+        balance, out_ranked, in_ranked = plan.balance, plan.out_ranked, plan.in_ranked
+        pick, fewest = -1, None
+        for v in seen:  # nodes whose flow arrived but has not all left
+            if in_min.get(v, 0) + balance.get(v, 0) > out_min.get(v, 0):
+                free = [a for a in out_ranked.get(v, ()) if maxs[a] > mins[a]]
+                if free and (fewest is None or len(free) < fewest):
+                    pick, fewest = free[0], len(free)
+        if pick < 0:
+            for m in plan.mandatory:  # mandatory nodes not entered yet
+                if in_min.get(m, 0) == 0:
+                    free = [a for a in in_ranked.get(m, ()) if maxs[a] > mins[a]]
+                    if free and (fewest is None or len(free) < fewest):
+                        pick, fewest = free[0], len(free)
+        if pick >= 0:
+            return slv.SplitVariableDomain(x[pick], mins[pick], False)  # more flow first
+        for a in range(A):
+            if maxs[a] > mins[a]:
+                return slv.AssignVariableValue(x[a], mins[a])  # no (more) flow
+        return None
+
+
+@functools.cache
+def _decision_builder() -> type:
+    """:class:`_Labeling` as an OR-Tools ``PyDecisionBuilder`` (imports OR-Tools)."""
+    from ortools.constraint_solver import pywrapcp
+
+    class Labeling(_Labeling, pywrapcp.PyDecisionBuilder):
+        __doc__ = _Labeling.__doc__
+
+    return Labeling
+
+
+def _search(solver: Any, x: list[Any], objective: Any, labeling: _Labeling, w: np.ndarray,
+            deadline: float | None, t_start: float) -> tuple[np.ndarray | None, float, list[tuple[float, float]]]:
+    """Branch and bound to the end or the deadline: the best flow (``None``: none
+    found), its cost and the ``(seconds, cost)`` of each improvement."""
+    monitors = [objective]
+    if deadline is not None:  # a safety net only: the labeling stops the search on time
+        monitors.append(solver.TimeLimit(int(max(0.0, deadline - time.perf_counter()) * 1000) + 1000))
+    best_flow = None
+    best_cost = math.inf
+    incumbents: list[tuple[float, float]] = []
+    solver.NewSearch(labeling, monitors)
+    while solver.NextSolution():
+        best_flow = np.array([v.Value() for v in x], dtype=np.int64)
+        best_cost = float(np.dot(best_flow, w))
+        incumbents.append((time.perf_counter() - t_start, best_cost))
+    solver.EndSearch()
+    return best_flow, best_cost, incumbents
+
+
+def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: int, scale: float,
+            best_flow: np.ndarray | None, best_cost: float, incumbents: list[tuple[float, float]],
+            deadline: float | None) -> SolverResult:
+    """The result of the search: status, walk (an Euler walk of the best flow), counters."""
+    timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
+    extra = {
+        "failures": int(solver.Failures()),
+        "branches": int(solver.Branches()),
+        "connectivity_failures": labeling.connectivity_failures,
+        "arcs": arcs.n,
+        "visit_bound": N,
+        "cost_scale": scale,
+        "timed_out": bool(timed_out),
+    }
+    nodes_, backtracks = int(solver.Branches()), int(solver.Failures())
+    if best_flow is None:
+        if timed_out:
+            return SolverResult(Status.UNKNOWN, nodes=nodes_, backtracks=backtracks, extra=extra,
+                                message="time limit reached before a first walk")
+        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes_, backtracks=backtracks,
+                            extra=extra, message="the CP search proved that no walk exists")
+    walk = _euler_walk(arcs.n, arcs.tails, arcs.heads, best_flow, inst.start, inst.end)
+    status = Status.FEASIBLE if timed_out else Status.OPTIMAL
+    return SolverResult(status, path=walk, cost=best_cost, lower_bound=best_cost if not timed_out else None,
+                        nodes=nodes_, backtracks=backtracks, extra=extra, incumbents=incumbents,
+                        message="time limit reached" if timed_out else "")
+
+
 def solve_paper(
     inst: Instance,
     *,
@@ -146,196 +452,20 @@ def solve_paper(
     order_obj = make_ordering(ordering, "dijkstra")
     if probe not in ("dijkstra", "follow", "none"):
         raise SolverError(f"unknown probe {probe!r}; known: dijkstra, follow, none")
-    cg = inst.graph
-    s, d = inst.start, inst.end
     N = int(visit_bound) if visit_bound is not None else inst.k + 1
     if N < 1:
         raise SolverError(f"visit_bound must be >= 1, got {visit_bound!r}")
     keep = _useful_nodes(inst)
-    coo = cg.csr.tocoo()
-    sel = keep[coo.row] & keep[coo.col]
-    tails, heads, w = coo.row[sel].astype(np.int64), coo.col[sel].astype(np.int64), coo.data[sel]
-    A = tails.size
-    W, scale = integer_costs(w, max(A, 1) * N)
-    upper = 1 if not cg.directed else N
-
+    arcs = _useful_arcs(inst, keep)
+    W, scale = integer_costs(arcs.w, max(arcs.n, 1) * N)
     solver = pywrapcp.Solver("mustpass-paper")
-    x = [solver.IntVar(0, upper, f"phi{a}") for a in range(A)]
-    out_arcs: dict[int, list[int]] = {}
-    in_arcs: dict[int, list[int]] = {}
-    for a in range(A):
-        out_arcs.setdefault(int(tails[a]), []).append(a)
-        in_arcs.setdefault(int(heads[a]), []).append(a)
-    nodes = np.flatnonzero(keep)
-    for v in nodes:
-        v = int(v)
-        o = solver.Sum([x[a] for a in out_arcs.get(v, [])]) if v in out_arcs else None
-        i = solver.Sum([x[a] for a in in_arcs.get(v, [])]) if v in in_arcs else None
-        b = (1 if v == s else 0) - (1 if v == d else 0)
-        lhs_o = o if o is not None else 0
-        lhs_i = i if i is not None else 0
-        if o is None and i is None:
-            if b != 0:
-                return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
-            continue
-        solver.Add(lhs_o - lhs_i == b)
-        if o is not None:
-            solver.Add(o <= N)
-    mand = set(inst.mandatory)
-    for m in mand:
-        solver.Add(solver.Sum([x[a] for a in in_arcs.get(m, [])]) >= 1)
-    if inst.k > 0 or s != d:
-        solver.Add(solver.Sum([x[a] for a in out_arcs.get(s, [])]) >= 1)
-        solver.Add(solver.Sum([x[a] for a in in_arcs.get(d, [])]) >= 1)
-    cost = solver.ScalProd(x, [int(c) for c in W]).Var()
-    objective = solver.Minimize(cost, 1)
-
-    # 1. root: which arc leaves the start, children in the ordering's order
-    succ = {int(heads[a]): a for a in out_arcs.get(s, [])}
-    ranked = order_obj.rank(inst, s, list(inst.mandatory), list(succ))
-    if sorted(ranked) != sorted(succ):
-        raise SolverError("the ordering must return a permutation of the candidates")
-    root_arcs = [succ[v] for v in ranked]
-    tl, hl = tails.tolist(), heads.tolist()
-    arc_of = {(tl[a], hl[a]): a for a in range(A)}
-    # 2. the static probe: arcs of Dijkstra's shortest path s -> d
-    probe_arcs: list[int] = []
-    if probe == "dijkstra" and s != d:
-        _, pred = dijkstra(cg.csr, directed=True, indices=s, return_predecessors=True)
-        v = d
-        while v != s and pred[v] >= 0:
-            probe_arcs.append(arc_of[(int(pred[v]), v)])
-            v = int(pred[v])
-        probe_arcs.reverse()
-    must_reach = [d, *inst.mandatory]
-    to_end, toward = dijkstra(cg.reverse_csr, directed=True, indices=d, return_predecessors=True)
-    # probe == "follow": per root arc, that arc and then the shortest path on to d
-    follow: dict[int, list[int]] = {}
-    if probe == "follow":
-        for a in root_arcs:
-            arcs, v = [a], hl[a]
-            while v != d and toward[v] >= 0 and (v, int(toward[v])) in arc_of:
-                arcs.append(arc_of[(v, int(toward[v]))])
-                v = int(toward[v])
-            follow[a] = arcs
-    # static value order: an arc ranks by its weight plus its head's distance to d
-    arc_rank = sorted(range(A), key=lambda a: (float(w[a]) + float(to_end[hl[a]]), a))
-    out_ranked = {v: [a for a in arc_rank if tl[a] == v] for v in out_arcs}
-    in_ranked = {v: [a for a in arc_rank if hl[a] == v] for v in in_arcs}
-    balance = {s: 1}
-    balance[d] = balance.get(d, 0) - 1
-
-    class Labeling(pywrapcp.PyDecisionBuilder):
-        """Root branching, probe, first-fail and the connectivity constraint.
-
-        Connectivity is propagated at every search node: ``d``, every mandatory
-        node and the tail of every arc with flow must stay reachable from ``s``
-        through arcs whose flow may still be positive; once every variable is
-        bound this is exactly connectivity of the chosen arcs.
-
-        First-fail picks the most constrained flow variable: an arc out of a node
-        whose balance still needs outgoing flow (or into a mandatory node still
-        unvisited), at the node with the fewest free arcs; flow on first, arcs in
-        the static value order. When no balance is open, the free arcs get no flow.
-        """
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.connectivity_failures = 0
-            self.timed_out = False
-
-        def Next(self, slv):  # noqa: N802 - OR-Tools' name
-            if self.timed_out or (deadline is not None and time.perf_counter() > deadline):
-                # Out of time: fail every open node; depth-first, the search unwinds
-                # in as many steps as it has open choice points.
-                self.timed_out = True
-                slv.Fail()
-            mins = [v.Min() for v in x]
-            maxs = [v.Max() for v in x]
-            live: dict[int, list[int]] = {}
-            out_min: dict[int, int] = {}
-            in_min: dict[int, int] = {}
-            forced = []
-            for a in range(A):
-                if maxs[a] > 0:
-                    t = tl[a]
-                    live.setdefault(t, []).append(hl[a])
-                    if mins[a] > 0:
-                        forced.append(t)
-                        out_min[t] = out_min.get(t, 0) + mins[a]
-                        in_min[hl[a]] = in_min.get(hl[a], 0) + mins[a]
-            seen, todo = {s}, [s]
-            while todo:
-                for u in live.get(todo.pop(), ()):
-                    if u not in seen:
-                        seen.add(u)
-                        todo.append(u)
-            if not (all(v in seen for v in must_reach) and all(t in seen for t in forced)):
-                self.connectivity_failures += 1
-                slv.Fail()
-            chosen = next((a for a in root_arcs if mins[a] >= 1), -1)
-            if chosen < 0:
-                for a in root_arcs:  # root children: "flow on this arc" in ranked order
-                    if maxs[a] > 0:
-                        return slv.SplitVariableDomain(x[a], 0, False)
-            for a in (follow.get(chosen, ()) if follow else probe_arcs):  # flow on the probe's arcs first
-                if mins[a] == 0 and maxs[a] > 0:
-                    return slv.SplitVariableDomain(x[a], 0, False)
-            pick, fewest = -1, None
-            for v in seen:  # nodes whose flow arrived but has not all left
-                if in_min.get(v, 0) + balance.get(v, 0) > out_min.get(v, 0):
-                    free = [a for a in out_ranked.get(v, ()) if maxs[a] > mins[a]]
-                    if free and (fewest is None or len(free) < fewest):
-                        pick, fewest = free[0], len(free)
-            if pick < 0:
-                for m in inst.mandatory:  # mandatory nodes not entered yet
-                    if in_min.get(m, 0) == 0:
-                        free = [a for a in in_ranked.get(m, ()) if maxs[a] > mins[a]]
-                        if free and (fewest is None or len(free) < fewest):
-                            pick, fewest = free[0], len(free)
-            if pick >= 0:
-                return slv.SplitVariableDomain(x[pick], mins[pick], False)  # more flow first
-            for a in range(A):
-                if maxs[a] > mins[a]:
-                    return slv.AssignVariableValue(x[a], mins[a])  # no (more) flow
-            return None
-
-    labeling = Labeling()
-    db = labeling
-    monitors = [objective]
-    if deadline is not None:  # a safety net only: the labeling stops the search on time
-        monitors.append(solver.TimeLimit(int(max(0.0, deadline - time.perf_counter()) * 1000) + 1000))
-    best_flow = None
-    best_cost = math.inf
-    incumbents: list[tuple[float, float]] = []
-    solver.NewSearch(db, monitors)
-    while solver.NextSolution():
-        best_flow = np.array([v.Value() for v in x], dtype=np.int64)
-        best_cost = float(np.dot(best_flow, w))
-        incumbents.append((time.perf_counter() - t_start, best_cost))
-    solver.EndSearch()
-    timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
-    extra = {
-        "failures": int(solver.Failures()),
-        "branches": int(solver.Branches()),
-        "connectivity_failures": labeling.connectivity_failures,
-        "arcs": A,
-        "visit_bound": N,
-        "cost_scale": scale,
-        "timed_out": bool(timed_out),
-    }
-    nodes_, backtracks = int(solver.Branches()), int(solver.Failures())
-    if best_flow is None:
-        if timed_out:
-            return SolverResult(Status.UNKNOWN, nodes=nodes_, backtracks=backtracks, extra=extra,
-                                message="time limit reached before a first walk")
-        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes_, backtracks=backtracks,
-                            extra=extra, message="the CP search proved that no walk exists")
-    walk = _euler_walk(A, tails, heads, best_flow, s, d)
-    status = Status.FEASIBLE if timed_out else Status.OPTIMAL
-    return SolverResult(status, path=walk, cost=best_cost, lower_bound=best_cost if not timed_out else None,
-                        nodes=nodes_, backtracks=backtracks, extra=extra, incumbents=incumbents,
-                        message="time limit reached" if timed_out else "")
+    model = _flow_model(solver, inst, arcs, np.flatnonzero(keep), N, W)
+    if model is None:
+        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
+    x, objective = model
+    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe), deadline)
+    best_flow, best_cost, incumbents = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
+    return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, deadline)
 
 
 register(
