@@ -1,9 +1,12 @@
 """The paper's CP planner: exact on small instances, orderings never change the
-optimum, limits give valid statuses, backtracks grow with the time limit."""
+optimum, the 3 s default, limits give valid statuses, backtracks grow with the
+time limit."""
 
 from __future__ import annotations
 
+import inspect
 import math
+import time
 
 import networkx as nx
 import pytest
@@ -13,6 +16,7 @@ from mustpass import Status
 from mustpass.problem import make_instance
 from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.search.ordering import FixedOrder, RandomOrder, ReversedOrder
+from mustpass.solvers import paper
 
 from _instances import random_case
 
@@ -108,7 +112,28 @@ def test_bad_ordering_rejected(terrain):
         mustpass.solve(terrain, s, d, M, solver="paper", ordering="psychic")
 
 
-def test_default_time_out_is_3s_and_limits_are_valid():
+def test_default_time_limit_is_3s(monkeypatch):
+    """Without ``time_limit`` the search gets a deadline 3 s after the call; ``inf`` lifts it."""
+    assert mustpass.get_solver("paper").default_time_limit == 3.0
+    deadlines = []
+    search = paper._search
+
+    def spy(*args, **kwargs):
+        deadlines.append(inspect.signature(search).bind(*args, **kwargs).arguments["deadline"])
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(paper, "_search", spy)
+    G = nx.Graph()
+    G.add_weighted_edges_from([("a", "s", 1), ("s", "b", 1), ("b", "d", 1)])
+    before = time.perf_counter()
+    assert mustpass.solve(G, "s", "d", ["a"], solver="paper").status is Status.OPTIMAL
+    after = time.perf_counter()
+    assert before + 3.0 <= deadlines[0] <= after + 3.0
+    mustpass.solve(G, "s", "d", ["a"], solver="paper", time_limit=math.inf)
+    assert deadlines[1] is None
+
+
+def test_time_limit_gives_a_valid_status():
     G = random_geometric(22, seed=5, mean_degree=4)
     s, d, M = random_instance(G, 10, seed=4)
     opt = mustpass.solve(G, s, d, M, solver="dp").cost
@@ -117,17 +142,29 @@ def test_default_time_out_is_3s_and_limits_are_valid():
     assert sol.stats.time_s < 0.3 + 1.0
     if sol.status is Status.FEASIBLE:
         assert sol.cost >= opt and sol.lower_bound <= opt
-    spec = mustpass.get_solver("paper")
-    assert spec.default_time_limit == 3.0
 
 
-def test_backtracks_positive_and_monotone_in_time_limit():
+class _Ticks:
+    """A clock that advances one unit each time it is read: a deadline in ticks
+    stops the search after a fixed amount of work, whatever the machine's load."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        return self.now
+
+
+def test_backtracks_positive_and_monotone_in_time_limit(monkeypatch):
     G = random_geometric(22, seed=5, mean_degree=4)
     s, d, M = random_instance(G, 10, seed=3)
+    inst = make_instance(G, s, d, M)
     counts = []
-    for limit in (0.1, 0.4, 1.2):
-        sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=limit)
-        assert sol.status is not Status.OPTIMAL  # hard enough to time out
-        counts.append(sol.stats.backtracks)
+    for limit in (500, 2000, 6000):  # clock reads, about one per search node
+        monkeypatch.setattr(paper, "time", _Ticks())
+        res = paper.solve_paper(inst, deadline=limit)
+        assert res.status is not Status.OPTIMAL  # hard enough to time out
+        counts.append(res.backtracks)
     assert counts[0] > 0
     assert counts[0] < counts[1] < counts[2]
