@@ -188,6 +188,7 @@ def test_scores_of_the_rules_on_a_hand_made_graph():
     assert list(near(free)) == ["a", "b"]  # nothing left: towards d
     r = score_ordering(near, [inst, free])
     assert r["count"] == 2 and r["top1"] == 1.0 and r["top3"] == 1.0 and r["label"] == 1.0
+    assert r["chance"] == 0.5  # one optimal neighbour of two, twice
     assert r["top1_by_cardinality"] == {"0": {"count": 1, "top1": 1.0}, "1": {"count": 1, "top1": 1.0}}
     r = score_ordering(end, [inst, free])
     assert r["top1"] == 0.5 and r["top3"] == 1.0

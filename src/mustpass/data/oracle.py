@@ -277,14 +277,6 @@ class Oracle:
         self.distances_to([target])
         return self._to[target][0]
 
-    def next_hop(self, u: int, target: int) -> int:
-        """First node after ``u`` on a shortest path ``u -> target`` (``u != target``)."""
-        self.distances_to([target])
-        v = int(self._to[target][1][u])
-        if v < 0:
-            raise DatasetError(f"{self.names[target]} is not reachable from {self.names[u]}")
-        return v
-
     # ---- the DP --------------------------------------------------------------------
 
     def cost_to_go(self, end: int, mandatory: Iterable[int]) -> CostToGo:
@@ -326,13 +318,15 @@ class Oracle:
         (lowest bit on ties) along the shortest-path tree into it, and re-decides on
         arrival (committing to a leg keeps zero-weight ties from looping; every step
         of a shortest path to that terminal is optimal). ``need(u, remaining)``, when
-        given, says whether to compute the optimal set (``None`` is yielded instead):
-        bulk builders skip it for samples they will drop.
+        given, says whether to compute the optimal set (``None`` is yielded instead,
+        and ``nan`` for the cost on oracle walks): bulk builders skip it for samples
+        they will drop.
         """
         ctg = self.cost_to_go(end, mandatory)
         remaining = list(dict.fromkeys(int(m) for m in mandatory))
         mask = (1 << ctg.k) - 1
         u, i, goal = int(start), 0, -1
+        hops = np.zeros(0, dtype=np.int64)
         while True:
             if u in remaining:
                 remaining = [m for m in remaining if m != u]
@@ -349,17 +343,20 @@ class Oracle:
                     return
                 if goal < 0 or goal == u:
                     goal = end if mask == 0 else int(ctg.terminals[ctg.best_terminal(u, mask)])
-                target = self.next_hop(u, goal)
+                    hops = self._to[goal][1]  # predecessors into goal: next hops out of u
+                target = int(hops[u])
+            # a feasible root keeps every state of an optimal walk feasible: check it once
+            if i == 0 and not math.isfinite(ctg.value(u, mask)):
+                raise DatasetError(f"no walk from {self.names[u]} to {self.names[end]} through the "
+                                   "mandatory nodes")
             if need is None or need(u, remaining):
                 opt, here = self.optimal_set(ctg, u, mask)
                 ok = target in set(opt.tolist())
+            elif path is None:  # a step of a shortest path to the chosen terminal: optimal (see above)
+                opt, here, ok = None, math.nan, True
             else:
                 opt, here = None, ctg.value(u, mask)
-                ok = path is None or bool(_close(self._step(u, target) + ctg.successor_values(
-                    np.array([target]), mask)[0], here))
-            if not math.isfinite(here):
-                raise DatasetError(f"no walk from {self.names[u]} to {self.names[end]} through the "
-                                   "remaining mandatory nodes")
+                ok = bool(_close(self._step(u, target) + ctg.successor_values(np.array([target]), mask)[0], here))
             if not ok:
                 raise DatasetError(f"step {i} of the walk, {self.names[u]} -> {self.names[target]}, is not "
                                    "optimal (optimal next: "
@@ -571,18 +568,23 @@ RankFn = Callable[[OracleSample], Sequence[str]]
 def score_ordering(rank_fn: RankFn, instances: Sequence[OracleSample]) -> dict[str, Any]:
     """Score a ranking of the start's neighbours against the optimal next sets.
 
-    Returns ``{"count", "top1", "top3", "label", "top1_by_cardinality"}``: ``top1`` is
-    the share of instances whose first-ranked node is optimal, ``top3`` whose first
-    three hold an optimal node, ``label`` whose first equals the stored ``target``
-    (the paper's single-label accuracy), and ``top1_by_cardinality`` maps
-    ``|M|`` (as a string) to ``{"count", "top1"}``. Shares are ``nan`` on no instance.
+    Returns ``{"count", "top1", "top3", "label", "chance", "top1_by_cardinality"}``:
+    ``top1`` is the share of instances whose first-ranked node is optimal, ``top3``
+    whose first three hold an optimal node, ``label`` whose first equals the stored
+    ``target`` (the paper's single-label accuracy), ``chance`` the top-1 a uniformly
+    random order of the same ranked nodes would have on average (with 2 to 4
+    neighbours, ``top3`` is close to 1 for any order), and ``top1_by_cardinality``
+    maps ``|M|`` (as a string) to ``{"count", "top1"}``. Shares are ``nan`` on no
+    instance.
     """
     n = top1 = top3 = label = 0
+    chance = 0.0
     by_k: dict[int, list[int]] = {}
     for inst in instances:
         ranked = [str(v) for v in rank_fn(inst)]
         opt = set(inst.optimal)
         hit = bool(ranked) and ranked[0] in opt
+        chance += len(opt.intersection(ranked)) / len(ranked) if ranked else 0.0
         n += 1
         top1 += hit
         top3 += any(v in opt for v in ranked[:3])
@@ -596,6 +598,7 @@ def score_ordering(rank_fn: RankFn, instances: Sequence[OracleSample]) -> dict[s
         "top1": share(top1),
         "top3": share(top3),
         "label": share(label),
+        "chance": share(chance),
         "top1_by_cardinality": {str(k): {"count": c, "top1": h / c} for k, (c, h) in sorted(by_k.items())},
     }
 
