@@ -9,13 +9,38 @@ record which job each result belongs to.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator, Sequence, TypeVar
 
-__all__ = ["bounded_map"]
+__all__ = ["bounded_map", "exit_with_parent"]
 
 J = TypeVar("J")
 R = TypeVar("R")
+
+
+def exit_with_parent(parent: int, interval: float = 0.5) -> None:
+    """In a worker process: exit at once when process ``parent`` is gone.
+
+    A daemon thread polls the parent's id: a parent killed with SIGKILL cannot
+    shut its pool down, and its workers would otherwise run on as orphans.
+    """
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(interval)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _worker_init(parent: int, initializer: Callable[..., None] | None, initargs: Sequence[Any]) -> None:
+    exit_with_parent(parent)
+    if initializer is not None:
+        initializer(*initargs)
 
 
 def bounded_map(
@@ -33,7 +58,8 @@ def bounded_map(
     ``workers <= 1`` runs in this process (``initializer`` first). At most
     ``window`` jobs (default ``2 * workers``) are in flight at once. Spawned, not
     forked: torch and OR-Tools threads do not survive a fork. Leaving the
-    iterator early (an exception, an interrupt) cancels the jobs not started.
+    iterator early (an exception, an interrupt) cancels the jobs not started, and
+    workers exit by themselves when this process dies (:func:`exit_with_parent`).
     """
     if workers <= 1:
         if initializer is not None:
@@ -43,7 +69,8 @@ def bounded_map(
         return
     limit = max(1, window if window is not None else 2 * workers)
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=initializer, initargs=tuple(initargs))
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(), initializer, tuple(initargs)))
     try:
         todo = iter(jobs)
         running: set[Future[R]] = set()
