@@ -69,8 +69,8 @@ def terrain():
     return G
 
 
-@pytest.mark.parametrize("probe", ["follow", "dijkstra", "none"])
-def test_orderings_give_the_same_optimum(terrain, probe):
+@pytest.mark.parametrize("probe_path", ["follow", "dijkstra", "none"])
+def test_orderings_give_the_same_optimum(terrain, probe_path):
     G = terrain
     for k, seed in ((2, 1), (3, 2), (4, 3)):
         s, d, M = random_instance(G, k, seed=seed)
@@ -79,24 +79,24 @@ def test_orderings_give_the_same_optimum(terrain, probe):
         ref = mustpass.solve(G, s, d, M, solver="dp").cost
         for ordering in ["dijkstra", "nearest", "reversed", RandomOrder(seed), ReversedOrder(),
                          FixedOrder([inst.graph.index[v] for v in reversed(nbrs)])]:
-            sol = mustpass.solve(G, s, d, M, solver="paper", ordering=ordering, probe=probe, time_limit=60)
-            assert sol.status is Status.OPTIMAL and sol.cost == ref, (k, ordering, probe)
+            sol = mustpass.solve(G, s, d, M, solver="paper", ordering=ordering, probe_path=probe_path, time_limit=60)
+            assert sol.status is Status.OPTIMAL and sol.cost == ref, (k, ordering, probe_path)
 
 
 def test_probes_agree_with_dp_on_directed_and_cut_node_cases():
     for seed, G, s, d, M in list(_small_cases(40))[::2]:
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        for probe in ("follow", "dijkstra"):
-            sol = mustpass.solve(G, s, d, M, solver="paper", ordering="reversed", probe=probe, time_limit=30)
-            assert sol.status == ref.status, (seed, probe)
+        for probe_path in ("follow", "dijkstra"):
+            sol = mustpass.solve(G, s, d, M, solver="paper", ordering="reversed", probe_path=probe_path, time_limit=30)
+            assert sol.status == ref.status, (seed, probe_path)
             if ref.status is Status.OPTIMAL:
-                assert math.isclose(sol.cost, ref.cost, abs_tol=1e-9), (seed, probe)
+                assert math.isclose(sol.cost, ref.cost, abs_tol=1e-9), (seed, probe_path)
 
 
-def test_unknown_probe_named(terrain):
+def test_unknown_probe_path_named(terrain):
     s, d, M = random_instance(terrain, 2, seed=0)
-    with pytest.raises(mustpass.SolverError, match="unknown probe 'astar'; known: dijkstra, follow, none"):
-        mustpass.solve(terrain, s, d, M, solver="paper", probe="astar")
+    with pytest.raises(mustpass.SolverError, match="unknown probe_path 'astar'; known: follow, dijkstra, none"):
+        mustpass.solve(terrain, s, d, M, solver="paper", probe_path="astar")
 
 
 def test_bad_ordering_rejected(terrain):

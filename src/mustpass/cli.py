@@ -100,7 +100,7 @@ def _summary(sol) -> str:  # noqa: ANN001
 
 #: Solver options the ``solve`` flags set, and the flag that sets each (for messages).
 _OPTION_FLAGS = {"workers": "--workers", "ordering": "--ordering", "hint": "--ordering gcn",
-                 "probe": "--probe-path", "inner": "--every-node"}
+                 "probe_path": "--probe-path", "inner": "--every-node"}
 
 
 def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
@@ -122,7 +122,7 @@ def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
         else:
             options["ordering"] = args.ordering  # a built-in ordering by name
     if args.probe_path is not None:
-        options["probe"] = args.probe_path
+        options["probe_path"] = args.probe_path
     if args.every_node:
         options["inner"] = "ordering"
     if args.solver != "auto":
@@ -196,10 +196,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     print(f"model written to {args.out} ({model.config.arch}, best epoch {t['best_epoch']} of {t['epochs_run']}, "
           f"{t['seconds']:.0f} s)")
     for side in ("val", "test"):
-        if m[side].get("samples"):
+        if m[side].get("count"):
             rules = ", ".join(f"{name} {r[side]['top1']:.4f}" for name, r in m["rules"].items() if side in r)
-            print(f"{side} ({m[side]['samples']} samples): top-1 {m[side]['top1']:.4f}, label accuracy "
-                  f"{m[side]['label_accuracy']:.4f}, top-3 {m[side]['top3']:.4f}; rules: {rules}")
+            print(f"{side} ({m[side]['count']} samples): top-1 {m[side]['top1']:.4f}, label accuracy "
+                  f"{m[side]['label']:.4f}, top-3 {m[side]['top3']:.4f}; top-1 of the rules: {rules}")
     return 0
 
 

@@ -9,9 +9,9 @@ same time-out:
 * ``probing``: the ``paper`` solver with the network ordering the root's children
   (:class:`~mustpass.learn.GCNRootOrdering`; its inference time is part of the solve);
   after the root decision both label the probe's arcs first: by default
-  (``probe="follow"``) the shortest path on from the chosen root child, so a learned
+  (``probe_path="follow"``) the shortest path on from the chosen root child, so a learned
   first step is not contradicted by a probe that leaves the start elsewhere;
-  ``probe="dijkstra"`` keeps the static ``s -> d`` path;
+  ``probe_path="dijkstra"`` keeps the static ``s -> d`` path;
 * ``auto``: the exact core, to show where it stands.
 
 Per-instance rows are appended to ``instances.csv`` as they complete, so an
@@ -44,8 +44,6 @@ __all__ = ["evaluate", "write_tables", "CONFIGS", "PAPER_SIZES"]
 
 CONFIGS = ("reference", "probing", "auto")
 PAPER_SIZES = {"maneuver": 252, "exploration": 552}  # instances per cardinality in the paper
-#: The ``paper`` solver's option for its probe path.
-PAPER_PROBE_PATH = "probe"
 _FIELDS = ["id", "cardinality", "config", "status", "cost", "time_s", "backtracks", "nodes", "solver"]
 
 
@@ -176,8 +174,8 @@ def _init(graph: nx.Graph, model_dir: Path, probe_path: str) -> None:
 
     _WORKER["cg"] = mustpass.compile_graph(graph)
     gcn = GCNRootOrdering(load_model(model_dir, graph))
-    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", **{PAPER_PROBE_PATH: probe_path}),
-                         "probing": dict(solver="paper", ordering=gcn, **{PAPER_PROBE_PATH: probe_path}),
+    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", probe_path=probe_path),
+                         "probing": dict(solver="paper", ordering=gcn, probe_path=probe_path),
                          "auto": dict(solver="auto")}
 
 

@@ -40,12 +40,12 @@ Complete depth-first branch and bound with backtracking:
    Dijkstra probe by default; a learned ordering plugs in here);
 2. the probe (computed before the search): its arcs labelled first, flow on first.
    The paper's probe is Dijkstra's shortest path ``s -> d``. By default
-   (``probe="follow"``) it is the shortest path from the root child being
+   (``probe_path="follow"``) it is the shortest path from the root child being
    searched on to ``d`` (all of them from one Dijkstra into ``d``): under the
    Dijkstra root ordering the first child is the probe's first step, so both agree,
    but when another ordering (the network) picks a different first node the static
    path would immediately send a second unit of flow out of ``s`` and contradict it;
-   ``probe="dijkstra"`` keeps the static path (measured in the README);
+   ``probe_path="dijkstra"`` keeps the static path (measured in the README);
 3. first-fail: the most constrained arc (out of a node whose balance still
    needs flow, at the node with the fewest free arcs), flow on first; arcs
    nobody needs get no flow;
@@ -77,10 +77,10 @@ from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.search.costs import integer_costs
 from mustpass.search.ordering import Ordering, make_ordering
-from mustpass.solvers.registry import SolverSpec, register
+from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 
-__all__ = ["solve_paper", "DEFAULT_TIME_LIMIT"]
+__all__ = ["solve_paper", "DEFAULT_TIME_LIMIT", "PROBE_PATHS"]
 
 DEFAULT_TIME_LIMIT = 3.0
 
@@ -200,9 +200,9 @@ class _Plan:
     root_arcs:
         The arcs out of ``s`` in the ordering's order (the root's children).
     probe_arcs:
-        The static probe (``probe="dijkstra"``): Dijkstra's shortest path ``s -> d``.
+        The static probe (``probe_path="dijkstra"``): Dijkstra's shortest path ``s -> d``.
     follow:
-        The following probe (``probe="follow"``): per root arc, that arc and the
+        The following probe (``probe_path="follow"``): per root arc, that arc and the
         shortest path on from its head to ``d``.
     out_ranked, in_ranked:
         A node's out- and in-arcs in the static value order (arc weight plus its
@@ -220,7 +220,7 @@ class _Plan:
     in_ranked: dict[int, list[int]]
 
 
-def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe: str) -> _Plan:
+def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe_path: str) -> _Plan:
     """Root children (ranked by ``order_obj``), probe paths and the static value order."""
     cg = inst.graph
     s, d = inst.start, inst.end
@@ -233,7 +233,7 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe: str) -> _Plan
     root_arcs = [succ[v] for v in ranked]
     # 2. the static probe: arcs of Dijkstra's shortest path s -> d
     probe_arcs: list[int] = []
-    if probe == "dijkstra" and s != d:
+    if probe_path == "dijkstra" and s != d:
         _, pred = dijkstra(cg.csr, directed=True, indices=s, return_predecessors=True)
         v = d
         while v != s and pred[v] >= 0:
@@ -241,9 +241,9 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe: str) -> _Plan
             v = int(pred[v])
         probe_arcs.reverse()
     to_end, toward = dijkstra(cg.reverse_csr, directed=True, indices=d, return_predecessors=True)
-    # probe == "follow": per root arc, that arc and then the shortest path on to d
+    # probe_path == "follow": per root arc, that arc and then the shortest path on to d
     follow: dict[int, list[int]] = {}
-    if probe == "follow":
+    if probe_path == "follow":
         for a in root_arcs:
             path, v = [a], hl[a]
             while v != d and toward[v] >= 0 and (v, int(toward[v])) in arc_of:
@@ -419,13 +419,17 @@ def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: in
                         message="time limit reached" if timed_out else "")
 
 
+#: The probe paths ``probe_path`` takes.
+PROBE_PATHS = ("follow", "dijkstra", "none")
+
+
 def solve_paper(
     inst: Instance,
     *,
     deadline: float | None = None,
     ordering: Ordering | str | None = None,
     visit_bound: int | None = None,
-    probe: str = "follow",
+    probe_path: str = "follow",
     **_: Any,
 ) -> SolverResult:
     """The paper's CP planner: flow model, probe, first-fail, branch and bound.
@@ -439,8 +443,9 @@ def solve_paper(
     visit_bound:
         ``N``, the most times a node may be passed (default ``k + 1``, never binding
         for an optimal walk).
-    probe:
-        ``follow`` (default: the root arc chosen, then the shortest path on from its
+    probe_path:
+        The probe's path, labelled flow-first after the root decision: ``follow``
+        (default: the root arc chosen, then the shortest path on from its
         head to ``d``: the probe continues the root decision instead of contradicting
         it when the ordering picks another first node), ``dijkstra`` (the paper's
         static shortest path ``s -> d``, labelled flow-first after the root decision)
@@ -450,8 +455,8 @@ def solve_paper(
 
     t_start = time.perf_counter()
     order_obj = make_ordering(ordering, "dijkstra")
-    if probe not in ("dijkstra", "follow", "none"):
-        raise SolverError(f"unknown probe {probe!r}; known: dijkstra, follow, none")
+    if probe_path not in PROBE_PATHS:
+        raise SolverError(f"unknown probe_path {probe_path!r}; known: {', '.join(PROBE_PATHS)}")
     N = int(visit_bound) if visit_bound is not None else inst.k + 1
     if N < 1:
         raise SolverError(f"visit_bound must be >= 1, got {visit_bound!r}")
@@ -463,22 +468,19 @@ def solve_paper(
     if model is None:
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
     x, objective = model
-    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe), deadline)
+    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), deadline)
     best_flow, best_cost, incumbents = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
     return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, deadline)
 
 
-register(
-    SolverSpec(
-        name="paper",
-        run=solve_paper,
-        exact=True,
-        anytime=True,
-        max_k=None,
-        estimate=None,  # a baseline: auto never picks it
-        default_time_limit=DEFAULT_TIME_LIMIT,
-        raw_graph=True,
-        description="the paper's CP planner: flow model on the raw graph, Dijkstra probe, B&B (3 s default)",
-        options=("ordering", "visit_bound", "probe"),
-    )
+SPEC = SolverSpec(
+    name="paper",
+    run=solve_paper,
+    exact=True,
+    anytime=True,
+    max_k=None,
+    estimate=None,  # a baseline: auto never picks it
+    default_time_limit=DEFAULT_TIME_LIMIT,
+    raw_graph=True,
+    description="the paper's CP planner: flow model on the raw graph, Dijkstra probe, B&B (3 s default)",
 )
