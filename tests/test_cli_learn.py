@@ -21,14 +21,28 @@ def model_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli-learn")
     data = maneuver_dataset(root, cardinalities=(0, 1, 2, 3), per_pair=2, seed=1)
     out = root / "model"
-    assert main(["train", str(data), "--out", str(out), "--max-steps", "40",
+    assert main(["train", str(data), "--out", str(out), "--max-steps", "40", "--batch-size", "32",
                  "--lr", "3e-3", "--no-progress"]) == 0
     return out
 
 
 def test_train_writes_a_model(model_dir):
     cfg = json.loads((model_dir / "config.json").read_text())
-    assert (model_dir / "model.safetensors").is_file() and "test_accuracy" in cfg["metrics"]
+    assert (model_dir / "model.safetensors").is_file() and cfg["model"]["arch"] == "mpnn"
+    assert {"top1", "top3", "label", "top1_by_cardinality"} <= set(cfg["metrics"]["test"])
+
+
+def test_train_paper_arch_with_the_label_loss(model_dir, capsys):
+    data = model_dir.parent / "d" / "data.parquet"
+    out = model_dir.parent / "paper"
+    assert main(["train", str(data), "--out", str(out), "--arch", "paper", "--loss", "label", "--max-steps", "5",
+                 "--device", "cpu", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "(paper, best epoch" in text and "test (" in text and "nearest_mandatory" in text
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["model"]["arch"] == "paper" and cfg["training"]["loss"] == "label"
+    assert main(["train", str(data), "--out", str(out), "--arch", "nope"]) == 2
+    assert main(["train", str(data), "--out", str(out), "--lr", "0"]) == 2
 
 
 def test_solve_with_gcn_probe_keeps_the_optimum(model_dir, capsys):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -18,14 +19,22 @@ from mustpass.errors import MustpassError  # noqa: E402
 from mustpass.learn import (  # noqa: E402
     GCNRolloutOrdering,
     GCNRootOrdering,
+    GraphInputs,
+    ModelConfig,
     ModelError,
+    MPNNConfig,
     ProbeGCN,
+    ProbeMPNN,
+    batch_logits,
     edge_affinity,
     edge_index_weight,
     gcn_operator,
     instance_features,
     load_model,
     normalize_adjacency,
+    node_features,
+    probe_graph,
+    set_loss,
     train,
 )
 from mustpass.problem import make_instance  # noqa: E402
@@ -111,21 +120,101 @@ def test_probe_gcn_shapes_and_batchnorm_momentum() -> None:
         ProbeGCN(5, gcn_operator(G))
 
 
+def test_node_features_on_a_path() -> None:
+    """Path a - b - c - d (weights 1, 2, 3), start b, end d, mandatory a: hand-computed."""
+    G = nx.Graph()
+    G.add_weighted_edges_from([("a", "b", 1), ("b", "c", 2), ("c", "d", 3)])
+    pg = probe_graph(G)
+    L = pg.scale  # mean distance over the 12 ordered pairs: (1+3+6+2+5+3) * 2 / 12
+    assert L == pytest.approx(20 / 6)
+    x = node_features(torch.tensor(pg.dist / L, dtype=torch.float32), torch.tensor([1]), torch.tensor([3]),
+                      torch.tensor([[True, False, False, False]]), torch.tensor([[True, False, True, False]]))[0]
+    assert x.shape == (4, 16)
+    assert x[:, :4].tolist() == [[0, 0, 1, 1], [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0]]
+    np.testing.assert_allclose(x[:, 4] * L, [1, 0, 2, 5], rtol=1e-6)  # from the start
+    np.testing.assert_allclose(x[:, 5] * L, [6, 5, 3, 0], rtol=1e-6)  # to the end
+    np.testing.assert_allclose(x[:, 6] * L, [6, 1, 3, 6], rtol=1e-6)  # to the nearest other mandatory (a)
+    # slack towards d (col 10) and towards a, the mandatory node nearest the start (col 11)
+    np.testing.assert_allclose(x[:, 10] * L, [2, 0, 0, 0], atol=1e-5)
+    np.testing.assert_allclose(x[:, 11] * L, [0, 0, 4, 10], atol=1e-5)
+
+
+def test_mpnn_is_graph_size_free_and_equivariant() -> None:
+    """The same weights score a 4-node and a 15-node graph; renumbering the nodes
+    renumbers the scores."""
+    net = ProbeMPNN(hidden=16, layers=3).eval()
+    sizes = {p.shape for p in net.parameters()}
+    assert all(15 not in s and 4 not in s for s in sizes)
+    G = scenario("maneuver")
+    inst = make_instance(G, "0", "7", ["3", "11"])
+    H = nx.relabel_nodes(G, {v: f"n{(int(v) * 7) % 15:02d}" for v in G.nodes})
+    inst_h = make_instance(H, "n00", "n04", ["n06", "n02"])  # 7*7 % 15 = 4, 21 % 15 = 6, 77 % 15 = 2
+    for g, i in ((G, inst), (H, inst_h)):
+        gi = GraphInputs.of(i.graph)
+        with torch.no_grad():
+            z = batch_logits(net, gi, torch.tensor([i.start]), torch.tensor([i.end]),
+                             torch.from_numpy(np.isin(np.arange(i.graph.n), i.mandatory))[None])[0]
+        by_id = {str(i.graph.nodes[v]): float(z[v]) for v in range(i.graph.n) if torch.isfinite(z[v])}
+        if g is G:
+            ref = {f"n{(int(v) * 7) % 15:02d}": x for v, x in by_id.items()}
+        else:
+            assert by_id.keys() == ref.keys()
+            for k in ref:
+                assert by_id[k] == pytest.approx(ref[k], abs=1e-5)
+    small = nx.path_graph(4)
+    nx.set_edge_attributes(small, 1, "weight")
+    gi = GraphInputs.of(small)
+    with torch.no_grad():
+        z = batch_logits(net, gi, torch.tensor([1]), torch.tensor([3]), torch.zeros(1, 4, dtype=torch.bool))
+    assert torch.isfinite(z[0]).tolist() == [True, False, True, False]
+
+
+def test_the_head_ranks_only_the_start_neighbours() -> None:
+    G = scenario("exploration")
+    inst = make_instance(G, "0", "21", ["5", "9", "13"])
+    from mustpass.learn import ProbeModel
+    from mustpass.scenarios import graph_hash
+
+    cg = inst.graph
+    model = ProbeModel(ProbeMPNN(hidden=16, layers=2), tuple(str(v) for v in cg.nodes), graph_hash(G), "exploration",
+                       MPNNConfig(hidden=16, layers=2))
+    p = model.probabilities(inst)
+    nbrs = set(cg.csr.indices[cg.csr.indptr[inst.start]:cg.csr.indptr[inst.start + 1]].tolist())
+    assert p.shape == (cg.n,)
+    assert {v for v in range(cg.n) if p[v] > 0} == nbrs
+    assert p.sum() == pytest.approx(1.0)
+
+
+def test_set_loss_on_a_hand_made_example() -> None:
+    """p = (0.5, 0.3, 0.2, 0): with OPT = {1, 2} the loss is -log 0.5; with one optimal
+    node it is the cross-entropy; -inf logits (non-neighbours) take no mass."""
+    z = torch.log(torch.tensor([[0.5, 0.3, 0.2, 0.0]]))
+    both = torch.tensor([[False, True, True, False]])
+    assert float(set_loss(z, both)) == pytest.approx(-np.log(0.5), rel=1e-6)
+    one = torch.tensor([[False, True, False, False]])
+    ce = torch.nn.functional.cross_entropy(z, torch.tensor([1]))
+    assert float(set_loss(z, one)) == pytest.approx(float(ce), rel=1e-6)
+    # the gradient pushes mass towards the optimal set as a whole, not to one member
+    z = torch.zeros(1, 4, requires_grad=True)
+    set_loss(z, both).backward()
+    g = z.grad[0].tolist()
+    assert g[1] == pytest.approx(g[2]) and g[1] < 0 < g[0]
+
+
 # --------------------------------------------------------------------------------------
-# training on a small maneuver dataset (dp labels)
+# training on a small maneuver dataset (exact labels and optimal sets)
 # --------------------------------------------------------------------------------------
+
+_SMALL = MPNNConfig(hidden=32, layers=4)
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory):
-    """A dataset and a model trained on it for 300 steps.
-
-    lr 3e-3 instead of the paper's 1e-4 so that a few hundred steps suffice here.
-    """
+    """A dataset and an mpnn model trained on it for 150 steps (a small config)."""
     tmp = tmp_path_factory.mktemp("learn")
     data = maneuver_dataset(tmp, cardinalities=(0, 1, 2, 3, 4), per_pair=3, seed=0)
-    model = train(data, tmp / "m", epochs=50, lr=3e-3, max_steps=300, patience=50,
-                  eval_every=10, seed=0, device="cpu", progress=False)
+    model = train(data, tmp / "m", epochs=50, lr=3e-3, batch_size=64, max_steps=150, patience=50,
+                  eval_every=10, seed=0, model_config=_SMALL, progress=False)
     return tmp, model
 
 
@@ -136,17 +225,73 @@ def test_training_learns_and_beats_the_baseline(trained) -> None:
         assert (out / name).is_file(), name
     assert any((out / "tb").iterdir())
     rows = list(csv.DictReader(open(out / "curves.csv", encoding="utf-8")))
-    assert len(rows) == 300
+    assert len(rows) == 150
+    assert not any(k.startswith("test") for k in rows[0])  # the test side is never in the curves
     losses = [float(r["train_loss"]) for r in rows]
-    assert np.mean(losses[-30:]) < 0.5 * np.mean(losses[:30])
+    assert np.mean(losses[-20:]) < 0.5 * np.mean(losses[:20])
     cfg = json.loads((out / "config.json").read_text())
     m = cfg["metrics"]
-    assert 0 <= m["baseline_accuracy"] <= 1
-    assert m["test_accuracy"] > m["baseline_accuracy"] + 0.1, m
-    assert m["test_top3_accuracy"] >= m["test_accuracy"]
+    base = m["rules"]["most_frequent_neighbour"]
+    assert m["val"]["top1"] > base["val"]["top1"] + 0.1, (m["val"], base["val"])
+    for side in ("val", "test"):
+        assert m[side]["top3"] >= m[side]["top1"] >= m[side]["label"] - 1e-9
+        assert sum(v["count"] for v in m[side]["top1_by_cardinality"].values()) == m[side]["count"]
+        for rule in ("nearest_mandatory", "towards_end", "most_frequent_neighbour"):
+            assert m["rules"][rule][side]["count"] == m[side]["count"]
+    assert cfg["dataset"]["val"] > 0 and cfg["dataset"]["test"] > 0
     assert cfg["graph"]["hash"] == mustpass.scenarios.graph_hash(scenario("maneuver"))
     assert len(cfg["dataset"]["card_sha256"]) == 64
-    assert cfg["model"]["bn_momentum"] == 0.1 and cfg["training"]["lr"] == 3e-3
+    assert cfg["model"]["arch"] == "mpnn" and cfg["training"]["lr"] == 3e-3 and cfg["training"]["loss"] == "set"
+
+
+def _corrupt_test_side(src: Path, dst: Path) -> None:
+    """A copy of a dataset whose test side is garbage: targets and optimal sets moved to
+    the end node (the split column and every other side untouched)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    shutil.copytree(src.parent, dst)
+    t = pq.read_table(src)
+    test = pc.equal(t["split"], "test")
+    target = pc.if_else(test, t["end"], t["target"])
+    opt = pa.array([[e] if is_test else o for e, o, is_test in
+                    zip(t["end"].to_pylist(), t["optimal"].to_pylist(), test.to_pylist())], pa.list_(pa.string()))
+    t = t.set_column(t.column_names.index("target"), "target", target)
+    t = t.set_column(t.column_names.index("optimal"), "optimal", opt)
+    pq.write_table(t, dst / src.name)
+
+
+def test_validation_alone_chooses_the_epoch(trained, tmp_path) -> None:
+    """Corrupting the test side changes the test metrics, not the chosen epoch nor the weights."""
+    tmp, _ = trained
+    _corrupt_test_side(tmp / "d" / "data.parquet", tmp_path / "bad")
+    runs = []
+    for name, data in (("a", tmp / "d" / "data.parquet"), ("b", tmp_path / "bad" / "data.parquet")):
+        m = train(data, tmp_path / name, arch="paper", epochs=6, lr=3e-3, patience=2, seed=3, progress=False)
+        runs.append(m)
+    a, b = runs
+    assert a.meta["training"]["best_epoch"] == b.meta["training"]["best_epoch"]
+    assert a.meta["metrics"]["val"] == b.meta["metrics"]["val"]
+    assert a.meta["metrics"]["test"]["top1"] != b.meta["metrics"]["test"]["top1"]
+    for k, v in a.net.state_dict().items():
+        assert torch.equal(v, b.net.state_dict()[k]), k
+
+
+def test_old_train_test_datasets_get_a_validation_side_by_root(tmp_path) -> None:
+    """A format-1 dataset (no optimal column, train/test only): validation is carved out
+    of train by root, and every optimal set is {target}."""
+    from mustpass.learn.train import read_samples
+
+    data = Path(__file__).resolve().parents[1] / "results" / "maneuver" / "data.parquet"
+    if not data.is_file():
+        pytest.skip("results/maneuver/data.parquet is not in this checkout")
+    ids = [str(v) for v in mustpass.compile_graph(scenario("maneuver")).nodes]
+    sides, info = read_samples(data, {v: i for i, v in enumerate(ids)}, val_share=0.2, seed=0)
+    assert "carved out of train" in info["validation"] and "{target}" in info["optimal_sets"]
+    assert len(sides["val"]) and len(sides["train"]) and len(sides["test"])
+    assert not set(sides["val"].root) & set(sides["train"].root)
+    assert (sides["val"].optimal.sum(1) == 1).all()
 
 
 def test_a_moved_dataset_still_finds_its_graph(trained, tmp_path) -> None:
@@ -173,6 +318,54 @@ def test_save_load_round_trip_gives_identical_predictions(trained) -> None:
     for r in test:
         inst = make_instance(G, r["start"], r["end"], r["mandatory"])
         np.testing.assert_array_equal(model.probabilities(inst), loaded.probabilities(inst))
+
+
+def _format1_dir(out: Path) -> None:
+    """A paper-arch model directory as the first trainer wrote it (format 1, no arch)."""
+    from safetensors.torch import save_file
+
+    G = scenario("maneuver")
+    cg = mustpass.compile_graph(G)
+    torch.manual_seed(0)
+    net = ProbeGCN(cg.n, gcn_operator(cg))
+    out.mkdir(parents=True)
+    save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(out / "model.safetensors"))
+    cfg = {"format": "mustpass.learn/probe-gcn", "format_version": 1, "n_nodes": cg.n,
+           "model": {"hidden": [64, 64, 64], "dropout": 0.1, "bn_momentum": 0.1, "weight_scaling": "w_min/w"},
+           "graph": {"id": "maneuver", "hash": mustpass.scenarios.graph_hash(G), "nodes": [str(v) for v in cg.nodes],
+                     "directed": False},
+           "metrics": {"test_accuracy": 0.5}}
+    (out / "config.json").write_text(json.dumps(cfg))
+
+
+def test_old_and_paper_model_dirs_still_load(trained, tmp_path) -> None:
+    """A format-1 directory (and the committed models, whatever their arch) load and rank."""
+    G = scenario("maneuver")
+    _format1_dir(tmp_path / "old")
+    dirs = [tmp_path / "old"] + [d for d in (Path(__file__).resolve().parents[1] / "results" / "models").glob("maneuver*")
+                                 if (d / "config.json").is_file()]
+    inst = make_instance(G, "0", "7", ["3", "11"])
+    nbrs = inst.graph.csr.indices[inst.graph.csr.indptr[inst.start]:inst.graph.csr.indptr[inst.start + 1]]
+    for d in dirs:
+        m = load_model(d, G)
+        p = m.probabilities(inst)
+        assert p.shape == (15,) and p.sum() == pytest.approx(1.0) and p[nbrs].max() > 0, d
+        assert m.probabilities_batch([inst, inst]).shape == (2, 15)
+    assert isinstance(load_model(tmp_path / "old", G).config, ModelConfig)
+    with pytest.raises(ModelError, match="hash"):
+        load_model(tmp_path / "old", scenario("exploration"))
+
+
+def test_paper_arch_round_trip_and_label_loss(trained, tmp_path) -> None:
+    tmp, _ = trained
+    m = train(tmp / "d" / "data.parquet", tmp_path / "p", arch="paper", loss="label", max_steps=20, progress=False)
+    cfg = json.loads((tmp_path / "p" / "config.json").read_text())
+    assert cfg["model"]["arch"] == "paper" and cfg["model"]["bn_momentum"] == 0.1
+    assert cfg["training"]["loss"] == "label" and cfg["training"]["lr"] == 1e-4 and cfg["training"]["batch_size"] == 32
+    G = scenario("maneuver")
+    loaded = load_model(tmp_path / "p", G)
+    inst = make_instance(G, "0", "7", ["3", "11"])
+    np.testing.assert_allclose(m.probabilities(inst), loaded.probabilities(inst), rtol=1e-6)
 
 
 def test_load_model_refuses_another_graph_and_broken_dirs(trained, tmp_path) -> None:

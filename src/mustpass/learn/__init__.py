@@ -5,7 +5,7 @@ network (:mod:`.model`), its training (:mod:`.train`), and the policy handed to 
 solver (:mod:`.policy`)::
 
     from mustpass.learn import train, load_model, GCNRootOrdering
-    train("runs/maneuver/data.parquet", "models/maneuver")
+    train("runs/maneuver/data.parquet", "models/maneuver")            # arch="mpnn"
     model = load_model("models/maneuver", G)
     mustpass.solve(G, s, d, M, solver="paper", ordering=GCNRootOrdering(model))
 
@@ -14,10 +14,42 @@ Needs the ``learn`` extra: ``pip install -e '.[learn]'``.
 
 from __future__ import annotations
 
-from mustpass.learn.features import edge_affinity, edge_index_weight, encode, gcn_operator, instance_features, normalize_adjacency
-from mustpass.learn.model import GraphConv, ModelConfig, ModelError, ProbeGCN, ProbeModel
+from mustpass.learn.features import (
+    ProbeGraph,
+    edge_affinity,
+    edge_index_weight,
+    encode,
+    gcn_operator,
+    instance_features,
+    node_features,
+    normalize_adjacency,
+    probe_graph,
+)
+from mustpass.learn.model import (
+    ARCHS,
+    GraphConv,
+    GraphInputs,
+    ModelConfig,
+    ModelError,
+    MPNNConfig,
+    ProbeGCN,
+    ProbeModel,
+    ProbeMPNN,
+    batch_logits,
+)
 from mustpass.learn.policy import GCNOrdering, GCNRolloutOrdering, GCNRootOrdering
-from mustpass.learn.train import TrainConfig, baseline_predictions, load_model, train
+from mustpass.learn.train import (
+    TrainConfig,
+    baseline_predictions,
+    evaluate_samples,
+    fit,
+    load_model,
+    model_ranking,
+    read_samples,
+    save_model,
+    set_loss,
+    train,
+)
 
 __all__ = [
     "ModelError",
@@ -27,15 +59,29 @@ __all__ = [
     "normalize_adjacency",
     "gcn_operator",
     "edge_index_weight",
+    "ProbeGraph",
+    "probe_graph",
+    "node_features",
+    "ARCHS",
     "GraphConv",
     "ModelConfig",
+    "MPNNConfig",
     "ProbeGCN",
+    "ProbeMPNN",
+    "GraphInputs",
+    "batch_logits",
     "ProbeModel",
     "GCNRootOrdering",
     "GCNRolloutOrdering",
     "GCNOrdering",
     "TrainConfig",
     "train",
+    "fit",
+    "save_model",
+    "read_samples",
+    "evaluate_samples",
+    "set_loss",
+    "model_ranking",
     "load_model",
     "baseline_predictions",
 ]

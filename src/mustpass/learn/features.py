@@ -1,4 +1,14 @@
-"""What the network sees: the instance matrix and the normalised adjacency (paper, §4).
+"""What the networks see: the paper's instance matrix and operator, and the distance features.
+
+Two encodings, one per architecture (:mod:`mustpass.learn.model`):
+
+* ``paper`` (§4.2–4.3): the ``(|V|, 3)`` flag matrix and the normalised adjacency
+  ``Â`` (:func:`instance_features`, :func:`gcn_operator`);
+* ``mpnn``: :class:`ProbeGraph` (the graph's arcs, their weights and all-pairs
+  shortest-path distances) and :func:`node_features`, per node the flags plus
+  distances to the end, from the start, to the nearest remaining mandatory nodes and
+  the *slack* of the node on the start's shortest paths to its nearest terminals,
+  all divided by one graph statistic (Notes below), so no width depends on ``|V|``.
 
 Instance encoding (§4.3). An instance ``(s, d, M)`` on a graph of ``|V|`` nodes is the
 ``(|V|, 3)`` matrix whose row ``j`` is ``(s_j, e_j, m_j)``: 1 when node ``j`` is the
@@ -26,20 +36,44 @@ units): the optimal walks do not change either.
 
 *Directed graphs.* The symmetric normalisation assumes a symmetric ``A``; a directed
 graph is symmetrised with ``A_ij = max(a_ij, a_ji)`` (the stronger direction).
+
+*Distance features* (:func:`node_features`). With ``D`` the shortest-path distances
+(``D[u, v]`` from ``u`` to ``v``), ``L`` the mean finite distance between two
+distinct nodes (:attr:`ProbeGraph.scale`), ``s``, ``d`` the start and end and ``R``
+the remaining mandatory nodes (neither ``s`` nor ``d``), node ``u`` gets, divided by
+``L`` and clipped to ``[0, CLIP]`` (an unreachable node reads ``CLIP``):
+
+* ``D[s, u]``, ``D[u, d]``;
+* the two smallest, the mean and the largest of ``D[u, m]`` over ``m ∈ R ∖ {u}``
+  (``D[u, d]`` where ``R ∖ {u}`` has too few nodes): how far the work left after a
+  step onto ``u`` lies;
+* the slack ``D[s, u] + D[u, t] − D[s, t]`` for ``t = d`` and for the ``J`` terminals
+  of ``R`` nearest to ``s`` (then ``d`` again when ``|R| < J``): zero exactly when ``u``
+  lies on a shortest path from ``s`` to ``t``. A step is the first step towards ``t``
+  when its slack is zero, so "towards the nearest mandatory node" and "towards the
+  end" are read off the candidate's own features;
+
+plus the flags start / end / mandatory / out-neighbour of the start and
+``log(1 + |R|)``. ``L`` is a property of the graph, so an instance's features do not
+change when every cost is multiplied by a constant; arcs carry ``w / L``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Hashable, Iterable, Mapping
 
 import networkx as nx
 import numpy as np
+import torch
+from scipy.sparse.csgraph import dijkstra
 
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
-__all__ = ["N_FEATURES", "encode", "instance_features", "edge_affinity", "normalize_adjacency",
-           "gcn_operator", "edge_index_weight"]
+__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_ARC_FEATURES", "CLIP", "encode", "instance_features",
+           "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
+           "probe_graph", "node_features", "instance_tensors"]
 
 #: Features per node: start, end, mandatory.
 N_FEATURES = 3
@@ -121,3 +155,155 @@ def edge_index_weight(G: nx.Graph | CompiledGraph, weight: str | None = "weight"
     A = edge_affinity(G, weight)
     rows, cols = np.nonzero(A)
     return np.stack([rows, cols]).astype(np.int64), A[rows, cols].astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------
+# distance features (the mpnn architecture)
+# --------------------------------------------------------------------------------------
+
+#: Terminals nearest to the start whose slack is a feature (module Notes).
+J_SLACK = 4
+#: Distances are divided by the graph's mean distance and clipped here.
+CLIP = 8.0
+#: Features per node of :func:`node_features`.
+N_NODE_FEATURES = 4 + 2 + 4 + 1 + J_SLACK + 1
+#: Features per arc: ``w / L``.
+N_ARC_FEATURES = 1
+
+
+@dataclass(frozen=True, eq=False)
+class ProbeGraph:
+    """One graph as the ``mpnn`` network sees it (node order: the compiled graph's).
+
+    Attributes
+    ----------
+    n:
+        ``|V|``.
+    arcs:
+        ``(2, E)`` int64 ``[tail; head]`` of every arc (undirected edges both ways);
+        sorted by tail, so the out-arcs of ``u`` are ``arcs[:, arc_ptr[u]:arc_ptr[u+1]]``.
+    arc_ptr:
+        ``(n + 1,)`` CSR row pointer of ``arcs``.
+    arc_attr:
+        ``(E, N_ARC_FEATURES)`` float32 arc features (``w / scale``).
+    dist:
+        ``(n, n)`` float64 shortest-path distances, ``inf`` where unreachable.
+    scale:
+        ``L``, the mean finite distance between distinct nodes (1 when there is none).
+    """
+
+    n: int
+    arcs: np.ndarray
+    arc_ptr: np.ndarray
+    arc_attr: np.ndarray
+    dist: np.ndarray
+    scale: float
+
+    @property
+    def max_degree(self) -> int:
+        """The largest out-degree."""
+        return int(np.diff(self.arc_ptr).max()) if self.n else 0
+
+    def neighbour_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(nbr, arc)``, both ``(n, max_degree)`` int64, padded with ``-1``: the
+        out-neighbours of each node (ascending) and the ids of those arcs."""
+        C = max(1, self.max_degree)
+        nbr = np.full((self.n, C), -1, dtype=np.int64)
+        arc = np.full((self.n, C), -1, dtype=np.int64)
+        for u in range(self.n):
+            a, b = int(self.arc_ptr[u]), int(self.arc_ptr[u + 1])
+            nbr[u, :b - a] = self.arcs[1, a:b]
+            arc[u, :b - a] = np.arange(a, b)
+        return nbr, arc
+
+
+def probe_graph(G: nx.Graph | CompiledGraph, weight: str | None = "weight") -> ProbeGraph:
+    """The :class:`ProbeGraph` of ``G`` (all-pairs Dijkstra, ``O(n (m + n log n))``).
+
+    >>> pg = probe_graph(nx.Graph([(0, 1, {"weight": 2}), (1, 2, {"weight": 4})]))
+    >>> pg.arcs.tolist(), pg.scale
+    ([[0, 1, 1, 2], [1, 0, 2, 1]], 4.0)
+    """
+    cg = compile_graph(G, weight)
+    csr = cg.csr.tocsr()
+    csr.sort_indices()
+    dist = dijkstra(csr, directed=True) if cg.n else np.zeros((0, 0))
+    off = ~np.eye(cg.n, dtype=bool) & np.isfinite(dist)
+    scale = float(dist[off].mean()) if off.any() else 1.0
+    if not scale > 0:
+        scale = 1.0
+    tails = np.repeat(np.arange(cg.n), np.diff(csr.indptr))
+    arcs = np.stack([tails, csr.indices]).astype(np.int64)
+    attr = (np.asarray(csr.data, dtype=np.float64) / scale).astype(np.float32)[:, None]
+    return ProbeGraph(cg.n, arcs, csr.indptr.astype(np.int64), attr, dist, scale)
+
+
+def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor,
+                  neighbour: torch.Tensor) -> torch.Tensor:
+    """``(B, n, N_NODE_FEATURES)`` features of a batch of instances on one graph (module Notes).
+
+    Parameters
+    ----------
+    dist:
+        ``(n, n)`` shortest-path distances divided by the graph's scale
+        (``ProbeGraph.dist / ProbeGraph.scale``; ``inf`` allowed).
+    start, end:
+        ``(B,)`` int64 node indices.
+    mandatory:
+        ``(B, n)`` bool, the remaining mandatory nodes; the start and the end are
+        cleared here whatever the caller passes.
+    neighbour:
+        ``(B, n)`` bool, the out-neighbours of each start.
+
+    Computed in torch on ``dist``'s device, ``O(B n^2)``.
+    """
+    B, n = mandatory.shape
+    D = dist.clamp(max=CLIP)
+    rows = torch.arange(B, device=D.device)
+    mand = mandatory.clone()
+    mand[rows, start] = False
+    mand[rows, end] = False
+    Ds = D[start]  # (B, n): s -> u
+    Dd = D[:, end].T  # (B, n): u -> d
+    # u -> m over the remaining mandatory m other than u
+    other = mand[:, None, :] & ~torch.eye(n, dtype=torch.bool, device=D.device)[None]
+    Dm = torch.where(other, D[None], torch.full((), torch.inf, device=D.device))  # (B, n, n)
+    cnt = other.sum(-1)
+    near = Dm.topk(min(2, n), dim=-1, largest=False).values
+    if near.shape[-1] < 2:
+        near = torch.cat([near, torch.full_like(near, torch.inf)], -1)[..., :2]
+    near = torch.where(torch.isfinite(near), near, Dd[..., None])
+    finite = torch.where(other, D[None], torch.zeros((), device=D.device))
+    mean = torch.where(cnt > 0, finite.sum(-1) / cnt.clamp(min=1), Dd)
+    far = torch.where(cnt > 0, torch.where(other, D[None], torch.zeros((), device=D.device)).amax(-1), Dd)
+    # terminals of s: the remaining mandatory nodes by distance from s, then the end
+    key = torch.where(mand, Ds, torch.full((), torch.inf, device=D.device))
+    order = key.argsort(dim=1)[:, :J_SLACK]
+    have = torch.gather(mand, 1, order) if n else order.bool()
+    term = torch.where(have, order, end[:, None])
+    if term.shape[1] < J_SLACK:
+        term = torch.cat([term, end[:, None].expand(B, J_SLACK - term.shape[1])], 1)
+    term = torch.cat([end[:, None], term], 1)  # (B, 1 + J): d, t_1..t_J
+    Dut = D[:, term].permute(1, 0, 2)  # (B, n, 1 + J): u -> t
+    Dst = torch.gather(Ds, 1, term)  # (B, 1 + J)
+    slack = (Ds[..., None] + Dut - Dst[:, None, :]).clamp(0, CLIP)
+    k = mand.sum(1, keepdim=True).float()
+    flags = torch.zeros(B, n, 4, device=D.device)
+    flags[rows, start, 0] = 1.0
+    flags[rows, end, 1] = 1.0
+    flags[..., 2] = mand.float()
+    flags[..., 3] = neighbour.float()
+    x = torch.cat([flags, Ds[..., None], Dd[..., None], near, mean[..., None], far[..., None], slack,
+                   torch.log1p(k).expand(B, n)[..., None]], -1)
+    return x.clamp(max=CLIP).float()
+
+
+def instance_tensors(insts: Iterable[Instance]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(start (B,), end (B,), mandatory (B, n) bool)`` of instances on one compiled graph."""
+    insts = list(insts)
+    n = insts[0].graph.n if insts else 0
+    mand = np.zeros((len(insts), n), dtype=bool)
+    for i, inst in enumerate(insts):
+        mand[i, list(inst.mandatory)] = True
+    return (np.array([i.start for i in insts], dtype=np.int64), np.array([i.end for i in insts], dtype=np.int64),
+            mand)

@@ -1,9 +1,20 @@
-"""The paper's probe network (§4.4) and its inference wrapper.
+"""The probe networks and their inference wrapper.
 
-``ProbeGCN``: graph convolutions with the Kipf & Welling rule, each followed by batch
-normalisation and ReLU, then flatten, dropout and one fully connected layer to one
-logit per node. ``softmax`` of the logits is the predicted distribution of the next
-node of an optimal walk from the start. :class:`ProbeModel` ties a trained network to
+Two architectures, named by ``arch`` in a model's config:
+
+* ``paper`` — :class:`ProbeGCN`, the paper's network (§4.4): graph convolutions with
+  the Kipf & Welling rule, each followed by batch normalisation and ReLU, then
+  flatten, dropout and one fully connected layer to one logit per node; the softmax
+  runs over all ``|V|`` nodes. Bound to one graph by its ``|V|``-wide last layer.
+* ``mpnn`` — :class:`ProbeMPNN`: message passing on the real arcs with the arc weight
+  as an arc feature (PyTorch Geometric ``GINEConv`` by default), pre-LayerNorm
+  residual blocks, and a per-neighbour head: ``score(s -> v)`` from the embeddings of
+  ``s``, ``v`` and the arc, softmax over the start's out-neighbours only. No layer's
+  width depends on ``|V|``; inputs are :func:`mustpass.learn.features.node_features`.
+
+Both answer through :func:`batch_logits`: ``(B, |V|)`` logits of a batch of instances
+on one graph (``-inf`` where a node can never be chosen), so training, metrics and
+:class:`ProbeModel` treat them alike. :class:`ProbeModel` ties a trained network to
 its graph (node ids, hash) and answers per instance.
 """
 
@@ -19,10 +30,22 @@ from torch import nn
 
 from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph
-from mustpass.learn.features import N_FEATURES, instance_features
+from mustpass.learn.features import (
+    N_ARC_FEATURES,
+    N_FEATURES,
+    N_NODE_FEATURES,
+    ProbeGraph,
+    instance_tensors,
+    node_features,
+    probe_graph,
+)
 from mustpass.problem import Instance
 
-__all__ = ["ModelError", "ModelConfig", "GraphConv", "ProbeGCN", "ProbeModel"]
+__all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "ProbeGCN", "ProbeMPNN",
+           "GraphInputs", "paper_inputs", "batch_logits", "build_net", "model_config_from_dict", "ProbeModel"]
+
+#: Architecture names (``--arch``).
+ARCHS = ("mpnn", "paper")
 
 
 @dataclass
@@ -51,8 +74,10 @@ class ModelConfig:
     bn_momentum: float = 0.1
     weight_scaling: str = "w_min/w"
 
+    arch = "paper"
+
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = {"arch": self.arch, **asdict(self)}
         d["hidden"] = list(self.hidden)
         return d
 
@@ -62,6 +87,50 @@ class ModelConfig:
         if "hidden" in known:
             known["hidden"] = tuple(int(h) for h in known["hidden"])
         return cls(**known)
+
+
+@dataclass
+class MPNNConfig:
+    """Hyper-parameters of :class:`ProbeMPNN`.
+
+    Attributes
+    ----------
+    hidden:
+        Width of every node and arc embedding.
+    layers:
+        Message-passing rounds; at least the hop diameter of the graphs it is meant
+        for (maneuver 5, exploration 7), so the start hears about every node.
+    conv:
+        ``"gine"`` (GINEConv, sum of ``ReLU(h_u + e_uv)``), ``"gatv2"`` or
+        ``"transformer"`` (attention with the arc embedding, 4 heads).
+    dropout:
+        Drop probability inside the residual blocks and the head.
+    """
+
+    hidden: int = 64
+    layers: int = 8
+    conv: str = "gine"
+    dropout: float = 0.0
+
+    arch = "mpnn"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"arch": self.arch, **asdict(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> MPNNConfig:
+        known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout") if k in d}
+        return cls(**known)
+
+
+def model_config_from_dict(d: dict[str, Any]) -> ModelConfig | MPNNConfig:
+    """The config of a model's ``config.json["model"]``; no ``arch`` key: ``paper`` (old models)."""
+    arch = d.get("arch", "paper")
+    if arch == "paper":
+        return ModelConfig.from_dict(d)
+    if arch == "mpnn":
+        return MPNNConfig.from_dict(d)
+    raise ModelError(f"unknown architecture {arch!r}; known: {', '.join(ARCHS)}")
 
 
 class GraphConv(nn.Module):
@@ -152,6 +221,175 @@ class ProbeGCN(nn.Module):
         return self.out(self.drop(h.flatten(1)))
 
 
+def _conv(kind: str, hidden: int) -> nn.Module:
+    from torch_geometric import nn as gnn
+
+    if kind == "gine":
+        mlp = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+        return gnn.GINEConv(mlp, train_eps=True)  # arc embeddings come projected (ProbeMPNN)
+    if kind in ("gatv2", "transformer"):
+        if hidden % 4:
+            raise ModelError(f"conv {kind!r} needs hidden divisible by 4 heads, got {hidden}")
+        if kind == "gatv2":
+            return gnn.GATv2Conv(hidden, hidden // 4, heads=4, edge_dim=hidden, add_self_loops=False)
+        return gnn.TransformerConv(hidden, hidden // 4, heads=4, edge_dim=hidden)
+    raise ModelError(f"unknown conv {kind!r}; known: gine, gatv2, transformer")
+
+
+class ProbeMPNN(nn.Module):
+    """Message passing on the real arcs and a per-neighbour head (module docstring).
+
+    Parameters
+    ----------
+    in_channels, edge_channels:
+        Node and arc feature widths (default: those of :mod:`mustpass.learn.features`).
+    hidden, layers, conv, dropout:
+        See :class:`MPNNConfig`.
+
+    Shapes (PyTorch Geometric's flat layout, any number of graphs of any size):
+    ``forward(x (N, in), edge_index (2, E), edge_attr (E, edge), arc (A,))`` returns
+    ``(A,)`` scores of the arcs ``arc`` (ids into ``edge_index``), each from the
+    embeddings of its tail (the start), its head (the candidate) and the arc. A
+    round is ``h <- h + Dropout(ReLU(conv(LayerNorm(h), P_l e)))`` with ``e`` the arc
+    embedding and ``P_l`` a linear map per round. When a batch is ``copies`` copies of
+    one graph (a per-graph model), ``edge_attr`` may hold the ``E / copies`` arcs of one
+    copy: their embeddings are computed once and repeated, which saves most of the
+    arc-side work.
+
+    Examples
+    --------
+    >>> net = ProbeMPNN(hidden=8, layers=2)
+    >>> ei = torch.tensor([[0, 1, 1, 2], [1, 0, 2, 1]])
+    >>> net(torch.zeros(3, N_NODE_FEATURES), ei, torch.ones(4, 1), torch.tensor([2, 3])).shape
+    torch.Size([2])
+    """
+
+    def __init__(self, in_channels: int = N_NODE_FEATURES, edge_channels: int = N_ARC_FEATURES, hidden: int = 64,
+                 layers: int = 8, conv: str = "gine", dropout: float = 0.0) -> None:
+        super().__init__()
+        self.in_channels = in_channels
+        self.edge_channels = edge_channels
+        self.hidden = hidden
+        self.layers = layers
+        self.conv = conv
+        self.dropout = dropout
+        if layers < 1 or hidden < 1:
+            raise ModelError(f"ProbeMPNN needs layers >= 1 and hidden >= 1, got {layers} and {hidden}")
+        self.embed = nn.Linear(in_channels, hidden)
+        self.edge_embed = nn.Sequential(nn.Linear(edge_channels, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+        self.convs = nn.ModuleList(_conv(conv, hidden) for _ in range(layers))
+        self.edge_lins = nn.ModuleList(nn.Linear(hidden, hidden) for _ in range(layers))
+        self.norms = nn.ModuleList(nn.LayerNorm(hidden) for _ in range(layers))
+        self.drop = nn.Dropout(dropout)
+        self.head = nn.Sequential(nn.LayerNorm(4 * hidden), nn.Linear(4 * hidden, hidden), nn.ReLU(),
+                                  nn.Dropout(dropout), nn.Linear(hidden, 1))
+
+    def reset_parameters(self) -> None:
+        for m in self.modules():
+            if m is not self and hasattr(m, "reset_parameters"):
+                m.reset_parameters()
+
+    def forward(self, x: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor,
+                arc: torch.Tensor, copies: int = 1) -> torch.Tensor:
+        h = self.embed(x)
+        e = self.edge_embed(edge_attr)  # (E / copies, hidden)
+        for conv, lin, norm in zip(self.convs, self.edge_lins, self.norms):
+            pe = lin(e)
+            h = h + self.drop(torch.relu(conv(norm(h), edge_index, pe.repeat(copies, 1) if copies > 1 else pe)))
+        hs, hv = h[edge_index[0, arc]], h[edge_index[1, arc]]
+        ea = e[arc % e.shape[0]] if copies > 1 else e[arc]
+        return self.head(torch.cat([hs, hv, hs * hv, ea], -1)).squeeze(-1)
+
+
+class GraphInputs:
+    """A :class:`~mustpass.learn.features.ProbeGraph` as tensors on a device, and the
+    batching of instances on it for :class:`ProbeMPNN`.
+
+    ``logits(net, start, end, mandatory)`` builds the flat batch (``B`` copies of the
+    graph, node features of each instance), scores the out-arcs of every start and
+    returns ``(B, n)`` logits, ``-inf`` off the start's out-neighbours.
+    """
+
+    def __init__(self, pg: ProbeGraph, device: str | torch.device = "cpu") -> None:
+        dev = torch.device(device)
+        self.n = pg.n
+        self.device = dev
+        self.dist = torch.as_tensor(pg.dist / pg.scale, dtype=torch.float32, device=dev)
+        self.arcs = torch.as_tensor(pg.arcs, device=dev)
+        self.arc_ptr = torch.as_tensor(pg.arc_ptr, device=dev)
+        self.arc_attr = torch.as_tensor(pg.arc_attr, device=dev)
+        self.adjacency = torch.zeros(pg.n, pg.n, dtype=torch.bool, device=dev)
+        self.adjacency[self.arcs[0], self.arcs[1]] = True
+        self._tiles: dict[int, torch.Tensor] = {}
+
+    @classmethod
+    def of(cls, G: Any, device: str | torch.device = "cpu") -> GraphInputs:
+        """From a networkx or compiled graph."""
+        return cls(probe_graph(G), device)
+
+    def _tile(self, B: int) -> torch.Tensor:
+        t = self._tiles.get(B)
+        if t is None:
+            E = self.arcs.shape[1]
+            off = (torch.arange(B, device=self.device) * self.n).repeat_interleave(E)
+            t = self.arcs.repeat(1, B) + off
+            if len(self._tiles) > 8:
+                self._tiles.clear()
+            self._tiles[B] = t
+        return t
+
+    def logits(self, net: ProbeMPNN, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
+        B, n = start.shape[0], self.n
+        E = self.arcs.shape[1]
+        x = node_features(self.dist, start, end, mandatory, self.adjacency[start])
+        ei = self._tile(B)
+        lo, hi = self.arc_ptr[start], self.arc_ptr[start + 1]
+        deg = hi - lo
+        batch = torch.repeat_interleave(torch.arange(B, device=self.device), deg)
+        first = torch.repeat_interleave(lo - torch.cumsum(deg, 0) + deg, deg)
+        arc = first + torch.arange(int(deg.sum()), device=self.device)  # ids in the one graph
+        scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B)
+        out = torch.full((B, n), -torch.inf, device=self.device, dtype=scores.dtype)
+        out[batch, self.arcs[1, arc]] = scores
+        return out
+
+
+def paper_inputs(start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
+    """``(B, n, 3)`` flag matrices (:func:`~mustpass.learn.features.instance_features`) in torch."""
+    B, n = mandatory.shape
+    rows = torch.arange(B, device=mandatory.device)
+    x = torch.zeros(B, n, N_FEATURES, device=mandatory.device)
+    x[rows, start, 0] = 1.0
+    x[rows, end, 1] = 1.0
+    x[..., 2] = mandatory.float()
+    x[rows, start, 2] = 0.0
+    x[rows, end, 2] = 0.0
+    return x
+
+
+def batch_logits(net: nn.Module, inputs: GraphInputs | None, start: torch.Tensor, end: torch.Tensor,
+                 mandatory: torch.Tensor) -> torch.Tensor:
+    """``(B, n)`` logits of either architecture for a batch of instances on one graph.
+
+    ``inputs`` is the graph's :class:`GraphInputs` (``mpnn``; unused by ``paper``,
+    whose operator is a buffer of the network). Node indices are the network's rows.
+    """
+    if isinstance(net, ProbeMPNN):
+        if inputs is None:
+            raise ModelError("an mpnn network needs the graph's GraphInputs")
+        return inputs.logits(net, start, end, mandatory)
+    return net(paper_inputs(start, end, mandatory))
+
+
+def build_net(config: ModelConfig | MPNNConfig, n_nodes: int, adjacency: torch.Tensor | np.ndarray | None = None) -> nn.Module:
+    """A fresh network of ``config``'s architecture (``adjacency``: ``Â`` for ``paper``;
+    zeros when omitted, as before loading weights)."""
+    if isinstance(config, MPNNConfig):
+        return ProbeMPNN(hidden=config.hidden, layers=config.layers, conv=config.conv, dropout=config.dropout)
+    adj = adjacency if adjacency is not None else torch.zeros(n_nodes, n_nodes)
+    return ProbeGCN(n_nodes, adj, config.hidden, config.dropout, config.bn_momentum)
+
+
 @dataclass(eq=False)
 class ProbeModel:
     """A trained :class:`ProbeGCN` bound to its graph, answering per instance.
@@ -159,7 +397,7 @@ class ProbeModel:
     Attributes
     ----------
     net:
-        The network (kept in eval mode).
+        The network (kept in eval mode): :class:`ProbeGCN` or :class:`ProbeMPNN`.
     node_ids:
         The training graph's node ids (as strings) in the network's row order.
     graph_hash, graph_id:
@@ -170,16 +408,22 @@ class ProbeModel:
         Everything else from the model's ``config.json`` (training, metrics).
     """
 
-    net: ProbeGCN
+    net: nn.Module
     node_ids: tuple[str, ...]
     graph_hash: str
     graph_id: str = ""
-    config: ModelConfig = field(default_factory=ModelConfig)
+    config: ModelConfig | MPNNConfig = field(default_factory=ModelConfig)
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.net.eval()
         self._rows: weakref.WeakKeyDictionary[CompiledGraph, np.ndarray] = weakref.WeakKeyDictionary()
+        self._inputs: weakref.WeakKeyDictionary[CompiledGraph, GraphInputs] = weakref.WeakKeyDictionary()
+
+    @property
+    def device(self) -> torch.device:
+        """Where the network's weights live."""
+        return next(self.net.parameters()).device
 
     def rows_for(self, cg: CompiledGraph) -> np.ndarray:
         """``perm`` with ``perm[j]`` = index in ``cg`` of the network's row ``j`` (cached).
@@ -208,7 +452,11 @@ class ProbeModel:
     @torch.no_grad()
     def probabilities(self, inst: Instance) -> np.ndarray:
         """``(inst.graph.n,)`` predicted probability that each node (by ``inst``'s graph
-        index) is the next one of an optimal walk from the start."""
+        index) is the next one of an optimal walk from the start.
+
+        ``mpnn`` puts all the mass on the start's out-neighbours (0 elsewhere);
+        ``paper`` spreads it over every node, as the paper's softmax does. Either
+        way the arg-max over the start's neighbours is the model's choice."""
         return self.probabilities_batch([inst])[0]
 
     @torch.no_grad()
@@ -220,10 +468,19 @@ class ProbeModel:
         cg = insts[0].graph
         if any(i.graph is not cg for i in insts):
             raise ModelError("probabilities_batch needs instances of one compiled graph")
-        perm = self.rows_for(cg)
-        x = np.stack([instance_features(i)[perm] for i in insts])
-        dev = self.net.adjacency.device
-        logits = self.net(torch.from_numpy(x).to(dev))
+        perm = self.rows_for(cg)  # refuses another graph
+        dev = self.device
+        start, end, mand = instance_tensors(insts)
+        if isinstance(self.net, ProbeMPNN):  # equivariant: the graph's own order will do
+            inputs = self._inputs.get(cg)
+            if inputs is None or inputs.device != dev:
+                inputs = self._inputs[cg] = GraphInputs.of(cg, dev)
+            logits = batch_logits(self.net, inputs, *(torch.from_numpy(a).to(dev) for a in (start, end, mand)))
+            return torch.softmax(logits, dim=1).cpu().numpy().astype(np.float64)
+        inv = np.empty_like(perm)
+        inv[perm] = np.arange(len(perm))
+        logits = batch_logits(self.net, None, torch.from_numpy(inv[start]).to(dev), torch.from_numpy(inv[end]).to(dev),
+                              torch.from_numpy(mand[:, perm]).to(dev))
         p = torch.softmax(logits, dim=1).cpu().numpy().astype(np.float64)
         out = np.empty_like(p)
         out[:, perm] = p

@@ -1,29 +1,46 @@
-"""Training the probe network on a Lemma 1 dataset (paper §5.4–5.5), and loading it back.
+"""Training a probe network on a Lemma 1 dataset (paper §5.4–5.5), and loading it back.
 
 :func:`train` reads a dataset written by :func:`mustpass.data.build_dataset`, fits a
-:class:`~mustpass.learn.model.ProbeGCN` with the paper's log loss and Adam, stops
-early on the test loss (restoring the best weights), and writes a *model directory*::
+network (:mod:`mustpass.learn.model`, ``arch="mpnn"`` by default, ``"paper"`` for the
+paper's), keeps the weights of the epoch with the best *validation* top-1, evaluates
+the *test* side once with those weights, and writes a *model directory*::
 
-    model.safetensors   weights, batch-norm statistics and the operator Â
-    config.json         hyper-parameters, graph id/hash/node order, dataset card hash, metrics
-    curves.csv          per step: train loss/accuracy (the batch), test loss/accuracy/top-3
+    model.safetensors   weights (and, for ``paper``, batch-norm statistics and Â)
+    config.json         architecture, hyper-parameters, graph id/hash/node order,
+                        dataset card hash, metrics (val and test, rules, baseline)
+    curves.csv          per step: train loss/accuracy (the batch), val loss/top-1/top-3
     tb/                 the same curves as TensorBoard events
-    loss.png accuracy.png   train and test curves, exponential smoothing 0.8 (paper appendix)
+    loss.png accuracy.png   train and val curves, exponential smoothing 0.8 (paper appendix)
 
-:func:`load_model` reads it back for a graph, refusing any other graph.
+The work is split in three: :func:`read_samples` (the dataset as arrays),
+:func:`fit` (the optimisation and the choice of the epoch, on validation only) and
+:func:`save_model`; :func:`evaluate_samples` scores any network or rule on a side.
+:func:`load_model` reads a model directory back for a graph, refusing any other graph.
 
 Notes
 -----
-As in the paper, the test set drives early stopping, so the reported test accuracy is
-slightly optimistic; the dataset's split is by root (:func:`mustpass.data.build_dataset`),
-so no walk has samples on both sides.
+*Protocol.* Three sides split by root, so no walk has samples on two sides: ``train``
+fits the weights; ``val`` chooses everything else (the epoch kept, early stopping);
+``test`` is scored once, at the end, and never read before. A dataset with only
+``train`` / ``test`` (older ones) gets its validation side carved out of ``train``
+by root (``val_share`` of the training roots, seeded).
 
-*Most-frequent-neighbour baseline.* For a test sample with start ``s``, predict the
-neighbour of ``s`` that is most often the target of training samples starting at
-``s``; when no training sample starts at ``s``, the neighbour of ``s`` most often a
-target over the whole training set; ties and an unseen neighbourhood fall to the
-first neighbour in graph order. A network below it has learnt nothing about
-``(d, M)``.
+*Targets that respect ties.* A sample's *optimal set* is the set of the start's
+neighbours that begin some optimal walk (dataset column ``optimal``; older datasets
+have only ``target``, and the set is ``{target}``). The default loss ``"set"`` is
+``-log sum_{v in OPT} p(v)``: any optimal step is right. ``"label"`` is the paper's
+cross-entropy against the single ``target``. Metrics: ``top1`` = the arg-max over the
+start's neighbours is in the optimal set; ``label_accuracy`` = it is the target (the
+paper's accuracy); ``top3`` = one of the three best neighbours is optimal; each also
+per number of remaining mandatory nodes (``by_cardinality``).
+
+*Baselines on the same samples.* ``nearest_mandatory``: the first step of a shortest
+path to the remaining mandatory node nearest the start (the end when none is left);
+``towards_end``: the first step of a shortest path to the end (the paper's Dijkstra
+probe); ``most_frequent_neighbour``: the neighbour of ``s`` that is most often the
+target of training samples starting at ``s`` (over the whole training set when none
+starts there; ties and an unseen neighbourhood fall to the first neighbour in graph
+order). A network below the last has learnt nothing about ``(d, M)``.
 """
 
 from __future__ import annotations
@@ -34,41 +51,63 @@ import hashlib
 import json
 import math
 import os
+import time
 from collections import Counter
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Hashable, Sequence
+from typing import Any, Callable, Hashable, Sequence
 
 import networkx as nx
 import numpy as np
 import torch
-from torch import nn
 
 from mustpass._json import read_json
 from mustpass.data.generate import _version
 from mustpass.graph import CompiledGraph, compile_graph
-from mustpass.learn.features import encode, gcn_operator
-from mustpass.learn.model import ModelConfig, ModelError, ProbeGCN, ProbeModel
+from mustpass.learn.features import gcn_operator
+from mustpass.learn.model import (
+    ARCHS,
+    GraphInputs,
+    ModelConfig,
+    ModelError,
+    MPNNConfig,
+    ProbeModel,
+    batch_logits,
+    build_net,
+    model_config_from_dict,
+)
 
-__all__ = ["TrainConfig", "train", "load_model", "encode_table", "baseline_predictions", "smooth",
-           "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
+__all__ = ["TrainConfig", "Samples", "FitResult", "LOSSES", "ARCH_DEFAULTS", "train", "fit", "save_model",
+           "read_samples", "evaluate_samples", "set_loss", "oracle_samples", "model_ranking", "load_model",
+           "baseline_predictions", "smooth", "resolve_device", "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
 
 MODEL_FORMAT = "mustpass.learn/probe-gcn"
-MODEL_FORMAT_VERSION = 1
+MODEL_FORMAT_VERSION = 2  # 2: "model.arch" (absent in 1: paper), metrics per side
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 CURVES_FILE = "curves.csv"
-CURVE_COLUMNS = ("step", "epoch", "train_loss", "train_accuracy", "test_loss", "test_accuracy", "test_top3")
+CURVE_COLUMNS = ("step", "epoch", "train_loss", "train_accuracy", "val_loss", "val_accuracy", "val_top3")
+#: Loss names (``--loss``).
+LOSSES = ("set", "label")
+#: Per architecture: (learning rate, batch size) when the caller gives none. The
+#: paper's are its §5.5; the mpnn's were chosen on validation.
+ARCH_DEFAULTS = {"paper": (1e-4, 32), "mpnn": (1e-3, 128)}
+#: Training metrics are measured on at most this many training samples (seeded).
+TRAIN_METRIC_SAMPLES = 20_000
 
 
 @dataclass
 class TrainConfig:
     """Training hyper-parameters (paper §5.5: Adam, lr 1e-4, batches of 32, early stopping).
 
-    ``patience`` counts epochs without a new best test loss; ``eval_every`` is the
-    number of steps between two evaluations of the whole test set (logged in the
-    curves; the epoch's last step is always evaluated); ``max_steps`` caps the
-    optimiser steps (``None``: no cap).
+    ``patience`` counts epochs without a better validation top-1 (ties: lower
+    validation loss); ``eval_every`` is the number of steps between two evaluations
+    of the validation side logged in the curves (``None``: at the end of each epoch
+    only, which is always evaluated); ``max_steps`` caps the optimiser steps
+    (``None``: no cap); ``loss`` is ``"set"`` or ``"label"`` (module Notes);
+    ``lr_decay`` multiplies the learning rate after every epoch; ``val_share`` is
+    the share of training roots moved to validation when the dataset has no
+    ``val`` side.
     """
 
     epochs: int = 200
@@ -76,8 +115,26 @@ class TrainConfig:
     batch_size: int = 32
     patience: int = 10
     seed: int = 0
-    eval_every: int = 1
+    eval_every: int | None = None
     max_steps: int | None = None
+    loss: str = "set"
+    lr_decay: float = 1.0
+    val_share: float = 0.15
+
+    def check(self) -> None:
+        """Raise :class:`ModelError` for values out of range."""
+        if self.epochs < 1 or self.batch_size < 1 or self.patience < 1 or not self.lr > 0:
+            raise ModelError(f"epochs, batch_size, patience must be >= 1 and lr > 0: {self}")
+        if self.eval_every is not None and self.eval_every < 1:
+            raise ModelError(f"eval_every must be >= 1 or None, got {self.eval_every}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ModelError(f"max_steps must be >= 1 or None, got {self.max_steps}")
+        if self.loss not in LOSSES:
+            raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
+        if not 0 < self.lr_decay <= 1:
+            raise ModelError(f"lr_decay must be in (0, 1], got {self.lr_decay}")
+        if not 0 < self.val_share < 1:
+            raise ModelError(f"val_share must be in (0, 1), got {self.val_share}")
 
 
 # --------------------------------------------------------------------------------------
@@ -85,25 +142,111 @@ class TrainConfig:
 # --------------------------------------------------------------------------------------
 
 
-def encode_table(table: Any, index: dict[Hashable, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(X (N, |V|, 3) float32, target (N,) int64, start (N,) int64)`` of a dataset table.
+@dataclass
+class Samples:
+    """One side of a dataset as arrays, nodes by index of the training graph.
 
-    ``index`` maps the dataset's (string) node ids to rows. Raises :class:`ModelError`
-    for a node the graph does not have.
+    ``mandatory`` marks the remaining mandatory nodes other than the start and the
+    end; ``optimal`` the optimal next nodes (at least the target); ``root`` the root
+    instance id of each sample.
     """
-    cols = {c: table.column(c).to_pylist() for c in ("start", "end", "mandatory", "target")}
-    n = len(cols["start"])
-    X = np.zeros((n, len(index), 3), dtype=np.float32)
-    y = np.zeros(n, dtype=np.int64)
-    s = np.zeros(n, dtype=np.int64)
-    try:
-        for i in range(n):
-            X[i] = encode(index, cols["start"][i], cols["end"][i], cols["mandatory"][i])
-            y[i] = index[cols["target"][i]]
-            s[i] = index[cols["start"][i]]
-    except KeyError as exc:
-        raise ModelError(f"dataset row {i} names node {exc.args[0]!r}, which the graph does not have") from None
-    return X, y, s
+
+    start: np.ndarray
+    end: np.ndarray
+    mandatory: np.ndarray
+    optimal: np.ndarray
+    target: np.ndarray
+    root: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    @property
+    def cardinality(self) -> np.ndarray:
+        """``(N,)`` number of remaining mandatory nodes."""
+        return self.mandatory.sum(1)
+
+    def take(self, idx: np.ndarray) -> Samples:
+        """The samples at positions ``idx``."""
+        return Samples(*(getattr(self, f)[idx] for f in ("start", "end", "mandatory", "optimal", "target", "root")))
+
+    def tensors(self, device: torch.device) -> dict[str, torch.Tensor]:
+        return {f: torch.as_tensor(getattr(self, f), device=device)
+                for f in ("start", "end", "mandatory", "optimal", "target")}
+
+
+def _node_indices(column: Any, index: dict[Hashable, int], what: str) -> np.ndarray:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    values = pa.array(list(index), pa.string())
+    col = column.combine_chunks() if hasattr(column, "combine_chunks") else column
+    pos = pc.index_in(col.cast(pa.string()), value_set=values)
+    if pos.null_count:
+        bad = col.filter(pc.is_null(pos))[0].as_py()
+        raise ModelError(f"dataset column {what!r} names node {bad!r}, which the graph does not have")
+    out = np.empty(len(pos), dtype=np.int64)
+    order = np.asarray(pos.to_numpy(zero_copy_only=False), dtype=np.int64)
+    node_rows = np.array([index[v] for v in index], dtype=np.int64)
+    out[:] = node_rows[order]
+    return out
+
+
+def _mask(lists: Any, index: dict[Hashable, int], n: int, what: str) -> np.ndarray:
+    import pyarrow as pa
+
+    col = lists.combine_chunks() if isinstance(lists, pa.ChunkedArray) else lists
+    flat = _node_indices(col.flatten(), index, what)
+    lens = np.asarray(col.value_lengths().fill_null(0).to_numpy(zero_copy_only=False), dtype=np.int64)
+    rows = np.repeat(np.arange(len(col)), lens)
+    m = np.zeros((len(col), n), dtype=bool)
+    m[rows, flat] = True
+    return m
+
+
+def read_samples(dataset_path: str | os.PathLike[str], index: dict[Hashable, int], *, val_share: float = 0.15,
+                 seed: int = 0) -> tuple[dict[str, Samples], dict[str, Any]]:
+    """``({"train", "val", "test"}: Samples, info)`` of a dataset, by the ``split`` column.
+
+    ``index`` maps the dataset's (string) node ids to rows. A dataset without ``val``
+    samples gets ``val_share`` of its training roots (seeded) as validation; one
+    without an ``optimal`` column gets ``{target}`` as every optimal set. ``info``
+    says which of these happened. Raises :class:`ModelError` for a node the graph
+    does not have.
+    """
+    import pyarrow.compute as pc
+
+    from mustpass.data import read_card, read_dataset
+
+    table = read_dataset(dataset_path)  # format-1 files come with optimal = [target]
+    n = len(index)
+    start = _node_indices(table["start"], index, "start")
+    end = _node_indices(table["end"], index, "end")
+    target = _node_indices(table["target"], index, "target")
+    mand = _mask(table["mandatory"], index, n, "mandatory")
+    rows = np.arange(len(start))
+    mand[rows, start] = False
+    mand[rows, end] = False
+    opt = _mask(table["optimal"], index, n, "optimal")
+    opt[rows, target] = True
+    has_opt = "optimal" in (read_card(dataset_path).get("columns") or [])
+    root = np.asarray(table["root_id"].to_numpy(zero_copy_only=False)).astype(str)
+    split = np.asarray(pc.cast(table["split"], "string").to_numpy(zero_copy_only=False)).astype(str)
+    allv = Samples(start, end, mand, opt, target, root)
+    info: dict[str, Any] = {"optimal_sets": "dataset column 'optimal'" if has_opt
+                            else "{target} (the dataset has no 'optimal' column)"}
+    sides = {s: allv.take(np.nonzero(split == s)[0]) for s in ("train", "val", "test")}
+    if len(sides["val"]) == 0 and len(sides["train"]):
+        tr = sides["train"]
+        roots = np.unique(tr.root)
+        rng = np.random.default_rng(seed)
+        chosen = set(rng.choice(roots, size=max(1, int(round(val_share * len(roots)))), replace=False).tolist())
+        is_val = np.array([r in chosen for r in tr.root], dtype=bool)
+        sides["val"], sides["train"] = tr.take(np.nonzero(is_val)[0]), tr.take(np.nonzero(~is_val)[0])
+        info["validation"] = f"carved out of train: {len(chosen)} of {len(roots)} roots (val_share {val_share}, seed {seed})"
+    else:
+        info["validation"] = "the dataset's 'val' side"
+    return sides, info
 
 
 def _neighbours(cg: CompiledGraph) -> list[list[int]]:
@@ -129,22 +272,273 @@ def baseline_predictions(train_start: np.ndarray, train_target: np.ndarray, test
 
 
 # --------------------------------------------------------------------------------------
-# training
+# losses, rules, metrics
 # --------------------------------------------------------------------------------------
 
 
-def _metrics(net: ProbeGCN, X: torch.Tensor, y: torch.Tensor, loss_fn: nn.Module) -> tuple[float, float, float]:
-    """(mean loss, accuracy, top-3 accuracy) of ``net`` in eval mode on ``(X, y)``."""
-    was = net.training
-    net.eval()
-    with torch.no_grad():
-        logits = net(X)
-        loss = float(loss_fn(logits, y))
-        top = logits.topk(min(3, logits.shape[1]), dim=1).indices
-        acc = float((top[:, 0] == y).float().mean())
-        top3 = float((top == y[:, None]).any(dim=1).float().mean())
-    net.train(was)
-    return loss, acc, top3
+def set_loss(logits: torch.Tensor, optimal: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of ``-log sum_{v in OPT} softmax(logits)_v``.
+
+    ``logits``: ``(B, n)`` (``-inf`` for nodes that cannot be chosen); ``optimal``:
+    ``(B, n)`` bool, at least one finite entry per row. With one optimal node per row
+    it is the cross-entropy.
+
+    >>> z = torch.log(torch.tensor([[0.5, 0.3, 0.2]]))
+    >>> round(float(set_loss(z, torch.tensor([[False, True, True]]))), 4)  # -log(0.3 + 0.2)
+    0.6931
+    """
+    neg = torch.full((), -torch.inf, dtype=logits.dtype, device=logits.device)
+    return (torch.logsumexp(logits, 1) - torch.logsumexp(torch.where(optimal, logits, neg), 1)).mean()
+
+
+def _loss(kind: str, logits: torch.Tensor, optimal: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    if kind == "set":
+        return set_loss(logits, optimal)
+    return torch.nn.functional.cross_entropy(logits, target)
+
+
+def _batches(n: int, size: int) -> list[slice]:
+    return [slice(i, min(n, i + size)) for i in range(0, n, size)]
+
+
+@torch.no_grad()
+def _logits_of(score: Callable[..., torch.Tensor], s: Samples, device: torch.device, chunk: int = 4096) -> torch.Tensor:
+    t = s.tensors(device)
+    out = [score(t["start"][b], t["end"][b], t["mandatory"][b]) for b in _batches(len(s), chunk)]
+    return torch.cat(out) if out else torch.zeros(0, s.mandatory.shape[1], device=device)
+
+
+def _scores(logits: torch.Tensor, s: Samples, inputs: GraphInputs) -> dict[str, np.ndarray]:
+    """Per sample: top-1 in the optimal set, label hit, top-3 hit (neighbours only)."""
+    start = torch.as_tensor(s.start, device=logits.device)
+    z = torch.where(inputs.adjacency[start], logits, torch.full((), -torch.inf, device=logits.device))
+    k = min(3, z.shape[1])
+    top = z.topk(k, dim=1)
+    opt = torch.as_tensor(s.optimal, device=logits.device)
+    hit = torch.gather(opt, 1, top.indices) & torch.isfinite(top.values)
+    pick = top.indices[:, 0]
+    return {"top1": hit[:, 0].cpu().numpy(), "top3": hit.any(1).cpu().numpy(),
+            "label": (pick == torch.as_tensor(s.target, device=logits.device)).cpu().numpy()}
+
+
+def _summary(hits: dict[str, np.ndarray], card: np.ndarray) -> dict[str, Any]:
+    """The layout of :func:`mustpass.data.oracle.score_ordering`: count, top1, top3,
+    label, top1_by_cardinality."""
+    out: dict[str, Any] = {"count": int(len(card))}
+    out.update({k: float(v.mean()) if len(v) else math.nan for k, v in hits.items()})
+    out["top1_by_cardinality"] = {str(k): {"count": int((card == k).sum()), "top1": float(hits["top1"][card == k].mean())}
+                                  for k in sorted(set(card.tolist()))}
+    return out
+
+
+def _prediction_summary(pred: np.ndarray, s: Samples) -> dict[str, Any]:
+    """Metrics of one prediction per sample (no ranking, so no top-3)."""
+    return _summary({"top1": s.optimal[np.arange(len(s)), pred], "label": pred == s.target}, s.cardinality)
+
+
+def evaluate_samples(score: Callable[..., torch.Tensor], s: Samples, inputs: GraphInputs,
+                     loss: str | None = "set") -> dict[str, Any]:
+    """Metrics of a network on one side, in the layout of
+    :func:`mustpass.data.oracle.score_ordering` (``count, top1, top3, label,
+    top1_by_cardinality``) plus ``loss`` when ``loss`` names one (module Notes).
+
+    ``score(start, end, mandatory)`` returns ``(B, n)`` logits (a network through
+    :func:`~mustpass.learn.model.batch_logits`).
+    """
+    logits = _logits_of(score, s, inputs.device)
+    out = _summary(_scores(logits, s, inputs), s.cardinality)
+    if loss is not None and len(s):
+        t = s.tensors(inputs.device)
+        out["loss"] = float(_loss(loss, logits, t["optimal"], t["target"]))
+    return out
+
+
+def oracle_samples(s: Samples, node_ids: Sequence[str]) -> list[Any]:
+    """``s`` as :class:`mustpass.data.oracle.OracleSample` objects (for the oracle's
+    rules and :func:`~mustpass.data.oracle.score_ordering`)."""
+    from mustpass.data.oracle import OracleSample
+
+    ids = np.asarray(node_ids, dtype=object)
+    return [OracleSample(ids[a], ids[b], tuple(ids[np.flatnonzero(m)]), ids[t], tuple(ids[np.flatnonzero(o)]))
+            for a, b, m, t, o in zip(s.start, s.end, s.mandatory, s.target, s.optimal)]
+
+
+def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Sequence[Any] = (),
+                  batch: int = 1024) -> Callable[[Any], list[str]]:
+    """A :data:`mustpass.data.oracle.RankFn` of a model: the start's neighbours by
+    decreasing probability (ties: graph order).
+
+    ``instances`` (objects with ``start``, ``end``, ``mandatory`` node ids, such as
+    :class:`~mustpass.data.oracle.OracleSample`) are scored up front in batches; others
+    one at a time when asked.
+
+    >>> from mustpass.data.oracle import fresh_instances, score_ordering  # doctest: +SKIP
+    >>> insts = fresh_instances(G, 2000, "longest", (1, 10), seed=1, exclude=dataset_keys(data))  # doctest: +SKIP
+    >>> score_ordering(model_ranking(model, G, insts), insts)["top1"]  # doctest: +SKIP
+    """
+    from mustpass.problem import make_instance
+
+    cg = compile_graph(G)
+    nbrs = _neighbours(cg)
+    cache: dict[tuple[str, str, frozenset[str]], np.ndarray] = {}
+
+    def key(x: Any) -> tuple[str, str, frozenset[str]]:
+        return str(x.start), str(x.end), frozenset(str(m) for m in x.mandatory)
+
+    def run(xs: Sequence[Any]) -> None:
+        insts = [make_instance(cg, x.start, x.end, list(x.mandatory)) for x in xs]
+        for x, p in zip(xs, model.probabilities_batch(insts)):
+            cache[key(x)] = p
+
+    for i in range(0, len(instances), batch):
+        run(instances[i:i + batch])
+
+    def rank(x: Any) -> list[str]:
+        if key(x) not in cache:
+            run([x])
+        p = cache[key(x)]
+        nb = nbrs[cg.index[x.start]]
+        return [str(cg.nodes[v]) for v in sorted(nb, key=lambda v: -p[v])]
+
+    return rank
+
+
+# --------------------------------------------------------------------------------------
+# fitting
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class FitResult:
+    """What :func:`fit` returns: the chosen weights and how they were chosen."""
+
+    state: dict[str, torch.Tensor]
+    best_epoch: int
+    best_val: dict[str, float]
+    epochs_run: int
+    steps: int
+    stopped_early: bool
+    seconds: float
+    curves: list[dict[str, Any]] = field(default_factory=list)
+
+
+def resolve_device(device: str | torch.device | None) -> torch.device:
+    """``"auto"``: CUDA when available, else CPU; ``None``: CPU."""
+    if device is None:
+        return torch.device("cpu")
+    if str(device) == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ModelError("device 'cuda' asked for, but PyTorch sees no CUDA device")
+    return dev
+
+
+def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples, tc: TrainConfig, *,
+        log_dir: str | os.PathLike[str] | None = None, progress: bool = True) -> FitResult:
+    """Optimise ``net`` on ``train``; choose the epoch on ``val`` only.
+
+    After each epoch the validation side is scored; the weights with the best
+    validation top-1 (ties: lower validation loss) are kept, and training stops
+    after ``tc.patience`` epochs without a better one. No other side is read.
+    ``log_dir``: TensorBoard events. ``net`` ends with the chosen weights loaded.
+    """
+    from tqdm.auto import tqdm
+
+    tc.check()
+    if len(train) == 0 or len(val) == 0:
+        raise ModelError(f"needs train and validation samples (has {len(train)} and {len(val)})")
+    dev = inputs.device
+    torch.manual_seed(tc.seed)
+    gen = torch.Generator().manual_seed(tc.seed)
+    opt = torch.optim.Adam(net.parameters(), lr=tc.lr)
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=tc.lr_decay)
+    tr = train.tensors(dev)
+    batch_norm = any(isinstance(m, torch.nn.modules.batchnorm._BatchNorm) for m in net.modules())
+
+    def score(start: torch.Tensor, end: torch.Tensor, mand: torch.Tensor) -> torch.Tensor:
+        return batch_logits(net, inputs, start, end, mand)
+
+    def validate() -> dict[str, Any]:
+        was = net.training
+        net.eval()
+        m = evaluate_samples(score, val, inputs, tc.loss)
+        net.train(was)
+        return m
+
+    writer = None
+    if log_dir is not None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(log_dir=str(log_dir))
+    rows: list[dict[str, Any]] = []
+    best_key: tuple[float, float] = (-math.inf, -math.inf)
+    best = FitResult(copy.deepcopy(net.state_dict()), 0, {}, 0, 0, False, 0.0, rows)
+    bad = step = epoch = 0
+    t0 = time.perf_counter()
+    bar = tqdm(range(1, tc.epochs + 1), desc="train", unit="epoch", disable=not progress, leave=False)
+    try:
+        for epoch in bar:
+            net.train()
+            perm = torch.randperm(len(train), generator=gen).to(dev)
+            batches = _batches(len(train), tc.batch_size)
+            for b, sl in enumerate(batches):
+                idx = perm[sl]
+                if batch_norm and len(idx) < 2:  # batch norm needs two samples to train
+                    continue
+                logits = batch_logits(net, inputs, tr["start"][idx], tr["end"][idx], tr["mandatory"][idx])
+                loss = _loss(tc.loss, logits, tr["optimal"][idx], tr["target"][idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                step += 1
+                with torch.no_grad():
+                    pick = logits.argmax(1, keepdim=True)
+                    acc = float(torch.gather(tr["optimal"][idx], 1, pick).float().mean())
+                row: dict[str, Any] = {"step": step, "epoch": epoch, "train_loss": loss.item(), "train_accuracy": acc}
+                capped = tc.max_steps is not None and step >= tc.max_steps
+                if b == len(batches) - 1 or capped or (tc.eval_every is not None and step % tc.eval_every == 0):
+                    m = validate()
+                    row.update(val_loss=m["loss"], val_accuracy=m["top1"], val_top3=m["top3"])
+                rows.append(row)
+                if writer is not None:
+                    for key, v in row.items():
+                        if key not in ("step", "epoch"):
+                            writer.add_scalar(key.replace("_", "/", 1), v, step)
+                if capped:
+                    break
+            sched.step()
+            last = next((r for r in reversed(rows) if "val_loss" in r), None)
+            if last is None:  # an epoch with no step (a batch of one under batch norm)
+                m = validate()
+                last = {"val_loss": m["loss"], "val_accuracy": m["top1"], "val_top3": m["top3"]}
+            bar.set_postfix(loss=f"{rows[-1]['train_loss']:.3f}" if rows else "-",
+                            val_loss=f"{last['val_loss']:.3f}", val_acc=f"{last['val_accuracy']:.4f}")
+            key = (last["val_accuracy"], -last["val_loss"])
+            if key > best_key:
+                best_key, bad = key, 0
+                best.state, best.best_epoch = copy.deepcopy(net.state_dict()), epoch
+                best.best_val = {"top1": last["val_accuracy"], "loss": last["val_loss"], "top3": last["val_top3"]}
+            else:
+                bad += 1
+                if bad >= tc.patience:
+                    best.stopped_early = True
+                    break
+            if tc.max_steps is not None and step >= tc.max_steps:
+                break
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.flush()
+            writer.close()
+    net.load_state_dict(best.state)
+    best.epochs_run, best.steps, best.seconds = epoch, step, time.perf_counter() - t0
+    return best
+
+
+# --------------------------------------------------------------------------------------
+# train = read + fit + evaluate + save
+# --------------------------------------------------------------------------------------
 
 
 def _sha256(path: Path) -> str:
@@ -175,23 +569,72 @@ def _load_graph(card: dict[str, Any], graph: nx.Graph | None, dataset_path: Path
     return graph
 
 
+def _side_metrics(net: torch.nn.Module, inputs: GraphInputs, sides: dict[str, Samples], cg: CompiledGraph,
+                  node_ids: Sequence[str], loss: str) -> dict[str, Any]:
+    """Network, rules and baseline on val and test (test: here, once)."""
+    from mustpass.data.oracle import Oracle, rule_nearest_mandatory, rule_towards_end, score_ordering
+
+    net.eval()
+
+    def score(start: torch.Tensor, end: torch.Tensor, mand: torch.Tensor) -> torch.Tensor:
+        return batch_logits(net, inputs, start, end, mand)
+
+    tr = sides["train"]
+    nbrs = _neighbours(cg)
+    few = tr.take(np.random.default_rng(0).permutation(len(tr))[:TRAIN_METRIC_SAMPLES])
+    out: dict[str, Any] = {"train": {k: v for k, v in evaluate_samples(score, few, inputs, loss).items()
+                                     if k != "top1_by_cardinality"}}
+    oracle = Oracle(cg)
+    rules: dict[str, Any] = {"nearest_mandatory": {}, "towards_end": {}, "most_frequent_neighbour": {}}
+    for side in ("val", "test"):
+        s = sides[side]
+        out[side] = evaluate_samples(score, s, inputs, loss)
+        xs = oracle_samples(s, node_ids)
+        rules["nearest_mandatory"][side] = score_ordering(rule_nearest_mandatory(oracle), xs)
+        rules["towards_end"][side] = score_ordering(rule_towards_end(oracle), xs)
+        pred = baseline_predictions(tr.start, tr.target, s.start, nbrs)
+        rules["most_frequent_neighbour"][side] = _prediction_summary(pred, s)
+    out["rules"] = rules
+    return out
+
+
+def save_model(out_dir: str | os.PathLike[str], net: torch.nn.Module, config: dict[str, Any],
+               curves: Sequence[dict[str, Any]] = ()) -> None:
+    """Write a model directory: ``model.safetensors``, ``config.json``, ``curves.csv``,
+    ``loss.png`` and ``accuracy.png`` (the last three when ``curves`` is not empty)."""
+    from safetensors.torch import save_file
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    save_file(state, str(out / WEIGHTS_FILE))
+    (out / CONFIG_FILE).write_text(json.dumps(config, indent=1) + "\n", encoding="utf-8")
+    if curves:
+        _write_curves(out / CURVES_FILE, curves)
+        plot_curves(curves, out)
+
+
 def train(
     dataset_path: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
     *,
+    arch: str = "mpnn",
+    loss: str = "set",
     epochs: int = 200,
-    lr: float = 1e-4,
-    batch_size: int = 32,
+    lr: float | None = None,
+    batch_size: int | None = None,
     patience: int = 10,
     seed: int = 0,
-    device: str | torch.device | None = None,
+    device: str | torch.device | None = "cpu",
     max_steps: int | None = None,
-    eval_every: int = 1,
-    model_config: ModelConfig | None = None,
+    eval_every: int | None = None,
+    lr_decay: float = 1.0,
+    val_share: float = 0.15,
+    model_config: ModelConfig | MPNNConfig | None = None,
     graph: nx.Graph | None = None,
     progress: bool = True,
 ) -> ProbeModel:
-    """Train the probe network on ``dataset_path``; write the model directory ``out_dir``.
+    """Train a probe network on ``dataset_path``; write the model directory ``out_dir``.
 
     Parameters
     ----------
@@ -199,38 +642,54 @@ def train(
         A Parquet dataset of :func:`mustpass.data.build_dataset` (its card beside it).
     out_dir:
         The model directory (created; files in it are overwritten).
-    epochs, lr, batch_size, patience, seed, max_steps, eval_every:
-        See :class:`TrainConfig`. ``seed`` drives initialisation, dropout and shuffling.
+    arch:
+        ``"mpnn"`` (default) or ``"paper"`` (:mod:`mustpass.learn.model`); ignored
+        when ``model_config`` is given (its class decides).
+    loss:
+        ``"set"`` (any optimal next node is right) or ``"label"`` (the paper's).
+    epochs, patience, seed, max_steps, eval_every, lr_decay, val_share:
+        See :class:`TrainConfig`. ``seed`` drives initialisation, dropout, shuffling
+        and a carved validation side.
+    lr, batch_size:
+        ``None``: the architecture's default (:data:`ARCH_DEFAULTS`).
     device:
-        ``None``: CUDA when available, else CPU.
+        ``"cpu"`` (default), ``"cuda"`` or ``"auto"`` (CUDA when available).
     model_config:
-        Network hyper-parameters (default :class:`ModelConfig`).
+        Network hyper-parameters (default: the architecture's defaults).
     graph:
         The dataset's graph; default: ``graph.json`` of the card's source directory.
         Its hash must equal the card's.
     progress:
-        Show a tqdm bar over epochs.
+        Show a tqdm bar over epochs with the validation accuracy.
 
     Returns
     -------
     ProbeModel
-        The best network (lowest test loss), on CPU, with ``meta`` = ``config.json``.
+        The network of the best validation epoch, on CPU, with ``meta`` = ``config.json``.
 
     Raises
     ------
     ModelError, DatasetError
         Unreadable dataset, a graph that is not the dataset's, an empty side, bad parameters.
+
+    Examples
+    --------
+    >>> model = train("runs/maneuver/data.parquet", "models/maneuver")  # doctest: +SKIP
+    >>> model.meta["metrics"]["test"]["top1"]  # doctest: +SKIP
     """
-    from mustpass.data import read_card, read_dataset
+    from mustpass.data import read_card
     from mustpass.data.dataset import card_path
     from mustpass.scenarios import graph_hash
 
-    tc = TrainConfig(epochs, lr, batch_size, patience, seed, eval_every, max_steps)
-    if tc.epochs < 1 or tc.batch_size < 1 or tc.patience < 1 or tc.eval_every < 1 or not tc.lr > 0:
-        raise ModelError(f"epochs, batch_size, patience, eval_every must be >= 1 and lr > 0: {tc}")
-    if tc.max_steps is not None and tc.max_steps < 1:
-        raise ModelError(f"max_steps must be >= 1 or None, got {tc.max_steps}")
-    mc = model_config or ModelConfig()
+    if model_config is None:
+        if arch not in ARCHS:
+            raise ModelError(f"arch must be one of {', '.join(ARCHS)}, got {arch!r}")
+        model_config = MPNNConfig() if arch == "mpnn" else ModelConfig()
+    arch = model_config.arch
+    d_lr, d_bs = ARCH_DEFAULTS[arch]
+    tc = TrainConfig(epochs, d_lr if lr is None else lr, d_bs if batch_size is None else batch_size, patience, seed,
+                     eval_every, max_steps, loss, lr_decay, val_share)
+    tc.check()
     dataset_path = Path(dataset_path)
     out = Path(out_dir)
     card = read_card(dataset_path)
@@ -238,114 +697,48 @@ def train(
     cg = compile_graph(G)
     node_ids = tuple(str(v) for v in cg.nodes)
     index: dict[Hashable, int] = {v: i for i, v in enumerate(node_ids)}
-    Xtr, ytr, str_ = encode_table(read_dataset(dataset_path, "train"), index)
-    Xte, yte, ste = encode_table(read_dataset(dataset_path, "test"), index)
-    if len(ytr) == 0 or len(yte) == 0:
-        raise ModelError(f"{dataset_path}: needs train and test samples (has {len(ytr)} and {len(yte)})")
+    sides, info = read_samples(dataset_path, index, val_share=tc.val_share, seed=tc.seed)
+    if len(sides["train"]) == 0 or len(sides["test"]) == 0:
+        raise ModelError(f"{dataset_path}: needs train and test samples "
+                         f"(has {len(sides['train'])} and {len(sides['test'])})")
 
-    dev = torch.device(device) if device is not None else torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = resolve_device(device)
     torch.manual_seed(tc.seed)
-    gen = torch.Generator().manual_seed(tc.seed)
-    net = ProbeGCN(cg.n, gcn_operator(cg), mc.hidden, mc.dropout, mc.bn_momentum).to(dev)
-    opt = torch.optim.Adam(net.parameters(), lr=tc.lr)
-    loss_fn = nn.CrossEntropyLoss()  # log loss of softmax(logits), the paper's L(θ)
-    Xtr_t, ytr_t = torch.from_numpy(Xtr).to(dev), torch.from_numpy(ytr).to(dev)
-    Xte_t, yte_t = torch.from_numpy(Xte).to(dev), torch.from_numpy(yte).to(dev)
-
+    net = build_net(model_config, cg.n, gcn_operator(cg) if arch == "paper" else None).to(dev)
+    inputs = GraphInputs.of(cg, dev)
     out.mkdir(parents=True, exist_ok=True)
-    from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
-
-    writer = SummaryWriter(log_dir=str(out / "tb"))
-    rows: list[dict[str, Any]] = []
-    best_loss, best_state, best_epoch, bad, step = math.inf, copy.deepcopy(net.state_dict()), 0, 0, 0
-    stopped_early = False
-    bar = tqdm(range(1, tc.epochs + 1), desc="train", unit="epoch", disable=not progress, leave=False)
-    epoch = 0
-    try:
-        for epoch in bar:
-            net.train()
-            perm = torch.randperm(len(ytr), generator=gen).to(dev)
-            n_batches = math.ceil(len(ytr) / tc.batch_size)
-            last_test: tuple[float, float, float] | None = None
-            for b in range(n_batches):
-                idx = perm[b * tc.batch_size:(b + 1) * tc.batch_size]
-                if len(idx) < 2:  # batch norm needs two samples to train
-                    continue
-                logits = net(Xtr_t[idx])
-                loss = loss_fn(logits, ytr_t[idx])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                step += 1
-                row: dict[str, Any] = {"step": step, "epoch": epoch, "train_loss": loss.item(),
-                                       "train_accuracy": float((logits.argmax(1) == ytr_t[idx]).float().mean())}
-                last_step = b == n_batches - 1 or (tc.max_steps is not None and step >= tc.max_steps)
-                if step % tc.eval_every == 0 or last_step:
-                    last_test = _metrics(net, Xte_t, yte_t, loss_fn)
-                    row.update(test_loss=last_test[0], test_accuracy=last_test[1], test_top3=last_test[2])
-                rows.append(row)
-                for k, v in row.items():
-                    if k not in ("step", "epoch"):
-                        writer.add_scalar(k.replace("_", "/", 1), v, step)
-                if tc.max_steps is not None and step >= tc.max_steps:
-                    break
-            if last_test is None:
-                last_test = _metrics(net, Xte_t, yte_t, loss_fn)
-            bar.set_postfix(train_loss=f"{rows[-1]['train_loss']:.3f}" if rows else "-",
-                            test_loss=f"{last_test[0]:.3f}", test_acc=f"{last_test[1]:.3f}")
-            if last_test[0] < best_loss - 1e-6:
-                best_loss, best_state, best_epoch, bad = last_test[0], copy.deepcopy(net.state_dict()), epoch, 0
-            else:
-                bad += 1
-                if bad >= tc.patience:
-                    stopped_early = True
-                    break
-            if tc.max_steps is not None and step >= tc.max_steps:
-                break
-    finally:
-        bar.close()
-        writer.flush()
-        writer.close()
-
-    net.load_state_dict(best_state)
-    test_loss, test_acc, test_top3 = _metrics(net, Xte_t, yte_t, loss_fn)
-    train_loss, train_acc, _ = _metrics(net, Xtr_t, ytr_t, loss_fn)
-    base_pred = baseline_predictions(str_, ytr, ste, _neighbours(cg))
-    base_acc = float((base_pred == yte).mean())
-
+    res = fit(net, inputs, sides["train"], sides["val"], tc, log_dir=out / "tb", progress=progress)
+    metrics = _side_metrics(net, inputs, sides, cg, node_ids, tc.loss)
     cfile = card_path(dataset_path)
+    loss_text = {"set": "-log sum of softmax over the optimal next nodes (tie-aware)",
+                 "label": "cross-entropy of softmax(logits) against the target (the paper's log loss)"}[tc.loss]
     config: dict[str, Any] = {
         "format": MODEL_FORMAT,
         "format_version": MODEL_FORMAT_VERSION,
         "mustpass_version": _version(),
         "n_nodes": cg.n,
-        "model": mc.to_dict(),
-        "training": {**asdict(tc), "device": str(dev), "steps": step, "epochs_run": epoch,
-                     "best_epoch": best_epoch, "stopped_early": stopped_early,
-                     "loss": "cross-entropy of softmax(logits) (the paper's log loss)", "optimizer": "Adam"},
+        "model": model_config.to_dict(),
+        "training": {**asdict(tc), "device": str(dev), "steps": res.steps, "epochs_run": res.epochs_run,
+                     "best_epoch": res.best_epoch, "stopped_early": res.stopped_early,
+                     "seconds": round(res.seconds, 1), "torch_threads": torch.get_num_threads(),
+                     "selection": "best validation top-1 (ties: lower validation loss); test scored once at the end",
+                     "loss_text": loss_text, "optimizer": "Adam",
+                     "parameters": int(sum(p.numel() for p in net.parameters()))},
         "graph": {"id": card.get("graph_id") or str(G.graph.get("name") or ""), "hash": graph_hash(G),
                   "nodes": list(node_ids), "directed": cg.directed},
-        "dataset": {"path": os.path.relpath(dataset_path.resolve(), out.resolve()), "card_file": cfile.name if cfile.is_file() else None,
+        "dataset": {"path": os.path.relpath(dataset_path.resolve(), out.resolve()),
+                    "card_file": cfile.name if cfile.is_file() else None,
                     "card_sha256": _sha256(cfile) if cfile.is_file() else None,
-                    "train": int(len(ytr)), "test": int(len(yte))},
-        "metrics": {"test_loss": test_loss, "test_accuracy": test_acc, "test_top3_accuracy": test_top3,
-                    "train_loss": train_loss, "train_accuracy": train_acc,
-                    "baseline_accuracy": base_acc,
-                    "baseline": "most frequent target among the start's neighbours in the training set"},
+                    **{side: int(len(s)) for side, s in sides.items()},
+                    "roots": {side: int(len(np.unique(s.root))) for side, s in sides.items()}, **info},
+        "metrics": metrics,
     }
-    from safetensors.torch import save_file
-
-    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    save_file(state, str(out / WEIGHTS_FILE))
-    (out / CONFIG_FILE).write_text(json.dumps(config, indent=1) + "\n", encoding="utf-8")
-    _write_curves(out / CURVES_FILE, rows)
-    plot_curves(rows, out)
+    save_model(out, net, config, res.curves)
     net.cpu().eval()
-    return ProbeModel(net, node_ids, config["graph"]["hash"], config["graph"]["id"], mc, config)
+    return ProbeModel(net, node_ids, config["graph"]["hash"], config["graph"]["id"], model_config, config)
 
 
-def _write_curves(path: Path, rows: list[dict[str, Any]]) -> None:
+def _write_curves(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=CURVE_COLUMNS, restval="")
         w.writeheader()
@@ -365,14 +758,14 @@ def smooth(values: Sequence[float], weight: float = 0.8) -> list[float]:
     return out
 
 
-def plot_curves(rows: list[dict[str, Any]], out_dir: Path, smoothing: float = 0.8) -> None:
-    """``loss.png`` and ``accuracy.png``: train and test curves per step, smoothed."""
+def plot_curves(rows: Sequence[dict[str, Any]], out_dir: Path, smoothing: float = 0.8) -> None:
+    """``loss.png`` and ``accuracy.png``: train and validation curves per step, smoothed."""
     from matplotlib.figure import Figure
 
-    for metric, ylabel, name in (("loss", "average log loss", "loss.png"), ("accuracy", "accuracy", "accuracy.png")):
+    for metric, ylabel, name in (("loss", "average loss", "loss.png"), ("accuracy", "top-1 in the optimal set", "accuracy.png")):
         fig = Figure(figsize=(6, 4))
         ax = fig.add_subplot()
-        for side, color in (("train", "tab:blue"), ("test", "tab:orange")):
+        for side, color in (("train", "tab:blue"), ("val", "tab:orange")):
             pts = [(r["step"], r[f"{side}_{metric}"]) for r in rows if f"{side}_{metric}" in r]
             if pts:
                 ax.plot([p[0] for p in pts], smooth([p[1] for p in pts], smoothing), color=color, label=side)
@@ -393,6 +786,9 @@ def plot_curves(rows: list[dict[str, Any]], out_dir: Path, smoothing: float = 0.
 def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGraph,
                device: str | torch.device | None = None) -> ProbeModel:
     """The :class:`ProbeModel` of a model directory written by :func:`train`, for ``graph``.
+
+    Reads both architectures, and model directories of format 1 (before ``arch``
+    was recorded: ``paper``).
 
     Raises
     ------
@@ -416,7 +812,7 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     try:
         g = config["graph"]
         want, gid, node_ids, n = str(g["hash"]), str(g.get("id", "")), tuple(str(v) for v in g["nodes"]), int(config["n_nodes"])
-        mc = ModelConfig.from_dict(config["model"])
+        mc = model_config_from_dict(config["model"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"{cfile}: malformed config ({type(exc).__name__}: {exc})") from None
     nxg = graph.source if isinstance(graph, CompiledGraph) else graph
@@ -433,11 +829,11 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
         state = load_file(str(wfile))
     except (SafetensorError, OSError, ValueError) as exc:
         raise ModelError(f"{wfile}: unreadable weights ({exc})") from None
-    net = ProbeGCN(n, torch.zeros(n, n), mc.hidden, mc.dropout, mc.bn_momentum)
+    net = build_net(mc, n)
     try:
         net.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         raise ModelError(f"{wfile}: weights do not match config.json ({str(exc).splitlines()[0]})") from None
     if device is not None:
-        net.to(torch.device(device))
+        net.to(resolve_device(device))
     return ProbeModel(net, node_ids, want, gid, mc, config)
