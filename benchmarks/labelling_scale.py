@@ -25,6 +25,8 @@ only). Prints Markdown and writes ``benchmarks/results/labelling_scale.md``.
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -51,36 +53,46 @@ OUT = ROOT / "benchmarks" / "results"
 SCENARIOS = ("maneuver", "exploration")
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its reaped children (the labelling workers)."""
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
 def _timed(fn):  # type: ignore[no-untyped-def]
-    t = time.perf_counter()
+    """``(wall s, CPU s, result)``: CPU time is what a shared machine's load inflates least."""
+    t, c = time.perf_counter(), _cpu()
     out = fn()
-    return time.perf_counter() - t, out
+    return time.perf_counter() - t, _cpu() - c, out
 
 
 def scale_rows(root: Path, roots: int) -> list[list[object]]:
     rows: list[list[object]] = []
     for name in SCENARIOS:
         base = root / name
-        t_gen, m = _timed(lambda: generate_directory(scenario(name), base, graph_id=name, count=roots,
+        t_gen, c_gen, m = _timed(lambda: generate_directory(scenario(name), base, graph_id=name, count=roots,
                                                      cardinalities=range(1, 11), seed=0))
-        t_or, card = _timed(lambda: build_dataset(base, base / "oracle.parquet", walks="oracle",
+        t_or, c_or, card = _timed(lambda: build_dataset(base, base / "oracle.parquet", walks="oracle",
                                                   holdout=DEFAULT_HOLDOUT))
         c = card["counts"]
         size = (base / "oracle.parquet").stat().st_size / 2**20
-        rows.append([name, m["instances"], "generate", f"{t_gen:.1f}", f"{m['instances'] / t_gen:,.0f}", "", ""])
-        rows.append([name, c["roots"], "oracle (walks + optimal sets)", f"{t_or:.1f}", f"{c['roots'] / t_or:,.0f}",
+        rows.append([name, m["instances"], "generate", f"{t_gen:.1f}", f"{c_gen:.1f}",
+                     f"{m['instances'] / t_gen:,.0f}", "", ""])
+        rows.append([name, c["roots"], "oracle (walks + optimal sets)", f"{t_or:.1f}", f"{c_or:.1f}",
+                     f"{c['roots'] / t_or:,.0f}",
                      f"{c['samples']:,} ({c['samples_before_dedup']:,} before dedup, {c['held_out']:,} held out)",
                      f"{size:.1f}"])
         print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
         lab = root / f"{name}-dp"
         shutil.copytree(base, lab, ignore=shutil.ignore_patterns("*.parquet", "*.card.json"))
-        t_lab, s = _timed(lambda: label_directory(lab, solver="dp", workers=2, progress=False))
-        rows.append([name, s.labelled, "label --solver dp --workers 2", f"{t_lab:.1f}",
+        t_lab, c_lab, s = _timed(lambda: label_directory(lab, solver="dp", workers=2, progress=False))
+        rows.append([name, s.labelled, "label --solver dp --workers 2", f"{t_lab:.1f}", f"{c_lab:.1f}",
                      f"{s.labelled / t_lab:,.0f}", f"optimal {s.statuses.get('optimal', 0):,}", ""])
         print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
-        t_ds, card = _timed(lambda: build_dataset(lab, lab / "data.parquet", holdout=DEFAULT_HOLDOUT))
+        t_ds, c_ds, card = _timed(lambda: build_dataset(lab, lab / "data.parquet", holdout=DEFAULT_HOLDOUT))
         c = card["counts"]
-        rows.append([name, c["roots"], "dataset from dp labels", f"{t_ds:.1f}", f"{c['roots'] / t_ds:,.0f}",
+        rows.append([name, c["roots"], "dataset from dp labels", f"{t_ds:.1f}", f"{c_ds:.1f}",
+                     f"{c['roots'] / t_ds:,.0f}",
                      f"{c['samples']:,}", f"{(lab / 'data.parquet').stat().st_size / 2**20:.1f}"])
         print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
     return rows
@@ -91,7 +103,8 @@ def rule_rows(n: int) -> list[list[object]]:
     for name in SCENARIOS:
         o = Oracle(scenario(name))
         for pairs in ("longest", "all"):
-            t, inst = _timed(lambda: fresh_instances(o, n, pairs, (1, 10), seed=1000 if pairs == "longest" else 1001))
+            seed = 1000 if pairs == "longest" else 1001
+            t, _, inst = _timed(lambda: fresh_instances(o, n, pairs, (1, 10), seed=seed))
             for rule_name, rule in (("nearest mandatory node", rule_nearest_mandatory(o)),
                                     ("shortest path to the end (paper's probe)", rule_towards_end(o))):
                 r = score_ordering(rule, inst)
@@ -106,18 +119,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="2,000 roots, 300 fresh instances")
     args = ap.parse_args(argv)
     roots, fresh = (2000, 300) if args.quick else (args.roots, 2000)
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="mustpass-scale-") as tmp:
         rows = scale_rows(Path(tmp), roots)
     rules = rule_rows(fresh)
+    load = f"load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
     cmd = "benchmarks/labelling_scale.py" + (" --quick" if args.quick else f" --roots {roots}")
     text = (
         f"# Exact labels at scale{' (quick sample)' if args.quick else ''}\n\n"
-        f"Machine: {machine()} (shared with other work)\n\nCommand: `{cmd}`\n\n"
+        f"Machine: {machine()}, shared with other work ({load})\n\nCommand: `{cmd}`\n\n"
         f"{roots:,} roots per scenario: the paper's pairs (10 % longest), |M| uniform in 1..10, distinct; "
-        "datasets hold out the 2 x 2,000 fresh instances of `DEFAULT_HOLDOUT`. Wall times; "
-        "roots/s = roots / wall.\n\n"
-        + markdown_table(["graph", "roots", "step", "wall s", "roots/s", "samples", "Parquet MiB"], rows,
-                         ["l", "r", "l", "r", "r", "l", "r"])
+        "datasets hold out the 2 x 2,000 fresh instances of `DEFAULT_HOLDOUT`. roots/s = roots / wall; "
+        "CPU s: this process and its workers (what the machine's load inflates least).\n\n"
+        + markdown_table(["graph", "roots", "step", "wall s", "CPU s", "roots/s", "samples", "Parquet MiB"], rows,
+                         ["l", "r", "l", "r", "r", "r", "l", "r"])
         + f"\n\n## Hand-made orderings against the exact optimal sets ({fresh:,} fresh instances each)\n\n"
         "Fresh instances: `fresh_instances(G, n, pairs, (1, 10), seed)` (seeds 1000 / 1001, the holdout's); "
         "top-1: the first-ranked neighbour is optimal; top-3: one of the first three is; label: the first is "

@@ -32,7 +32,14 @@ import networkx as nx
 import numpy as np
 
 from mustpass._json import read_json
-from mustpass.data.generate import DatasetDirectory, DatasetError, InstanceRecord, _version, _write_atomic, load_directory
+from mustpass.data.generate import (
+    DatasetDirectory,
+    DatasetError,
+    InstanceRecord,
+    _version,
+    _write_atomic,
+    load_directory,
+)
 from mustpass.data.label import read_labels
 
 if TYPE_CHECKING:
