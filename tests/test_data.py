@@ -607,3 +607,19 @@ def test_cli_bad_input_raises_mustpass_errors(tmp_path):
         cli("label", tmp_path / "nothing-here", "--no-progress")
     with pytest.raises(MustpassError):
         cli("dataset", tmp_path / "nothing-here")
+
+
+def test_sample_instances_uniform_and_exhaustive():
+    from mustpass.data import sample_instances
+
+    G = small_graph()  # 5 nodes: every pair reachable, |V_sd| = 3
+    recs = sample_instances(G, 10_000, decimation=0.0, cardinalities=(1, 2), seed=2)
+    assert len(recs) == 20 * (3 + 3)  # the whole space, each instance once
+    assert len({r.id for r in recs}) == len(recs)
+    assert all(r.start not in r.mandatory and r.end not in r.mandatory for r in recs)
+    again = sample_instances(G, 50, decimation=0.0, cardinalities=(1, 2), seed=2)
+    assert again == recs[:50]  # a prefix of the same stream
+    with pytest.raises(DatasetError, match="count"):
+        sample_instances(G, 0)
+    with pytest.raises(DatasetError, match="all_pairs_share"):
+        sample_instances(G, 5, all_pairs_share=2.0)
