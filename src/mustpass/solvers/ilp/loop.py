@@ -333,7 +333,8 @@ def _mip_rounds(run: _Run, reduced_cost_fixing: bool, max_rounds: int | None, lo
                  int(info.mip_node_count), len(sols)))
         if st == Hs.kOptimal:
             sols.append(np.asarray(h.getSolution().col_value))
-            run.lower = max(run.lower, float(info.objective_function_value) - 1e-6 if not math.isfinite(bound) else bound)
+            mip_bound = float(info.objective_function_value) - 1e-6 if not math.isfinite(bound) else bound
+            run.lower = max(run.lower, mip_bound)
         elif st not in (Hs.kTimeLimit, Hs.kInterrupt):
             return run.stopped(f"HiGHS stopped: {h.modelStatusToString(st)}")
         cut_sets, final_is_tour = _take_solutions(run, sols, st == Hs.kOptimal)
