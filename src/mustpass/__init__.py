@@ -24,6 +24,7 @@ from mustpass.errors import (
     WeightError,
 )
 from mustpass.graph import CompiledGraph, compile_graph
+from mustpass.planner import Planner
 from mustpass.problem import Instance, make_instance
 from mustpass.solvers.registry import SolverSpec, get_solver, register, solver_names
 from mustpass.solvers.result import Solution, Stats, Status
@@ -32,6 +33,7 @@ from mustpass.verify import verify
 __all__ = [
     "solve",
     "solve_instance",
+    "Planner",
     "verify",
     "read_graph",
     "write_graph",
