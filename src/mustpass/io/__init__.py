@@ -28,6 +28,11 @@ Conventions every reader follows (the solvers rely on them):
   ``directed=True``; GraphML/JSON as stored. ``directed=True`` on an undirected file
   gives both arcs of each edge, ``directed=False`` on a directed one merges ``u->v``
   and ``v->u`` by the ``duplicates`` rule.
+* Memory is bounded on any input: before allocating, every reader checks the file's
+  size and the sizes it declares (DIMACS ``p sp N M``, ``DIMENSION``, the complete
+  graph of a TSPLIB file) against the ceiling :func:`max_memory`, the environment
+  variable ``MUSTPASS_MAX_MEMORY`` (default 4 GiB), and refuses with a
+  :class:`~mustpass.errors.GraphFormatError` naming the size and the ceiling.
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ __all__ = [
     "parse_tsplib",
     "TsplibProblem",
     "read_contest_case",
+    "CANDIDATES",
+    "MAX_MEMORY_ENV",
+    "max_memory",
 ]
 
 from pathlib import Path
@@ -55,8 +63,9 @@ from ._contest import read_contest_case, read_contest_graph
 from ._csv import read_csv, write_csv
 from ._dimacs import read_dimacs
 from ._li import li_pair, read_li
+from ._limits import MAX_MEMORY_ENV, max_memory
 from ._networkx import read_graphml, read_json, write_graphml, write_json
-from ._tsplib import TsplibProblem, parse_tsplib, read_sttsp, read_tsplib_graph
+from ._tsplib import CANDIDATES, TsplibProblem, check_candidate, parse_tsplib, read_sttsp, read_tsplib_graph
 
 #: Format name -> the file extensions that select it (``contest``: a case directory).
 FORMATS = MappingProxyType(
@@ -136,6 +145,8 @@ def read_graph(
     directed: bool | None = None,
     weight: str = "weight",
     duplicates: str = "min",
+    candidate: str = "complete",
+    neighbours: int = 10,
 ) -> nx.Graph | nx.DiGraph:
     """Read a graph file into a networkx ``Graph`` or ``DiGraph``.
 
@@ -154,18 +165,28 @@ def read_graph(
         The edge attribute that receives the weight.
     duplicates:
         ``"min"`` (cheapest of parallel edges) or ``"first"`` (first listed).
+    candidate, neighbours:
+        TSPLIB ``.tsp``/``.atsp`` only: ``"complete"`` (default) reads the instance,
+        the complete graph, within the memory ceiling; ``"knn"`` reads a sparse
+        graph of the ``neighbours`` nearest nodes of each node instead, a
+        *different* graph on which optimal walks may cost more
+        (:func:`~mustpass.io._tsplib.problem_to_graph`).
 
     Raises
     ------
     GraphFormatError
-        Unknown format, missing/empty/malformed/truncated file; the message names
-        the file, the line and what is wrong.
+        Unknown format, missing/empty/malformed/truncated file, or a file whose
+        graph would exceed the memory ceiling; the message names the file, the line
+        and what is wrong.
     WeightError
-        A negative, NaN or infinite weight.
+        A negative, NaN, infinite or overflowing weight or distance.
     """
     check_duplicates_rule(duplicates)
+    check_candidate(candidate, neighbours)
     p = Path(path)
     fmt = detect_format(p) if format is None else _normalise_format(format)
+    if candidate != "complete" and fmt not in ("tsp", "atsp"):
+        raise ValueError(f"candidate={candidate!r} applies to TSPLIB files only, not to {fmt}")
     if fmt == "contest":
         G = read_contest_graph(p, weight=weight, duplicates=duplicates)
         return apply_directed(G, directed, duplicates, weight)
@@ -188,7 +209,7 @@ def read_graph(
     if fmt == "dimacs":
         G = read_dimacs(p, weight=weight, duplicates=duplicates)
     elif fmt in ("tsp", "atsp"):
-        G = read_tsplib_graph(p, weight=weight)
+        G = read_tsplib_graph(p, weight=weight, candidate=candidate, neighbours=neighbours)
     elif fmt == "sttsp":
         G = read_sttsp(p, weight=weight, duplicates=duplicates)
     else:  # pragma: no cover - FORMATS and this dispatch are kept in step

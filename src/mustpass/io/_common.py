@@ -10,6 +10,8 @@ import networkx as nx
 
 from mustpass.errors import GraphFormatError, WeightError
 
+from ._limits import check_file_size
+
 DUPLICATE_RULES = ("min", "first")
 
 
@@ -21,8 +23,14 @@ def check_duplicates_rule(duplicates: str) -> None:
         )
 
 
-def read_text(path: Path) -> str:
-    """The file's text; a missing, unreadable or empty file is a :class:`GraphFormatError`."""
+def read_text(path: Path, factor: int) -> str:
+    """The file's text; a missing, unreadable or empty file is a :class:`GraphFormatError`.
+
+    ``factor`` is the caller's peak memory per byte of file: a file whose reading
+    would cost more than the memory ceiling is refused before it is read
+    (:func:`~mustpass.io._limits.check_file_size`).
+    """
+    check_file_size(path, factor)
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
@@ -67,12 +75,20 @@ def _where(path: object, line: int | None) -> str:
 
 
 def check_weight(w: Any, u: Hashable, v: Hashable, path: object, line: int | None) -> None:
-    """Raise :class:`WeightError` for a negative, NaN or infinite weight, naming edge and line."""
+    """Raise :class:`WeightError` for a negative, NaN or infinite weight, or an integer
+    beyond the float range (``10**400``: no solver can add it), naming edge and line."""
     try:
         bad_nan = math.isnan(w)
         bad_inf = math.isinf(w)
     except TypeError:
         return  # not a number: left for the solvers' validation
+    except OverflowError:  # an int too large for a float
+        digits = len(str(abs(int(w))))
+        sign = "-" if w < 0 else ""
+        raise WeightError(
+            f"{_where(path, line)}edge ({u}, {v}) has weight {sign}{str(abs(int(w)))[:6]}... ({digits} digits),"
+            " beyond the float range (about 1.8e308)"
+        ) from None
     if bad_nan:
         raise WeightError(f"{_where(path, line)}edge ({u}, {v}) has NaN weight")
     if bad_inf:

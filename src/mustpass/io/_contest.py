@@ -12,6 +12,9 @@ from ._common import EdgeAccumulator, check_duplicates_rule, parse_int, parse_nu
 
 __all__ = ["read_contest_case", "read_contest_graph", "contest_dir"]
 
+#: Peak memory per byte of file (measured 51 on case4; rounded up).
+_READ_FACTOR = 80
+
 
 def contest_dir(path) -> Path:
     """The case directory for the directory itself or for its topo.csv / demand.csv."""
@@ -28,7 +31,7 @@ def contest_dir(path) -> Path:
 
 
 def _read_topo(path: Path, weight: str, duplicates: str) -> nx.DiGraph:
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
     acc = EdgeAccumulator(True, duplicates, weight, path)
     nodes: dict[str, None] = {}
     for lineno, raw in enumerate(text.splitlines(), start=1):
@@ -71,7 +74,7 @@ def _parse_demand_line(s: str) -> tuple[str, str, list[str]] | None:
 
 def _read_demand(path: Path) -> tuple[str, str, list[str], int]:
     """(start, end, mandatory, ignored_line_count) from ``s,t,v1|v2|...``."""
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
     found = None
     ignored = 0
     for lineno, raw in enumerate(text.splitlines(), start=1):

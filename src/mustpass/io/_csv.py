@@ -14,6 +14,9 @@ from ._common import EdgeAccumulator, parse_number, read_text
 
 __all__ = ["read_csv", "write_csv"]
 
+#: Peak memory per byte of file (measured 37 on rome99 written as CSV; rounded up).
+_READ_FACTOR = 60
+
 _HEADER_PAIRS = {("u", "v"), ("source", "target"), ("src", "dst"), ("from", "to")}
 
 
@@ -34,7 +37,7 @@ def read_csv(path, *, directed: bool | None = None, weight: str = "weight", dupl
     unless ``directed=True``; parallel edges merged by the ``duplicates`` rule.
     """
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
     is_directed = bool(directed)
     acc = EdgeAccumulator(is_directed, duplicates, weight, path)
     reader = csv.reader(_stdio.StringIO(text))

@@ -9,8 +9,12 @@ import networkx as nx
 from mustpass.errors import GraphFormatError
 
 from ._common import EdgeAccumulator, parse_int, parse_number, read_text
+from ._limits import check_memory, graph_bytes
 
 __all__ = ["read_dimacs"]
+
+#: Peak memory per byte of file (measured 43 on rome99.gr; rounded up).
+_READ_FACTOR = 70
 
 
 def read_dimacs(path, *, weight: str = "weight", duplicates: str = "min") -> nx.DiGraph:
@@ -21,16 +25,21 @@ def read_dimacs(path, *, weight: str = "weight", duplicates: str = "min") -> nx.
     all added (isolated ones too). The number of ``a`` lines must be ``M``: a
     truncated file is an error naming both counts. Duplicate arcs are merged by
     the ``duplicates`` rule; self-loops are dropped and counted.
+
+    The graph the ``p`` line declares (``N`` nodes, ``M`` arcs, or as many as the
+    lines that follow can hold) is checked against the memory ceiling
+    (:func:`~mustpass.io._limits.max_memory`) before anything is allocated.
     """
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
+    lines = text.splitlines()
     n = m = None
     p_line = None
     names: list[str] = []
     acc = EdgeAccumulator(True, duplicates, weight, path)
     arcs = 0
     last_line = 0
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(lines, start=1):
         s = raw.strip()
         if not s:
             continue
@@ -54,6 +63,10 @@ def read_dimacs(path, *, weight: str = "weight", duplicates: str = "min") -> nx.
             m = parse_int(toks[3], "arc count", path, lineno)
             if n < 0 or m < 0:
                 raise GraphFormatError("negative node or arc count", path=path, line=lineno)
+            # arcs beyond the lines that follow cannot be read: the file is truncated,
+            # which the count at the end reports; they cost no memory
+            held = min(m, len(lines) - lineno)
+            check_memory(graph_bytes(n, held), f"a graph of {n:,} nodes and {held:,} arcs", path, lineno)
             p_line = lineno
             names = [str(i) for i in range(1, n + 1)]
             continue

@@ -13,6 +13,9 @@ from ._common import EdgeAccumulator, parse_int, parse_number, read_text
 
 __all__ = ["read_li", "li_pair"]
 
+#: Peak memory per byte of file (measured 24 on TG; rounded up).
+_READ_FACTOR = 40
+
 
 def li_pair(path) -> tuple[Path, Path]:
     """``(stem.cnode, stem.cedge)`` for either file of the pair or for the bare stem."""
@@ -34,8 +37,8 @@ def read_li(path, *, weight: str = "weight", duplicates: str = "min") -> nx.Grap
     the kept edge's ``edge_id`` is stored as an edge attribute.
     """
     node_path, edge_path = li_pair(path)
-    node_text = read_text(node_path)
-    edge_text = read_text(edge_path)
+    node_text = read_text(node_path, _READ_FACTOR)
+    edge_text = read_text(edge_path, _READ_FACTOR)
     G = nx.Graph()
     for lineno, raw in enumerate(node_text.splitlines(), start=1):
         toks = raw.split()

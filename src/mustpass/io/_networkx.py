@@ -15,6 +15,11 @@ from ._common import EdgeAccumulator, apply_directed, check_weight, collapse, re
 
 __all__ = ["read_graphml", "write_graphml", "read_json", "write_json"]
 
+#: Peak memory per byte of file (measured on rome99 written in each format: GraphML
+#: 27, JSON 14; rounded up).
+_GRAPHML_FACTOR = 45
+_JSON_FACTOR = 30
+
 # GraphML can only hold scalars; other values are written as JSON text and the names
 # of those attributes are listed in these graph attributes, so that reading decodes them.
 _JSON_KEYS = {"graph": "mustpass_json_graph_attrs", "node": "mustpass_json_node_attrs", "edge": "mustpass_json_edge_attrs"}
@@ -93,13 +98,15 @@ def read_graphml(path, *, directed: bool | None = None, weight: str = "weight", 
     merged by the ``duplicates`` rule.
     """
     path = Path(path)
-    read_text(path)  # existence, readability, emptiness
+    read_text(path, _GRAPHML_FACTOR)  # existence, readability, emptiness, size
     try:
         G = nx.read_graphml(path, node_type=str)
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
         raise GraphFormatError(f"not valid GraphML XML: {exc}", path=path, line=line) from None
-    except (nx.NetworkXError, KeyError, ValueError, TypeError, IndexError, AttributeError) as exc:
+    except RecursionError:
+        raise GraphFormatError("not readable GraphML: nested too deeply", path=path) from None
+    except (nx.NetworkXError, KeyError, ValueError, TypeError, IndexError, AttributeError, OverflowError) as exc:
         raise GraphFormatError(f"not valid GraphML: {exc}", path=path) from None
     for domain, key in _JSON_KEYS.items():
         raw = G.graph.pop(key, None)
@@ -164,11 +171,23 @@ def read_json(path, *, directed: bool | None = None, weight: str = "weight", dup
     ``duplicates`` rule, self-loops dropped and counted.
     """
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, _JSON_FACTOR)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise GraphFormatError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    except RecursionError:
+        raise GraphFormatError("not readable JSON: nested too deeply", path=path) from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise GraphFormatError(f"not readable JSON: {exc}", path=path) from None
+    del text
+    try:
+        return _node_link_graph(data, path, directed, weight, duplicates)
+    except RecursionError:  # ids or attributes nested too deeply to compare or print
+        raise GraphFormatError("not readable JSON: values nested too deeply", path=path) from None
+
+
+def _node_link_graph(data: Any, path: Path, directed: bool | None, weight: str, duplicates: str) -> nx.Graph:
     if not isinstance(data, dict) or "nodes" not in data:
         raise GraphFormatError("not a node-link document (no 'nodes' list)", path=path)
     links = data.get("links", data.get("edges"))

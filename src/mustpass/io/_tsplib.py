@@ -18,13 +18,26 @@ computed with numpy over all pairs at once. ``nint(x)`` is ``(int)(x + 0.5)``.
 * ``EXPLICIT`` with ``FULL_MATRIX``, ``UPPER_ROW``, ``LOWER_ROW``, ``UPPER_DIAG_ROW``,
   ``LOWER_DIAG_ROW`` and the column-wise ``*_COL`` variants; the numbers may wrap
   across lines anywhere.
+
+Coordinate types stay implicit: :class:`TsplibProblem` keeps the coordinates and
+computes distances on demand (:meth:`TsplibProblem.distances`), so parsing costs
+``O(n)`` memory; the dense matrix is built only when :attr:`TsplibProblem.matrix` is
+read. Every distance must be at most :data:`MAX_DISTANCE` (``2**53``, the largest
+integer that float arithmetic computes exactly): coordinates whose distance overflows
+are refused when the file is parsed, naming the two nodes.
+
+:func:`problem_to_graph` builds the instance, the complete graph, within the memory
+ceiling (:mod:`mustpass.io._limits`), or on request (``candidate="knn"``) a sparse
+candidate graph of the nearest neighbours, a different graph (see there).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
+from typing import Iterator
 
 import networkx as nx
 import numpy as np
@@ -32,8 +45,29 @@ import numpy as np
 from mustpass.errors import GraphFormatError, WeightError
 
 from ._common import EdgeAccumulator, check_duplicates_rule, parse_int, parse_number, read_text
+from ._limits import EDGE_BYTES, check_memory, graph_bytes, max_memory
 
-__all__ = ["TsplibProblem", "parse_tsplib", "read_tsplib_graph", "read_sttsp", "problem_to_graph"]
+__all__ = [
+    "TsplibProblem",
+    "parse_tsplib",
+    "read_tsplib_graph",
+    "read_sttsp",
+    "problem_to_graph",
+    "CANDIDATES",
+    "MAX_DISTANCE",
+]
+
+#: Peak memory per byte of file while parsing (tokens and arrays; the graph is
+#: checked apart from its declared size). Measured 37 on pa561.tsp, 28 on rbg443.atsp,
+#: 34 on a 20,000-city EUC_2D file.
+_READ_FACTOR = 60
+
+#: The largest distance a file may give: ``2**53``, beyond which float arithmetic
+#: (the rounding of the distance functions, float64 explicit weights) is not exact.
+MAX_DISTANCE = 2**53
+
+#: The graphs :func:`problem_to_graph` can build.
+CANDIDATES = ("complete", "knn")
 
 # --------------------------------------------------------------------------------------
 # The problem record
@@ -62,8 +96,10 @@ class TsplibProblem:
         ``(n, 2)`` float array (``(n, 3)`` for the 3-D types) of the
         ``NODE_COORD_SECTION``, else of the ``DISPLAY_DATA_SECTION`` (drawing only),
         else ``None``. :attr:`coords_source` says which.
-    matrix:
-        ``(n, n)`` int64 distances, diagonal 0 (the file's diagonal is ignored).
+    explicit:
+        ``(n, n)`` int64 distances of an ``EXPLICIT`` file (diagonal 0, the file's
+        diagonal is ignored); ``None`` for the coordinate types, whose distances
+        are computed on demand.
     coords_source:
         ``"NODE_COORD_SECTION"``, ``"DISPLAY_DATA_SECTION"`` or ``None``.
     fixed_edges:
@@ -79,7 +115,7 @@ class TsplibProblem:
     edge_weight_format: str | None
     comment: str | None
     coords: np.ndarray | None
-    matrix: np.ndarray
+    explicit: np.ndarray | None = None
     coords_source: str | None = None
     fixed_edges: tuple[tuple[int, int], ...] = field(default=())
 
@@ -93,6 +129,35 @@ class TsplibProblem:
         """Whether this is an asymmetric (ATSP) instance."""
         return self.type == "ATSP"
 
+    def distances(self, i, j) -> np.ndarray:
+        """``d(i, j)`` as int64 for 0-based index arrays ``i`` and ``j`` (broadcast
+        against each other); ``0`` where ``i == j``.
+
+        Example: ``prob.distances(0, np.arange(prob.dimension))`` is the first row.
+        """
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        if self.explicit is not None:
+            return self.explicit[i, j]
+        return _function_distances(self.edge_weight_type, self.coords, i, j, self.name)
+
+    @cached_property
+    def matrix(self) -> np.ndarray:
+        """``(n, n)`` int64 distances, diagonal 0, read-only.
+
+        For the coordinate types it is computed on first use, after checking its
+        ``8 n²`` bytes against the memory ceiling; prefer :meth:`distances`.
+        """
+        if self.explicit is not None:
+            return self.explicit
+        n = self.dimension
+        check_memory(8 * n * n, f"the {n:,} x {n:,} distance matrix of {self.name}")
+        m = np.empty((n, n), dtype=np.int64)
+        for rows, cols in _index_blocks(n):
+            m[rows[:, 0]] = self.distances(rows, cols)
+        m.setflags(write=False)
+        return m
+
     def tour_length(self, tour) -> int:
         """Length of the closed tour through the 1-based nodes ``tour`` (ints or strings)."""
         idx = np.asarray([int(t) for t in tour], dtype=np.int64) - 1
@@ -100,7 +165,7 @@ class TsplibProblem:
             return 0
         if idx.min() < 0 or idx.max() >= self.dimension:
             raise ValueError(f"tour has a node outside 1..{self.dimension}")
-        return int(self.matrix[idx, np.roll(idx, -1)].sum())
+        return int(self.distances(idx, np.roll(idx, -1)).sum())
 
 
 # --------------------------------------------------------------------------------------
@@ -228,10 +293,13 @@ def _flat_numbers(sec: _Section, path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _coords_section(sec: _Section, n: int, dim: int, path: Path) -> np.ndarray:
-    """``(n, dim)`` coordinates from ``id x y [z]`` lines; ids must be 1..n, each once."""
-    coords = np.empty((n, dim), dtype=np.float64)
-    seen = np.zeros(n, dtype=bool)
-    count = 0
+    """``(n, dim)`` coordinates from ``id x y [z]`` lines; ids must be 1..n, each once.
+
+    Nothing of size ``n`` is allocated before the section is known to hold ``n``
+    lines: a ten-byte ``DIMENSION`` cannot claim memory the file does not describe.
+    """
+    rows: list[tuple[int, list[float]]] = []
+    seen: set[int] = set()
     for ln, toks in sec.rows:
         if len(toks) != dim + 1:
             raise GraphFormatError(
@@ -240,26 +308,30 @@ def _coords_section(sec: _Section, n: int, dim: int, path: Path) -> np.ndarray:
                 path=path,
                 line=ln,
             )
-        if count == n:
+        if len(rows) == n:
             raise GraphFormatError(
                 f"{sec.name} has more than DIMENSION = {n} lines", path=path, line=ln
             )
         i = parse_int(toks[0], f"node id in {sec.name}", path, ln)
         if not 1 <= i <= n:
             raise GraphFormatError(f"node id {i} outside 1..{n}", path=path, line=ln)
-        if seen[i - 1]:
+        if i in seen:
             raise GraphFormatError(f"node {i} listed twice in {sec.name}", path=path, line=ln)
+        xyz = []
         for k in range(dim):
-            v = parse_number(toks[k + 1], "coordinate", path, ln)
+            v = float(parse_number(toks[k + 1], "coordinate", path, ln))
             if not math.isfinite(v):
                 raise GraphFormatError(f"coordinate {toks[k + 1]!r} is not finite", path=path, line=ln)
-            coords[i - 1, k] = v
-        seen[i - 1] = True
-        count += 1
-    if count < n:
+            xyz.append(v)
+        seen.add(i)
+        rows.append((i - 1, xyz))
+    if len(rows) < n:
         raise GraphFormatError(
-            f"{sec.name} ends after {count} of {n} nodes", path=path, line=sec.end_line
+            f"{sec.name} ends after {len(rows)} of {n} nodes", path=path, line=sec.end_line
         )
+    coords = np.empty((n, dim), dtype=np.float64)
+    for i, xyz in rows:
+        coords[i] = xyz
     return coords
 
 
@@ -267,41 +339,37 @@ def _coords_section(sec: _Section, n: int, dim: int, path: Path) -> np.ndarray:
 # Distance functions
 # --------------------------------------------------------------------------------------
 
+# Each function maps coordinates ``a`` (..., dim) and ``b`` (..., dim), broadcast
+# against each other, to the float distances ``d(a, b)`` (..., ) before the cast to
+# int64: :func:`_function_distances` checks them against MAX_DISTANCE first, so that
+# an overflow is an error naming the nodes, not a wrapped-around negative integer.
+
 
 def _nint(x: np.ndarray) -> np.ndarray:
-    return np.floor(x + 0.5).astype(np.int64)
-
-
-# Each function maps the coordinates of rows ``a`` (k, dim) and of all nodes ``b``
-# (n, dim) to the (k, n) block of distances ``d(a_i, b_j)``.
-
-
-def _diffs(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
-    return [a[:, k][:, None] - b[:, k][None, :] for k in range(a.shape[1])]
+    return np.floor(x + 0.5)
 
 
 def _euc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d2 = sum(d * d for d in _diffs(a, b))
-    return _nint(np.sqrt(d2))
+    d = a - b
+    return _nint(np.sqrt((d * d).sum(axis=-1)))
 
 
 def _ceil2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d2 = sum(d * d for d in _diffs(a, b))
-    return np.ceil(np.sqrt(d2)).astype(np.int64)
+    d = a - b
+    return np.ceil(np.sqrt((d * d).sum(axis=-1)))
 
 
 def _man(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return _nint(sum(np.abs(d) for d in _diffs(a, b)))
+    return _nint(np.abs(a - b).sum(axis=-1))
 
 
 def _max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    parts = [_nint(np.abs(d)) for d in _diffs(a, b)]
-    return np.maximum.reduce(parts)
+    return _nint(np.abs(a - b)).max(axis=-1)
 
 
 def _att(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    xd, yd = _diffs(a, b)
-    r = np.sqrt((xd * xd + yd * yd) / 10.0)
+    d = a - b
+    r = np.sqrt((d * d).sum(axis=-1) / 10.0)
     t = _nint(r)
     return np.where(t < r, t + 1, t)
 
@@ -317,13 +385,13 @@ def _geo_radians(v: np.ndarray) -> np.ndarray:
 
 
 def _geo(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    lat_a, lon_a = _geo_radians(a[:, 0]), _geo_radians(a[:, 1])
-    lat_b, lon_b = _geo_radians(b[:, 0]), _geo_radians(b[:, 1])
-    q1 = np.cos(lon_a[:, None] - lon_b[None, :])
-    q2 = np.cos(lat_a[:, None] - lat_b[None, :])
-    q3 = np.cos(lat_a[:, None] + lat_b[None, :])
+    lat_a, lon_a = _geo_radians(a[..., 0]), _geo_radians(a[..., 1])
+    lat_b, lon_b = _geo_radians(b[..., 0]), _geo_radians(b[..., 1])
+    q1 = np.cos(lon_a - lon_b)
+    q2 = np.cos(lat_a - lat_b)
+    q3 = np.cos(lat_a + lat_b)
     arg = np.clip(0.5 * ((1.0 + q1) * q2 - (1.0 - q1) * q3), -1.0, 1.0)
-    return np.trunc(_RRR * np.arccos(arg) + 1.0).astype(np.int64)
+    return np.trunc(_RRR * np.arccos(arg) + 1.0)
 
 
 _FUNCTIONS = {
@@ -341,23 +409,75 @@ _FUNCTIONS = {
 #: EDGE_WEIGHT_TYPEs read_graph can compute.
 SUPPORTED_EDGE_WEIGHT_TYPES = ("EXPLICIT", *_FUNCTIONS)
 
-#: Largest DIMENSION parsed into a dense matrix (20,000 nodes: 3.2 GB of int64).
-MAX_DENSE_DIMENSION = 20_000
-_BLOCK_ELEMENTS = 1 << 22  # distances computed ~4M pairs at a time
+_BLOCK_ELEMENTS = 1 << 20  # distances computed ~1M pairs at a time
 
 
-def _function_matrix(func, coords: np.ndarray) -> np.ndarray:
-    n = len(coords)
-    m = np.empty((n, n), dtype=np.int64)
+def _function_distances(ewt: str, coords: np.ndarray, i: np.ndarray, j: np.ndarray, where: object) -> np.ndarray:
+    """The int64 distances of ``ewt`` between the nodes ``i`` and ``j`` (broadcast);
+    a distance above :data:`MAX_DISTANCE` (or not a number) is a :class:`WeightError`
+    naming ``where``, the two nodes and their coordinates."""
+    fdim, func = _FUNCTIONS[ewt]
+    c = coords[:, :fdim]
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = func(c[i], c[j])
+        bad = ~(d <= MAX_DISTANCE) & (i != j)
+    if bad.any():
+        ii, jj = np.broadcast_arrays(i, j)
+        k = tuple(np.argwhere(bad)[0])
+        a, b = int(ii[k]), int(jj[k])
+        raise WeightError(
+            f"{where}: the {ewt} distance between nodes {a + 1} and {b + 1} overflows: coordinates"
+            f" {tuple(coords[a].tolist())} and {tuple(coords[b].tolist())} give {float(d[k]):g},"
+            f" beyond {MAX_DISTANCE:,} (2**53, the largest distance computed exactly)"
+        )
+    out = d.astype(np.int64)
+    out[np.broadcast_to(i == j, out.shape)] = 0
+    return out
+
+
+def _index_blocks(n: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """``(rows, cols)`` index arrays, ``(k, 1)`` and ``(1, n)``, covering all pairs
+    about a million at a time."""
     step = max(1, _BLOCK_ELEMENTS // max(n, 1))
+    cols = np.arange(n, dtype=np.int64)[None, :]
     for lo in range(0, n, step):
-        m[lo : lo + step] = func(coords[lo : lo + step], coords)
-    np.fill_diagonal(m, 0)
-    return m
+        yield np.arange(lo, min(n, lo + step), dtype=np.int64)[:, None], cols
 
 
-def _explicit_indices(fmt: str, n: int) -> tuple[np.ndarray, np.ndarray, bool] | None:
-    """(rows, cols, symmetric) in file order for an EXPLICIT format, ``None`` if unknown.
+def _check_range(prob: TsplibProblem, path: Path) -> None:
+    """Refuse coordinates whose distances overflow, naming the first such pair.
+
+    Fast path: the distance across the bounding box bounds every pair's (the
+    functions grow with each ``|dx|``), and a GEO distance is at most about 20,040 km
+    once every coordinate converts to finite radians. Only when that test fails are
+    the pairs scanned, block by block.
+    """
+    coords = prob.coords[:, : _FUNCTIONS[prob.edge_weight_type][0]]
+    with np.errstate(over="ignore", invalid="ignore"):
+        if prob.edge_weight_type == "GEO":
+            fits = bool(np.isfinite(_geo_radians(coords)).all())
+        else:
+            func = _FUNCTIONS[prob.edge_weight_type][1]
+            fits = bool(func(coords.min(axis=0), coords.max(axis=0)) <= MAX_DISTANCE)
+    if fits:
+        return
+    for rows, cols in _index_blocks(prob.dimension):
+        _function_distances(prob.edge_weight_type, prob.coords, rows, cols, path)
+
+
+def _explicit_size(fmt: str, n: int) -> int | None:
+    """How many numbers an EXPLICIT section of format ``fmt`` holds; ``None`` if unknown."""
+    if fmt == "FULL_MATRIX":
+        return n * n
+    if fmt in ("UPPER_ROW", "LOWER_COL", "LOWER_ROW", "UPPER_COL"):
+        return n * (n - 1) // 2
+    if fmt in ("UPPER_DIAG_ROW", "LOWER_DIAG_COL", "LOWER_DIAG_ROW", "UPPER_DIAG_COL"):
+        return n * (n + 1) // 2
+    return None
+
+
+def _explicit_indices(fmt: str, n: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(rows, cols, symmetric) in file order for a known EXPLICIT format.
 
     Column-wise upper triangles list the same entries, in the same order, as
     row-wise lower triangles of the transpose, and vice versa.
@@ -371,10 +491,8 @@ def _explicit_indices(fmt: str, n: int) -> tuple[np.ndarray, np.ndarray, bool] |
         r, c = np.tril_indices(n, -1)
     elif fmt in ("UPPER_DIAG_ROW", "LOWER_DIAG_COL"):
         r, c = np.triu_indices(n, 0)
-    elif fmt in ("LOWER_DIAG_ROW", "UPPER_DIAG_COL"):
+    else:  # LOWER_DIAG_ROW, UPPER_DIAG_COL
         r, c = np.tril_indices(n, 0)
-    else:
-        return None
     return r.astype(np.int64), c.astype(np.int64), True
 
 
@@ -395,8 +513,8 @@ def _explicit_matrix(sec: _Section | None, fmt: str | None, n: int, path: Path, 
     if fmt is None:
         raise GraphFormatError("EDGE_WEIGHT_TYPE EXPLICIT needs an EDGE_WEIGHT_FORMAT", path=path)
     fmt_line = header["EDGE_WEIGHT_FORMAT"][1]
-    spec = _explicit_indices(fmt, n)
-    if spec is None:
+    need = _explicit_size(fmt, n)
+    if need is None:
         raise GraphFormatError(
             f"unsupported EDGE_WEIGHT_FORMAT {fmt!r} for EXPLICIT weights; supported: "
             + ", ".join(_EXPLICIT_FORMATS),
@@ -405,9 +523,7 @@ def _explicit_matrix(sec: _Section | None, fmt: str | None, n: int, path: Path, 
         )
     if sec is None:
         raise GraphFormatError("EDGE_WEIGHT_TYPE EXPLICIT but no EDGE_WEIGHT_SECTION", path=path)
-    r, c, symmetric = spec
-    values, lines = _flat_numbers(sec, path)
-    need = len(r)
+    values, lines = _flat_numbers(sec, path)  # as many as the file holds
     if len(values) < need:
         raise GraphFormatError(
             f"EDGE_WEIGHT_SECTION ends after {len(values)} of {need} numbers ({fmt}, DIMENSION {n})",
@@ -420,6 +536,8 @@ def _explicit_matrix(sec: _Section | None, fmt: str | None, n: int, path: Path, 
             path=path,
             line=int(lines[need]),
         )
+    check_memory(48 * need + 8 * n * n, f"the {n:,} x {n:,} EXPLICIT matrix", path)
+    r, c, symmetric = _explicit_indices(fmt, n)
     off = r != c
     bad = off & ~np.isfinite(values)
     if bad.any():
@@ -441,6 +559,13 @@ def _explicit_matrix(sec: _Section | None, fmt: str | None, n: int, path: Path, 
             path=path,
             line=int(lines[k]),
         )
+    bad = off & (values > MAX_DISTANCE)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise WeightError(
+            f"{path}:{int(lines[k])}: edge ({r[k] + 1}, {c[k] + 1}) has weight {values[k]:g},"
+            f" beyond {MAX_DISTANCE:,} (2**53, the largest integer a float holds exactly)"
+        )
     vals = np.where(off, values, 0).astype(np.int64)
     m = np.zeros((n, n), dtype=np.int64)
     m[r, c] = vals
@@ -455,12 +580,17 @@ def parse_tsplib(path) -> TsplibProblem:
 
     Headers may be written ``KEY: value`` or ``KEY : value`` (stray spaces are
     fine); a missing ``EOF`` is fine. Every problem in the file is reported as a
-    :class:`~mustpass.errors.GraphFormatError` naming the line (negative or
-    non-finite explicit weights: :class:`~mustpass.errors.WeightError`).
+    :class:`~mustpass.errors.GraphFormatError` naming the line (negative,
+    non-finite or overflowing weights and distances: :class:`~mustpass.errors.WeightError`).
+
+    Memory: coordinate files cost ``O(n)`` (no distance matrix, see
+    :attr:`TsplibProblem.matrix`); sections are checked against ``DIMENSION``
+    before anything of that size is allocated.
     """
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
     header, sections = _scan(text, path)
+    del text
     n = _dimension(header, path)
 
     # the first word: si175/si535 say "TSP (M.~Hofmeister)"
@@ -491,26 +621,19 @@ def parse_tsplib(path) -> TsplibProblem:
             path=path,
             line=ewt_line,
         )
-    if n > MAX_DENSE_DIMENSION:
-        raise GraphFormatError(
-            f"DIMENSION {n} is too large for a dense distance matrix (limit {MAX_DENSE_DIMENSION})",
-            path=path,
-            line=header["DIMENSION"][1],
-        )
     nct = header.get("NODE_COORD_TYPE", ("", 0))[0].upper()
     if nct == "THREED_COORDS":
         dim = 3
 
     coords = None
     source = None
+    matrix = None
     if "NODE_COORD_SECTION" in sections:
         coords = _coords_section(sections["NODE_COORD_SECTION"], n, dim, path)
         source = "NODE_COORD_SECTION"
     if ewt in _FUNCTIONS:
         if coords is None:
             raise GraphFormatError(f"EDGE_WEIGHT_TYPE {ewt} needs a NODE_COORD_SECTION", path=path)
-        fdim, func = _FUNCTIONS[ewt]
-        matrix = _function_matrix(func, coords[:, :fdim])
     else:
         matrix = _explicit_matrix(sections.get("EDGE_WEIGHT_SECTION"), ewf, n, path, header)
         if ptype == "TSP" and not np.array_equal(matrix, matrix.T):
@@ -545,10 +668,11 @@ def parse_tsplib(path) -> TsplibProblem:
         if not terminated:
             raise GraphFormatError("FIXED_EDGES_SECTION not ended by -1", path=path, line=sec.end_line)
 
-    matrix.setflags(write=False)
+    if matrix is not None:
+        matrix.setflags(write=False)
     if coords is not None:
         coords.setflags(write=False)
-    return TsplibProblem(
+    prob = TsplibProblem(
         name=name,
         type=ptype,
         dimension=n,
@@ -556,40 +680,96 @@ def parse_tsplib(path) -> TsplibProblem:
         edge_weight_format=ewf,
         comment=comment,
         coords=coords,
-        matrix=matrix,
+        explicit=matrix,
         coords_source=source,
         fixed_edges=tuple(fixed),
     )
+    if matrix is None:
+        _check_range(prob, path)
+    return prob
 
 
-def problem_to_graph(prob: TsplibProblem, weight: str = "weight") -> nx.Graph:
-    """The complete graph of a TSPLIB problem (DiGraph for ATSP; diagonal ignored)."""
+def check_candidate(candidate: str, neighbours: int) -> None:
+    """Refuse an unknown ``candidate=`` or a ``neighbours=`` that is not a positive int
+    (argument errors, not file errors)."""
+    if candidate not in CANDIDATES:
+        raise ValueError(f"candidate must be one of {', '.join(map(repr, CANDIDATES))}; got {candidate!r}")
+    if isinstance(neighbours, bool) or not isinstance(neighbours, int) or neighbours < 1:
+        raise ValueError(f"neighbours must be a positive int; got {neighbours!r}")
+
+
+def problem_to_graph(
+    prob: TsplibProblem, weight: str = "weight", *, candidate: str = "complete", neighbours: int = 10
+) -> nx.Graph:
+    """The graph of a TSPLIB problem: the instance itself, or on request a sparse
+    candidate graph.
+
+    Parameters
+    ----------
+    prob:
+        A parsed problem.
+    weight:
+        The edge attribute that receives the distances.
+    candidate:
+        ``"complete"`` (default): the complete graph (DiGraph for ATSP; diagonal
+        ignored), which *is* the instance: walks and their optima are the file's.
+        Built row by row, without a dense matrix, after checking its estimated size
+        (``n`` nodes, ``n(n-1)/2`` edges) against the memory ceiling; beyond it a
+        :class:`GraphFormatError` names the size, the estimate and the ceiling.
+
+        ``"knn"``: a **different graph** for symmetric problems too large for the
+        complete one: each node joined to its ``neighbours`` nearest nodes (by
+        coordinates: Euclidean, Manhattan or maximum norm as the type says, chords of
+        the sphere for GEO; by the matrix row for EXPLICIT), plus, when those edges
+        leave the graph disconnected, a minimum spanning tree of the instance's
+        distances. Every edge weighs its exact TSPLIB distance, so a walk on this
+        graph is a walk of the instance at the same cost; but an optimal walk on it
+        may cost more than the instance's optimum (the shortcut it lacks is not an
+        edge). ``G.graph["candidate"]`` records which graph was built.
+    neighbours:
+        ``k`` for ``candidate="knn"``.
+
+    Example::
+
+        prob = parse_tsplib("pr2392.tsp")
+        G = problem_to_graph(prob, candidate="knn", neighbours=8)   # ~11,000 edges
+    """
+    check_candidate(candidate, neighbours)
     n = prob.dimension
     names = prob.nodes
     G: nx.Graph = nx.DiGraph() if prob.directed else nx.Graph()
-    if prob.coords is not None:
-        c = prob.coords.tolist()
-        for name, xy in zip(names, c):
-            attrs = {"x": xy[0], "y": xy[1]}
-            if len(xy) > 2:
-                attrs["z"] = xy[2]
-            G.add_node(name, **attrs)
+    if candidate == "complete":
+        edges = n * (n - 1) // (1 if prob.directed else 2)
+        check_memory(
+            graph_bytes(n, edges),
+            f"the complete graph of {prob.name} ({n:,} nodes, {edges:,} edges)",
+            hint=f"the ceiling allows complete graphs of about {_largest_complete(prob.directed):,} nodes;"
+            " or read it with candidate='knn', a sparse nearest-neighbour graph on which optimal walks"
+            " may cost more",
+        )
+    elif prob.directed:
+        raise ValueError(f"candidate='knn' needs a symmetric (TSP) problem; {prob.name} is ATSP")
+    _add_nodes(G, prob, names)
+    if candidate == "complete":
+        cols = np.arange(n, dtype=np.int64)
+        for i in range(n):
+            js = cols if prob.directed else cols[i + 1 :]
+            row = prob.distances(i, js).tolist()
+            G.add_edges_from(
+                (names[i], names[j], {weight: x}) for j, x in zip(js.tolist(), row) if j != i
+            )
     else:
-        G.add_nodes_from(names)
-    if prob.directed:
-        r, c = np.nonzero(~np.eye(n, dtype=bool))
-    else:
-        r, c = np.triu_indices(n, 1)
-    w = prob.matrix[r, c].tolist()
-    G.add_edges_from(
-        (names[i], names[j], {weight: x}) for i, j, x in zip(r.tolist(), c.tolist(), w)
-    )
+        u, v = _knn_pairs(prob, neighbours)
+        w = prob.distances(u, v).tolist()
+        G.add_edges_from((names[a], names[b], {weight: x}) for a, b, x in zip(u.tolist(), v.tolist(), w))
+        G.graph["neighbours"] = neighbours
     G.graph.update(
         name=prob.name,
         format=prob.type.lower(),
         type=prob.type,
         dimension=n,
         edge_weight_type=prob.edge_weight_type,
+        candidate=candidate,
         dropped_self_loops=0,
         merged_duplicates=0,
     )
@@ -602,9 +782,99 @@ def problem_to_graph(prob: TsplibProblem, weight: str = "weight") -> nx.Graph:
     return G
 
 
-def read_tsplib_graph(path, *, weight: str = "weight") -> nx.Graph:
+def _largest_complete(directed: bool) -> int:
+    """About the most nodes whose complete graph fits the memory ceiling."""
+    per_pair = EDGE_BYTES * (2 if directed else 1)
+    return math.isqrt(2 * max_memory() // per_pair)
+
+
+def _add_nodes(G: nx.Graph, prob: TsplibProblem, names: list[str]) -> None:
+    if prob.coords is None:
+        G.add_nodes_from(names)
+        return
+    for name, xy in zip(names, prob.coords.tolist()):
+        attrs = {"x": xy[0], "y": xy[1]}
+        if len(xy) > 2:
+            attrs["z"] = xy[2]
+        G.add_node(name, **attrs)
+
+
+def _knn_pairs(prob: TsplibProblem, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs ``u < v`` of the k-nearest-neighbour graph (plus a minimum spanning
+    tree when it is disconnected), sorted."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = prob.dimension
+    if n <= k + 1:
+        u, v = np.triu_indices(n, 1)
+        return u.astype(np.int64), v.astype(np.int64)
+    if prob.explicit is not None:
+        rows = prob.explicit.astype(np.float64)
+        np.fill_diagonal(rows, np.inf)
+        idx = np.argpartition(rows, k, axis=1)[:, :k]
+    else:
+        from scipy.spatial import cKDTree
+
+        points, p = _knn_space(prob)
+        _, idx = cKDTree(points).query(points, k=k + 1, p=p)
+    own = np.broadcast_to(np.arange(n, dtype=np.int64)[:, None], idx.shape)
+    keep = idx != own
+    a, b = own[keep], idx[keep].astype(np.int64)
+    keys = np.unique(np.minimum(a, b) * n + np.maximum(a, b))
+    u, v = np.divmod(keys, n)
+    graph = coo_matrix((np.ones(len(u)), (u, v)), shape=(n, n))
+    if connected_components(graph, directed=False)[0] > 1:
+        mu, mv = _mst_pairs(prob)
+        keys = np.union1d(keys, np.minimum(mu, mv) * n + np.maximum(mu, mv))
+        u, v = np.divmod(keys, n)
+    return u, v
+
+
+def _knn_space(prob: TsplibProblem) -> tuple[np.ndarray, float]:
+    """Points and Minkowski ``p`` in which nearest means nearest for the distance type."""
+    ewt = prob.edge_weight_type
+    fdim = _FUNCTIONS[ewt][0]
+    c = np.asarray(prob.coords[:, :fdim])
+    if ewt == "GEO":
+        lat, lon = _geo_radians(c[:, 0]), _geo_radians(c[:, 1])
+        return np.column_stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)]), 2.0
+    if ewt.startswith("MAN"):
+        return c, 1.0
+    if ewt.startswith("MAX"):
+        return c, np.inf
+    return c, 2.0
+
+
+def _mst_pairs(prob: TsplibProblem) -> tuple[np.ndarray, np.ndarray]:
+    """A minimum spanning tree of the instance's distances (Prim, one row at a time:
+    ``O(n^2)`` time, ``O(n)`` memory)."""
+    n = prob.dimension
+    big = np.iinfo(np.int64).max
+    best = np.full(n, big, dtype=np.int64)
+    parent = np.zeros(n, dtype=np.int64)
+    in_tree = np.zeros(n, dtype=bool)
+    cols = np.arange(n, dtype=np.int64)
+    us, vs = [], []
+    cur = 0
+    for _ in range(n - 1):
+        in_tree[cur] = True
+        d = prob.distances(cur, cols)
+        closer = ~in_tree & (d < best)
+        best[closer] = d[closer]
+        parent[closer] = cur
+        cur = int(np.argmin(np.where(in_tree, big, best)))
+        us.append(int(parent[cur]))
+        vs.append(cur)
+    return np.asarray(us, dtype=np.int64), np.asarray(vs, dtype=np.int64)
+
+
+def read_tsplib_graph(
+    path, *, weight: str = "weight", candidate: str = "complete", neighbours: int = 10
+) -> nx.Graph:
     """:func:`parse_tsplib` then :func:`problem_to_graph`."""
-    return problem_to_graph(parse_tsplib(path), weight=weight)
+    check_candidate(candidate, neighbours)
+    return problem_to_graph(parse_tsplib(path), weight=weight, candidate=candidate, neighbours=neighbours)
 
 
 # --------------------------------------------------------------------------------------
@@ -648,8 +918,9 @@ def read_sttsp(path, *, weight: str = "weight", duplicates: str = "min") -> nx.G
     """
     check_duplicates_rule(duplicates)
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, _READ_FACTOR)
     header, sections = _scan(text, path)
+    del text
     n = _dimension(header, path)
     ptype = header.get("TYPE", ("STTSP", 0))[0].upper()
     if ptype not in ("STTSP", "STSP"):
@@ -662,11 +933,14 @@ def read_sttsp(path, *, weight: str = "weight", duplicates: str = "min") -> nx.G
     if "EDGE_DATA_SECTION" not in sections:
         raise GraphFormatError("no EDGE_DATA_SECTION", path=path)
 
+    rows, _ = _until_minus_one(sections["EDGE_DATA_SECTION"], path)
+    check_memory(
+        graph_bytes(n, len(rows)), f"a graph of {n:,} nodes (DIMENSION)", path, header["DIMENSION"][1]
+    )
     names = [str(i) for i in range(1, n + 1)]
     G = nx.Graph()
     G.add_nodes_from(names)
     acc = EdgeAccumulator(False, duplicates, weight, path)
-    rows, _ = _until_minus_one(sections["EDGE_DATA_SECTION"], path)
     for ln, toks in rows:
         if len(toks) != 3:
             raise GraphFormatError(f"expected 3 numbers per edge, got {len(toks)}", path=path, line=ln)
