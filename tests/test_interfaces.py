@@ -169,3 +169,23 @@ print("\n".join(bad))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     count, *bad = out.strip().splitlines()
     assert int(count) > 30 and bad == []
+
+
+def test_readme_cli_synopsis_names_every_flag():
+    """Every sub-command and every long flag of the parser is in the README's CLI section."""
+    from pathlib import Path
+
+    from mustpass.cli import _parser
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("## CLI", 1)[1].split("\n## ", 1)[0]
+    sub = next(a for a in _parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    missing = []
+    for name, parser in sub.choices.items():
+        if f"mustpass {name}" not in section:
+            missing.append(name)
+        for action in parser._actions:
+            for flag in action.option_strings:
+                if flag.startswith("--") and flag != "--help" and flag not in section:
+                    missing.append(f"{name} {flag}")
+    assert missing == []
