@@ -60,6 +60,19 @@ def parse_number(tok: str, what: str, path: Path, line: int | None) -> int | flo
         raise GraphFormatError(f"non-numeric {what} {tok!r}", path=path, line=line) from None
 
 
+def parse_coordinate(tok: str, what: str, path: Path, line: int | None) -> float:
+    """A finite float coordinate; non-numeric or non-finite text (``nan``, ``1e400``,
+    an integer of 400 digits) is a format error."""
+    try:
+        v = float(tok)
+    except ValueError:
+        raise GraphFormatError(f"non-numeric {what} {tok!r}", path=path, line=line) from None
+    if not math.isfinite(v):
+        shown = tok if len(tok) <= 24 else f"{tok[:12]}... ({len(tok)} characters)"
+        raise GraphFormatError(f"{what} {shown!r} is not finite", path=path, line=line)
+    return v
+
+
 def parse_int(tok: str, what: str, path: Path, line: int | None) -> int:
     """An integer token (a node id, a count); anything else is a format error."""
     try:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import networkx as nx
 
 from mustpass.errors import GraphFormatError
 
-from ._common import EdgeAccumulator, parse_int, parse_number, read_text
+from ._common import EdgeAccumulator, parse_coordinate, parse_int, parse_number, read_text
 
 __all__ = ["read_li", "li_pair"]
 
@@ -49,10 +48,8 @@ def read_li(path, *, weight: str = "weight", duplicates: str = "min") -> nx.Grap
                 f"expected 3 numbers per node (id x y), got {len(toks)}", path=node_path, line=lineno
             )
         i = parse_int(toks[0], "node id", node_path, lineno)
-        x = float(parse_number(toks[1], "x coordinate", node_path, lineno))
-        y = float(parse_number(toks[2], "y coordinate", node_path, lineno))
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise GraphFormatError("coordinate is not finite", path=node_path, line=lineno)
+        x = parse_coordinate(toks[1], "x coordinate", node_path, lineno)
+        y = parse_coordinate(toks[2], "y coordinate", node_path, lineno)
         name = str(i)
         if name in G:
             raise GraphFormatError(f"node {name} listed twice", path=node_path, line=lineno)

@@ -44,7 +44,14 @@ import numpy as np
 
 from mustpass.errors import GraphFormatError, WeightError
 
-from ._common import EdgeAccumulator, check_duplicates_rule, parse_int, parse_number, read_text
+from ._common import (
+    EdgeAccumulator,
+    check_duplicates_rule,
+    parse_coordinate,
+    parse_int,
+    parse_number,
+    read_text,
+)
 from ._limits import EDGE_BYTES, check_memory, graph_bytes, max_memory
 
 __all__ = [
@@ -317,14 +324,8 @@ def _coords_section(sec: _Section, n: int, dim: int, path: Path) -> np.ndarray:
             raise GraphFormatError(f"node id {i} outside 1..{n}", path=path, line=ln)
         if i in seen:
             raise GraphFormatError(f"node {i} listed twice in {sec.name}", path=path, line=ln)
-        xyz = []
-        for k in range(dim):
-            v = float(parse_number(toks[k + 1], "coordinate", path, ln))
-            if not math.isfinite(v):
-                raise GraphFormatError(f"coordinate {toks[k + 1]!r} is not finite", path=path, line=ln)
-            xyz.append(v)
         seen.add(i)
-        rows.append((i - 1, xyz))
+        rows.append((i - 1, [parse_coordinate(t, "coordinate", path, ln) for t in toks[1:]]))
     if len(rows) < n:
         raise GraphFormatError(
             f"{sec.name} ends after {len(rows)} of {n} nodes", path=path, line=sec.end_line
@@ -418,9 +419,10 @@ def _function_distances(ewt: str, coords: np.ndarray, i: np.ndarray, j: np.ndarr
     naming ``where``, the two nodes and their coordinates."""
     fdim, func = _FUNCTIONS[ewt]
     c = coords[:, :fdim]
+    same = i == j
     with np.errstate(over="ignore", invalid="ignore"):
         d = func(c[i], c[j])
-        bad = ~(d <= MAX_DISTANCE) & (i != j)
+        bad = ~(d <= MAX_DISTANCE) & ~same
     if bad.any():
         ii, jj = np.broadcast_arrays(i, j)
         k = tuple(np.argwhere(bad)[0])
@@ -430,9 +432,7 @@ def _function_distances(ewt: str, coords: np.ndarray, i: np.ndarray, j: np.ndarr
             f" {tuple(coords[a].tolist())} and {tuple(coords[b].tolist())} give {float(d[k]):g},"
             f" beyond {MAX_DISTANCE:,} (2**53, the largest distance computed exactly)"
         )
-    out = d.astype(np.int64)
-    out[np.broadcast_to(i == j, out.shape)] = 0
-    return out
+    return np.where(same, 0.0, d).astype(np.int64)
 
 
 def _index_blocks(n: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
