@@ -381,3 +381,15 @@ def test_a_weight_just_inside_the_float_range_is_kept(tmp_path):
     path.write_text(f"p sp 2 1\na 1 2 {10**300}\n")
     G = read_graph(path)
     assert G["1"]["2"]["weight"] == 10**300 and math.isfinite(float(G["1"]["2"]["weight"]))
+
+
+@pytest.mark.parametrize("big", ["1" * 400, "1e400", "nan"])
+def test_coordinates_that_are_no_finite_float_are_format_errors(tmp_path, big):
+    (tmp_path / "r.cnode").write_text(f"0 0 0\n1 {big} 1\n")
+    (tmp_path / "r.cedge").write_text("0 0 1 1\n")
+    with pytest.raises(GraphFormatError, match=r"r.cnode:2: x coordinate .* is not finite"):
+        read_graph(tmp_path / "r.cnode")
+    path = tmp_path / "c.tsp"
+    path.write_text(f"NAME: c\nTYPE: TSP\nDIMENSION: 2\nEDGE_WEIGHT_TYPE: EUC_2D\nNODE_COORD_SECTION\n1 0 0\n2 1 {big}\nEOF\n")
+    with pytest.raises(GraphFormatError, match=r"c.tsp:7: coordinate .* is not finite"):
+        read_graph(path)
