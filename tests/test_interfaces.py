@@ -136,12 +136,15 @@ def test_cli_numbers_are_validated_on_one_line(capsys, argv, needle):
 
 
 def test_cli_probe_is_a_deprecated_alias_of_ordering(capsys):
-    argv = ["solve", "maneuver", "--start", "2", "--end", "9", "--mandatory", "0,5", "--solver", "paper", "--json"]
+    argv = ["solve", "maneuver", "--start", "2", "--end", "9", "--mandatory", "0,5", "--solver", "paper", "--json",
+            "--time-limit", "120"]
     assert main([*argv, "--ordering", "nearest"]) == 0
     new = json.loads(capsys.readouterr().out)
     assert main([*argv, "--probe", "nearest"]) == 0
     cap = capsys.readouterr()
-    assert "--probe is deprecated" in cap.err and json.loads(cap.out)["cost"] == new["cost"]
+    assert "--probe is deprecated" in cap.err
+    assert new["status"] == json.loads(cap.out)["status"] == "optimal"
+    assert json.loads(cap.out)["cost"] == new["cost"]
 
 
 def test_every_module_imports_first_without_a_cycle():

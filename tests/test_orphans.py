@@ -83,3 +83,16 @@ def test_killing_evaluate_leaves_no_orphan_and_no_torn_row(tmp_path):
     assert text.endswith("\n")  # whole rows only
     with open(rows, newline="") as f:
         assert all(r["solver"] for r in csv.DictReader(f))
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_killing_label_leaves_no_orphan(tmp_path):
+    from mustpass.data import generate_directory
+    from mustpass.scenarios import scenario
+
+    d = tmp_path / "d"
+    generate_directory(scenario("exploration"), d, cardinalities=(8, 10), per_pair=2, seed=3)
+    cmd = [sys.executable, "-m", "mustpass", "label", str(d), "--solver", "paper", "--time-limit", "1",
+           "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _kill_and_check(proc, 2, signal.SIGKILL)

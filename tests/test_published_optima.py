@@ -39,7 +39,8 @@ def _tour_instance(shared_data, row):
 @pytest.mark.parametrize("name, solver", CASES)
 def test_published_optimum(shared_data, optima, name, solver):
     G, s, M = _tour_instance(shared_data, optima[name])
-    sol = mustpass.solve(G, s, s, M, solver=solver, workers=2)
+    options = {"workers": 2} if solver == "cpsat" else {}
+    sol = mustpass.solve(G, s, s, M, solver=solver, **options)
     assert sol.status is Status.OPTIMAL
     assert sol.cost == int(optima[name]["published_optimum"])
     mustpass.verify(G, s, s, M, sol.path, cost=sol.cost)

@@ -28,7 +28,7 @@ deterministic.
 Parallelism
 -----------
 Instances are cut into chunks. ``workers=1`` solves them in the calling process;
-more workers use a :class:`~concurrent.futures.ProcessPoolExecutor` (``spawn``
+more workers use a :func:`mustpass._parallel.bounded_map` (``spawn``
 start method: the parent may hold threads of OR-Tools, tqdm or Dask, which ``fork``
 does not survive reliably; a script that calls :func:`label_directory` therefore
 needs the usual ``if __name__ == "__main__":`` guard). Each worker compiles the
@@ -49,7 +49,6 @@ import sys
 import time
 import uuid
 from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +56,7 @@ from typing import Any, Iterator, Sequence
 
 import networkx as nx
 
+from mustpass._parallel import bounded_map
 from mustpass.data.generate import DatasetDirectory, DatasetError, load_directory
 from mustpass.errors import MustpassError, SolverError
 
@@ -544,27 +544,15 @@ def _postfix(bar: Any, statuses: Counter[str]) -> None:
 
 def _run_local(nworkers: int, dd: DatasetDirectory, chunks: list[list[Any]], solver: str,
                time_limit: float | None, options: dict[str, Any]) -> Iterator[list[dict[str, Any]]]:
-    import multiprocessing as mp
+    # a bounded window in flight: an interrupt leaves little work behind, and the
+    # workers exit by themselves if this process is killed
+    return bounded_map(_label_one_chunk, chunks, nworkers, args=(dd.graph_hash, solver, time_limit, options),
+                       initializer=_init_worker, initargs=(dd.graph, dd.graph_hash))
 
-    pool = ProcessPoolExecutor(max_workers=nworkers, mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker, initargs=(dd.graph, dd.graph_hash))
-    try:
-        # keep a bounded window in flight so an interrupt leaves little work behind
-        todo = iter(chunks)
-        running: set[Future[list[dict[str, Any]]]] = set()
-        for ch in todo:
-            running.add(pool.submit(_label_chunk, None, dd.graph_hash, ch, solver, time_limit, options))
-            if len(running) >= 2 * nworkers:
-                break
-        while running:
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                nxt = next(todo, None)
-                if nxt is not None:
-                    running.add(pool.submit(_label_chunk, None, dd.graph_hash, nxt, solver, time_limit, options))
-                yield fut.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+
+def _label_one_chunk(chunk: list[Any], digest: str, solver: str, time_limit: float | None,
+                     options: dict[str, Any]) -> list[dict[str, Any]]:
+    return _label_chunk(None, digest, chunk, solver, time_limit, options)
 
 
 def _run_dask(address: str, dd: DatasetDirectory, chunks: list[list[Any]], solver: str,
