@@ -127,6 +127,10 @@ def test_cli_version(capsys):
         (["evaluate", "maneuver", "--model", "m", "--out", "o", "--workers", "0"], "--workers: must be at least 1"),
         (["evaluate", "maneuver", "--model", "m", "--out", "o", "--json"], "unrecognized arguments: --json"),
         (["solve", "maneuver", "--start", "0", "--time-limit", "soon"], "--time-limit: 'soon' is not a number"),
+        (["generate", "maneuver", "--out", "x", "--per-pair", "0"], "--per-pair: must be at least 1, got 0"),
+        (["generate", "maneuver", "--out", "x", "--decimation", "1.5"], "--decimation: must be between 0 and 1"),
+        (["label", "x", "--workers", "0"], "--workers: must be at least 1, got 0"),
+        (["dataset", "x", "--holdout", "-1"], "--holdout: must be at least 0, got -1"),
     ],
 )
 def test_cli_numbers_are_validated_on_one_line(capsys, argv, needle):

@@ -24,6 +24,7 @@ import argparse
 import json
 from typing import Any
 
+from mustpass._argtypes import fraction, non_negative_float, non_negative_int, positive_int
 from mustpass.data.generate import DEFAULT_CARDINALITIES, DatasetError
 
 __all__ = ["add_subcommands", "cmd_generate", "cmd_label", "cmd_dataset"]
@@ -115,14 +116,14 @@ def add_subcommands(sub: Any) -> None:
     q = sub.add_parser("generate", help="sample instances of a graph into a dataset directory (paper 5.2)")
     q.add_argument("graph", help="graph file or scenario name (maneuver, exploration)")
     q.add_argument("--out", required=True, help="dataset directory to create")
-    q.add_argument("--decimation", type=float, default=0.9,
+    q.add_argument("--decimation", type=fraction, default=0.9,
                    help="share of (s, d) pairs dropped, shortest first (default 0.9)")
     q.add_argument("--cardinalities", default=",".join(map(str, DEFAULT_CARDINALITIES)),
                    help="mandatory-set sizes, comma separated (default 0,1,2,4,6,8,10)")
-    q.add_argument("--per-pair", type=int, default=1, help="mandatory sets per pair and size (default 1)")
-    q.add_argument("--count", type=int, default=None,
+    q.add_argument("--per-pair", type=positive_int, default=1, help="mandatory sets per pair and size (default 1)")
+    q.add_argument("--count", type=positive_int, default=None,
                    help="draw this many distinct instances uniformly (pair, size, set) instead of per pair")
-    q.add_argument("--all-pairs-share", type=float, default=0.0,
+    q.add_argument("--all-pairs-share", type=fraction, default=0.0,
                    help="with --count: share of draws from all reachable pairs, not only the kept ones (default 0)")
     q.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     q.set_defaults(func=cmd_generate)
@@ -130,8 +131,8 @@ def add_subcommands(sub: Any) -> None:
     q = sub.add_parser("label", help="solve every instance of a dataset directory (resumable)")
     q.add_argument("dir", help="dataset directory made by `mustpass generate`")
     q.add_argument("--solver", default="paper", help="solver name (default paper)")
-    q.add_argument("--time-limit", type=float, default=3.0, help="seconds per instance (default 3)")
-    q.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    q.add_argument("--time-limit", type=non_negative_float, default=3.0, help="seconds per instance (default 3)")
+    q.add_argument("--workers", type=positive_int, default=None, help="local worker processes (default: all cores)")
     q.add_argument("--scheduler", default=None, help="tcp://HOST:PORT of a Dask scheduler to run on")
     q.add_argument("--option", action="append", metavar="KEY=VALUE",
                    help="solver option (value parsed as JSON when it can be); repeatable")
@@ -144,14 +145,14 @@ def add_subcommands(sub: Any) -> None:
     q.add_argument("--split", choices=["root", "paper"], default="root",
                    help="root: a root's samples on one side, train/val/test (default); "
                         "paper: shuffle then cut, 80/20 train/test")
-    q.add_argument("--val-share", type=float, default=None,
+    q.add_argument("--val-share", type=fraction, default=None,
                    help="share of samples on the val side (default 0.15 by root, 0 for paper)")
-    q.add_argument("--test-share", type=float, default=None,
+    q.add_argument("--test-share", type=fraction, default=None,
                    help="share of samples on the test side (default 0.15 by root, 0.2 for paper)")
     q.add_argument("--seed", type=int, default=0, help="shuffle seed (default 0)")
     q.add_argument("--oracle", action="store_true",
                    help="no labels needed: every instance is a root, walked by the exact oracle (solver oracle-dp)")
-    q.add_argument("--holdout", type=int, default=0, metavar="N",
+    q.add_argument("--holdout", type=non_negative_int, default=0, metavar="N",
                    help="drop the samples equal to the first N fresh instances on the paper's pairs and on all "
                         "pairs (recorded in the card; mustpass.data.fresh_test_set draws them back)")
     q.add_argument("--holdout-seed", type=int, default=1000,
