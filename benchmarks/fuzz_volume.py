@@ -24,6 +24,7 @@ from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, machine, markdown_table  # noqa: E402
+from crosscheck import source_commit  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fuzz.md"
 
@@ -77,7 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = (
         "# Fuzzing at volume\n\n"
         f"`nice -n 19 .venv/bin/python benchmarks/fuzz_volume.py --scale {args.scale:g}` "
-        f"({machine()}, shared with other jobs)\n\n"
+        f"(commit {source_commit()}; {machine()}, shared with other jobs)\n\n"
         f"**{total:,} inputs in {elapsed / 60:.1f} min, {len(findings)} finding(s).**\n\n"
         "Every input must end in success or a `MustpassError`: any other exception, a hang "
         f"(alarm: {suite.READ_SECONDS} s per read, {suite.SOLVE_SECONDS} s per solve) or a `MemoryError` "
