@@ -187,6 +187,14 @@ class Planner:
             self._edge_weight[e] = w
         self._touch()
 
+    def has_edge(self, u: Hashable, v: Hashable) -> bool:
+        """Whether ``(u, v)`` is an edge of the graph (blocked or not)."""
+        try:
+            self._arcs(u, v)
+        except (GraphError, MustpassError):
+            return False
+        return True
+
     def is_blocked(self, u: Hashable, v: Hashable) -> bool:
         """Whether edge ``(u, v)`` is blocked."""
         return bool(self._blocked[self._arcs(u, v)[0][0]])
@@ -353,9 +361,8 @@ class Planner:
         if self._current is None:
             base = self._base
             open_ = ~self._blocked
-            counts = np.bincount(self._tail[open_], minlength=base.n)
             indptr = np.zeros(base.n + 1, dtype=np.int32)
-            np.cumsum(counts, out=indptr[1:])
+            indptr[1:] = np.cumsum(np.bincount(self._tail[open_], minlength=base.n))
             csr = sp.csr_array((self._w[open_], self._indices[open_], indptr), shape=(base.n, base.n))
             self._current = CompiledGraph(base.nodes, base.index, base.directed, csr, base.weight, None)
         return self._current

@@ -126,8 +126,10 @@ function draw() {
   } else {
     for (const e of S.edges) {
       const a = S.nodes.get(e.u), b = S.nodes.get(e.v);
-      e.el = el("line", { x1: a.px, y1: a.py, x2: b.px, y2: b.py, class: "edge", "data-u": e.u, "data-v": e.v,
-                         "data-edge": e.key }, edges);
+      // a group: the visible line, and a wide transparent one on top that takes the clicks
+      e.el = el("g", { class: "edge", "data-u": e.u, "data-v": e.v, "data-edge": e.key }, edges);
+      el("line", { x1: a.px, y1: a.py, x2: b.px, y2: b.py, class: "line" }, e.el);
+      el("line", { x1: a.px, y1: a.py, x2: b.px, y2: b.py, class: "hit" }, e.el);
       const t = el("title", {}, e.el);
       t.textContent = `${e.u} - ${e.v}: ${e.w}`;
       e.el.addEventListener("click", (ev) => { ev.stopPropagation(); onEdge(e); });
@@ -188,7 +190,7 @@ function paint() {
   for (const e of S.edges) {
     if (e.el) e.el.setAttribute("class", blocked.has(e.key) ? "edge blocked" : "edge");
   }
-  $("blocked").textContent = blocked.size ? [...blocked].join(", ") : "none";
+  $("blocked").textContent = blocked.size ? [...blocked].map((k) => k.replace(/[|>]/, S.graph.directed ? " \u2192 " : " \u2013 ")).join(", ") : "none";
 }
 
 function currentBlocked() {
@@ -301,6 +303,7 @@ function showMission(m) {
   S.mission = m;
   const p = m && m.plan;
   $("mission").textContent = m ? m.id.slice(0, 8) : "none";
+  $("mission").dataset.id = m ? m.id : "";
   $("status").textContent = p ? p.status : "-";
   $("cost").textContent = p ? fmtNumber(p.cost) : "-";
   $("gap").textContent = p && p.gap !== null ? (100 * p.gap).toFixed(2) + " %" : "-";
