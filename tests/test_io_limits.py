@@ -393,3 +393,12 @@ def test_coordinates_that_are_no_finite_float_are_format_errors(tmp_path, big):
     path.write_text(f"NAME: c\nTYPE: TSP\nDIMENSION: 2\nEDGE_WEIGHT_TYPE: EUC_2D\nNODE_COORD_SECTION\n1 0 0\n2 1 {big}\nEOF\n")
     with pytest.raises(GraphFormatError, match=r"c.tsp:7: coordinate .* is not finite"):
         read_graph(path)
+
+
+def test_graphml_with_an_unknown_encoding_is_a_format_error(tmp_path):
+    # found by benchmarks/fuzz_volume.py: ElementTree raised LookupError
+    path = tmp_path / "enc.graphml"
+    path.write_text("<?xml version='1.0' encoding='utf-9'?>\n<graphml xmlns='http://graphml.graphdrawing.org/xmlns'>"
+                    "<graph edgedefault='undirected'><node id='a'/></graph></graphml>")
+    with pytest.raises(GraphFormatError, match="enc.graphml: not valid GraphML XML: unknown encoding: utf-9"):
+        read_graph(path)

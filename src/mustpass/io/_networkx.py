@@ -108,6 +108,8 @@ def read_graphml(path, *, directed: bool | None = None, weight: str = "weight", 
         raise GraphFormatError("not readable GraphML: nested too deeply", path=path) from None
     except (nx.NetworkXError, KeyError, ValueError, TypeError, IndexError, AttributeError, OverflowError) as exc:
         raise GraphFormatError(f"not valid GraphML: {exc}", path=path) from None
+    except LookupError as exc:  # after KeyError, IndexError: an XML declaration naming an unknown encoding
+        raise GraphFormatError(f"not valid GraphML XML: {exc}", path=path) from None
     for domain, key in _JSON_KEYS.items():
         raw = G.graph.pop(key, None)
         if not raw:
