@@ -53,6 +53,7 @@ def runs(suite, workdir: Path) -> list[tuple[str, object]]:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scale", type=float, default=25.0, help="multiplier of every max_examples (default 25)")
+    ap.add_argument("--only", default="", help="run only the tests whose name contains this (e.g. 'graphml')")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     suite = load_suite(args.scale)
@@ -60,6 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mustpass-fuzz-volume-") as d:
         for name, run in runs(suite, Path(d)):
+            if args.only not in name:
+                continue
             before = sum(suite.CALLS.values())
             t = time.perf_counter()
             try:
@@ -77,7 +80,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     table = markdown_table(["test", "inputs", "seconds", "ms / input", "outcome"], rows)
     text = (
         "# Fuzzing at volume\n\n"
-        f"`nice -n 19 .venv/bin/python benchmarks/fuzz_volume.py --scale {args.scale:g}` "
+        f"`nice -n 19 .venv/bin/python benchmarks/fuzz_volume.py --scale {args.scale:g}"
+        + (f" --only {args.only}" if args.only else "")
+        + "` "
         f"(commit {source_commit()}; {machine()}, shared with other jobs)\n\n"
         f"**{total:,} inputs in {elapsed / 60:.1f} min, {len(findings)} finding(s).**\n\n"
         "Every input must end in success or a `MustpassError`: any other exception, a hang "
