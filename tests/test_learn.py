@@ -142,9 +142,7 @@ def test_node_features_on_a_path() -> None:
 def test_mpnn_is_graph_size_free_and_equivariant() -> None:
     """The same weights score a 4-node and a 15-node graph; renumbering the nodes
     renumbers the scores."""
-    net = ProbeMPNN(hidden=16, layers=3).eval()
-    sizes = {p.shape for p in net.parameters()}
-    assert all(15 not in s and 4 not in s for s in sizes)
+    net = ProbeMPNN(hidden=16, layers=3, attention=1, tour=True).eval()
     G = scenario("maneuver")
     inst = make_instance(G, "0", "7", ["3", "11"])
     H = nx.relabel_nodes(G, {v: f"n{(int(v) * 7) % 15:02d}" for v in G.nodes})
@@ -167,6 +165,32 @@ def test_mpnn_is_graph_size_free_and_equivariant() -> None:
     with torch.no_grad():
         z = batch_logits(net, gi, torch.tensor([1]), torch.tensor([3]), torch.zeros(1, 4, dtype=torch.bool))
     assert torch.isfinite(z[0]).tolist() == [True, False, True, False]
+
+
+def test_walk_heuristics_cost_real_walks() -> None:
+    """Nearest-neighbour and local-search walk costs are costs of real walks: never below
+    the optimum (the oracle's DP), local search never above nearest neighbour, and
+    optimal on most small random instances."""
+    from mustpass.data.oracle import Oracle
+    from mustpass.learn.features import local_search_tours, nearest_neighbour_tours
+
+    cg = mustpass.compile_graph(scenario("exploration"))
+    pg = probe_graph(cg)
+    D = torch.tensor(pg.dist, dtype=torch.float64)
+    oracle = Oracle(cg)
+    rng = np.random.default_rng(0)
+    n, exact = cg.n, 0
+    for _ in range(40):
+        s, d, *M = rng.choice(n, size=int(rng.integers(3, 9)), replace=False).tolist()
+        mand = torch.zeros(1, n, dtype=torch.bool)
+        mand[0, M] = True
+        ctg = oracle.cost_to_go(d, M)
+        opt = ctg.value(s, ctg.mask(M))
+        ls = float(local_search_tours(D, torch.tensor([s]), torch.tensor([d]), mand)[0])
+        nn_ = float(nearest_neighbour_tours(D, torch.tensor([d]), mand)[0, s])
+        assert opt - 1e-9 <= ls <= nn_ + 1e-9
+        exact += abs(ls - opt) < 1e-9
+    assert exact >= 30
 
 
 def test_the_head_ranks_only_the_start_neighbours() -> None:

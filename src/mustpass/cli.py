@@ -200,6 +200,10 @@ def cmd_train(args: argparse.Namespace) -> int:
             rules = ", ".join(f"{name} {r[side]['top1']:.4f}" for name, r in m["rules"].items() if side in r)
             print(f"{side} ({m[side]['count']} samples): top-1 {m[side]['top1']:.4f}, label accuracy "
                   f"{m[side]['label']:.4f}, top-3 {m[side]['top3']:.4f}; top-1 of the rules: {rules}")
+    for pairs, f in m.get("fresh", {}).items():
+        print(f"fresh, {pairs} pairs ({f['model']['count']} instances): top-1 {f['model']['top1']:.4f}, top-3 "
+              f"{f['model']['top3']:.4f}; nearest_mandatory {f['nearest_mandatory']['top1']:.4f}, "
+              f"towards_end {f['towards_end']['top1']:.4f}")
     return 0
 
 

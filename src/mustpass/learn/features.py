@@ -60,6 +60,7 @@ change when every cost is multiplied by a constant; arcs carry ``w / L``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Hashable, Iterable, Mapping
 
@@ -71,7 +72,8 @@ from scipy.sparse.csgraph import dijkstra
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
-__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_ARC_FEATURES", "CLIP", "encode", "instance_features",
+__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "CLIP", "nearest_neighbour_tours",
+           "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
            "probe_graph", "node_features", "instance_tensors"]
 
@@ -167,6 +169,8 @@ J_SLACK = 4
 CLIP = 8.0
 #: Features per node of :func:`node_features`.
 N_NODE_FEATURES = 4 + 2 + 4 + 1 + J_SLACK + 1
+#: Extra features per node with ``tour=True`` (:func:`node_features`).
+N_TOUR_FEATURES = 4
 #: Features per arc: ``w / L``.
 N_ARC_FEATURES = 1
 
@@ -238,8 +242,95 @@ def probe_graph(G: nx.Graph | CompiledGraph, weight: str | None = "weight") -> P
     return ProbeGraph(cg.n, arcs, csr.indptr.astype(np.int64), attr, dist, scale)
 
 
+def nearest_neighbour_tours(D: torch.Tensor, end: torch.Tensor, mand: torch.Tensor) -> torch.Tensor:
+    """``(B, n)``: cost of the nearest-neighbour walk from every node ``u`` through the
+    remaining mandatory nodes (``mand``, ``(B, n)`` bool; ``u`` itself counts as visited)
+    to the end, on the distance matrix ``D`` ``(n, n)``; ties to the lowest index.
+
+    ``O(k B n^2)`` for ``k`` the largest number of remaining mandatory nodes.
+    """
+    B, n = mand.shape
+    inf = torch.full((), torch.inf, device=D.device)
+    left = mand[:, None, :].expand(B, n, n).clone()  # [b, u, m]: m still to visit from u
+    left[:, torch.arange(n), torch.arange(n)] = False
+    cur = torch.arange(n, device=D.device).expand(B, n).clone()
+    cost = torch.zeros(B, n, device=D.device)
+    for _ in range(int(mand.sum(1).max()) if B else 0):
+        d = torch.where(left, D[cur], inf)  # (B, n, n): cur -> m
+        best, nxt = d.min(-1)
+        go = left.any(-1)
+        cost = cost + torch.where(go, best, torch.zeros((), device=D.device))
+        cur = torch.where(go, nxt, cur)
+        left.scatter_(2, cur[..., None], False)
+    return cost + D[cur, end[:, None].expand(B, n)]
+
+
+@functools.lru_cache(maxsize=None)
+def _moves(L: int) -> torch.Tensor:
+    """Position permutations of a walk of ``L`` positions with both ends fixed: every
+    2-opt reversal and every relocation of one position (duplicates dropped)."""
+    base = list(range(L))
+    seen: dict[tuple[int, ...], None] = {}
+    for i in range(1, L - 1):
+        for j in range(i + 1, L - 1):
+            seen[tuple(base[:i] + base[i:j + 1][::-1] + base[j + 1:])] = None
+    for i in range(1, L - 1):
+        rest = base[:i] + base[i + 1:]
+        for j in range(1, L - 1):
+            seen[tuple(rest[:j] + [i] + rest[j:])] = None
+    seen.pop(tuple(base), None)
+    return torch.tensor(list(seen), dtype=torch.int64).reshape(-1, L)
+
+
+def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, mand: torch.Tensor,
+                       passes: int = 4) -> torch.Tensor:
+    """``(S,)``: cost of a good walk from ``first`` through ``mand`` to ``end``, per row.
+
+    The nearest-neighbour order of the mandatory nodes (``first`` and ``end`` excluded),
+    then up to ``passes`` rounds of best-improvement local search over every 2-opt
+    reversal and every relocation of one node, all rows at once. Each row's cost is
+    that of a real walk (an upper bound of the optimum); rows with fewer mandatory
+    nodes are padded with ``end``, which costs nothing (``D[end, end] = 0``). Costs are
+    recomputed along the whole sequence, so directed distances are right.
+
+    ``D``: ``(n, n)``; ``first``, ``end``: ``(S,)`` int64; ``mand``: ``(S, n)`` bool.
+    """
+    S, n = mand.shape
+    rows = torch.arange(S, device=D.device)
+    left = mand.clone()
+    left[rows, first] = False
+    left[rows, end] = False
+    inf = torch.full((), torch.inf, device=D.device)
+    cur, seq = first, [first]
+    for _ in range(int(left.sum(1).max()) if S else 0):
+        best, nxt = torch.where(left, D[cur], inf).min(-1)
+        go = left.any(-1)
+        cur = torch.where(go, nxt, end)
+        left[rows, nxt] = left[rows, nxt] & ~go
+        seq.append(cur)
+    walk = torch.stack([*seq, end], 1)  # (S, L)
+    L = walk.shape[1]
+    flat = D.reshape(-1)
+    cost = flat[walk[:, :-1] * n + walk[:, 1:]].sum(-1)
+    if L >= 4:
+        P = _moves(L).to(D.device)
+        steps = (P[:, :-1] * L + P[:, 1:]).reshape(-1)  # consecutive position pairs of every move
+        active = rows
+        for _ in range(passes):
+            w = walk[active]
+            Dw = flat[(w[:, :, None] * n + w[:, None, :]).reshape(len(active), -1)]  # (A, L*L) between positions
+            c, i = Dw.index_select(1, steps).view(len(active), len(P), L - 1).sum(-1).min(-1)
+            better = c < cost[active] - 1e-6
+            if not bool(better.any()):
+                break
+            active, w = active[better], w[better]
+            walk[active] = torch.gather(w, 1, P[i[better]])
+            cost[active] = c[better]
+    return cost
+
+
 def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor,
-                  neighbour: torch.Tensor) -> torch.Tensor:
+                  neighbour: torch.Tensor, tour: bool = False, arc_weight: torch.Tensor | None = None) -> torch.Tensor:
     """``(B, n, N_NODE_FEATURES)`` features of a batch of instances on one graph (module Notes).
 
     Parameters
@@ -254,8 +345,18 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
         cleared here whatever the caller passes.
     neighbour:
         ``(B, n)`` bool, the out-neighbours of each start.
+    tour:
+        Add :data:`N_TOUR_FEATURES` columns: the cost ``T(u)`` of the nearest-neighbour
+        walk from ``u`` through the remaining mandatory nodes to the end
+        (:func:`nearest_neighbour_tours`), ``D[s, u] + T(u) - T(s)``, and on the
+        start's out-neighbours ``v`` the cost ``T*(v)`` of the local-search walk
+        (:func:`local_search_tours`) and its regret ``w(s, v) + T*(v) - min_v' (w(s, v')
+        + T*(v'))``, zero for the walk heuristic's own first step (``CLIP`` on other
+        nodes).
+    arc_weight:
+        ``(B, n)`` scaled ``w(s, u)`` (``inf`` off the out-neighbours); needed with ``tour``.
 
-    Computed in torch on ``dist``'s device, ``O(B n^2)``.
+    Computed in torch on ``dist``'s device, ``O(B n^2)`` (``O(k B n^2)`` with ``tour``).
     """
     B, n = mandatory.shape
     D = dist.clamp(max=CLIP)
@@ -293,9 +394,20 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
     flags[rows, end, 1] = 1.0
     flags[..., 2] = mand.float()
     flags[..., 3] = neighbour.float()
-    x = torch.cat([flags, Ds[..., None], Dd[..., None], near, mean[..., None], far[..., None], slack,
-                   torch.log1p(k).expand(B, n)[..., None]], -1)
-    return x.clamp(max=CLIP).float()
+    cols = [flags, Ds[..., None], Dd[..., None], near, mean[..., None], far[..., None], slack,
+            torch.log1p(k).expand(B, n)[..., None]]
+    if tour:
+        if arc_weight is None:
+            raise ValueError("node_features(tour=True) needs arc_weight")
+        T = nearest_neighbour_tours(D, end, mand)
+        cols += [T[..., None], (Ds + T - torch.gather(T, 1, start[:, None]))[..., None]]
+        b, v = neighbour.nonzero(as_tuple=True)
+        ls = torch.full((B, n), torch.inf, device=D.device)
+        ls[b, v] = local_search_tours(D, v, end[b], mand[b])
+        total = arc_weight + ls
+        regret = total - total.min(1, keepdim=True).values
+        cols += [torch.where(neighbour, ls, CLIP)[..., None], torch.where(neighbour, regret, CLIP)[..., None]]
+    return torch.cat(cols, -1).clamp(-CLIP, CLIP).float()
 
 
 def instance_tensors(insts: Iterable[Instance]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

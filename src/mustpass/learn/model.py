@@ -20,6 +20,7 @@ its graph (node ids, hash) and answers per instance.
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import asdict, dataclass, field
 from typing import Any, Sequence
@@ -31,9 +32,11 @@ from torch import nn
 from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph
 from mustpass.learn.features import (
+    CLIP,
     N_ARC_FEATURES,
     N_FEATURES,
     N_NODE_FEATURES,
+    N_TOUR_FEATURES,
     ProbeGraph,
     instance_tensors,
     node_features,
@@ -41,7 +44,7 @@ from mustpass.learn.features import (
 )
 from mustpass.problem import Instance
 
-__all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "ProbeGCN", "ProbeMPNN",
+__all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "ProbeGCN", "TerminalAttention", "ProbeMPNN",
            "GraphInputs", "paper_inputs", "batch_logits", "build_net", "model_config_from_dict", "ProbeModel"]
 
 #: Architecture names (``--arch``).
@@ -105,12 +108,22 @@ class MPNNConfig:
         ``"transformer"`` (attention with the arc embedding, 4 heads).
     dropout:
         Drop probability inside the residual blocks and the head.
+    attention:
+        Blocks of :class:`TerminalAttention` (every node attends to the remaining
+        terminals with a bias learnt from their distances), spread evenly between the
+        rounds; 0: message passing only.
+    tour:
+        Add the walk-heuristic features of :func:`~mustpass.learn.features.node_features`
+        (nearest-neighbour walks from every node, local-search walks from the start's
+        neighbours).
     """
 
     hidden: int = 64
     layers: int = 8
     conv: str = "gine"
     dropout: float = 0.0
+    attention: int = 0
+    tour: bool = False
 
     arch = "mpnn"
 
@@ -119,7 +132,7 @@ class MPNNConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MPNNConfig:
-        known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout") if k in d}
+        known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout", "attention", "tour") if k in d}
         return cls(**known)
 
 
@@ -236,15 +249,46 @@ def _conv(kind: str, hidden: int) -> nn.Module:
     raise ModelError(f"unknown conv {kind!r}; known: gine, gatv2, transformer")
 
 
+class TerminalAttention(nn.Module):
+    """Every node attends to the terminals of its instance, biased by distance.
+
+    ``softmax_t(q_u . k_t / sqrt(d) + b(D[u, t], D[t, u]))`` over the terminals ``t``
+    (the remaining mandatory nodes and the end), per head, with ``b`` a small MLP of
+    the two scaled distances: a node learns what the whole remaining tour looks like
+    from where it stands, in one step instead of a diameter of rounds.
+
+    Shapes: ``forward(h (B, n, hidden), dist (n, n), terminal (B, n) bool)`` returns
+    ``(B, n, hidden)``; ``dist`` is shared by the batch (one graph).
+    """
+
+    def __init__(self, hidden: int, heads: int = 4) -> None:
+        super().__init__()
+        if hidden % heads:
+            raise ModelError(f"TerminalAttention needs hidden divisible by {heads} heads, got {hidden}")
+        self.hidden = hidden
+        self.heads = heads
+        self.qkv = nn.Linear(hidden, 3 * hidden)
+        self.out = nn.Linear(hidden, hidden)
+        self.bias = nn.Sequential(nn.Linear(2, 32), nn.ReLU(), nn.Linear(32, heads))
+
+    def forward(self, h: torch.Tensor, dist: torch.Tensor, terminal: torch.Tensor) -> torch.Tensor:
+        B, n, _ = h.shape
+        H, dh = self.heads, self.hidden // self.heads
+        q, k, v = self.qkv(h).view(B, n, 3, H, dh).permute(2, 0, 3, 1, 4)  # each (B, H, n, dh)
+        bias = self.bias(torch.stack([dist, dist.T], -1)).permute(2, 0, 1)  # (H, n, n)
+        att = q @ k.transpose(-1, -2) / math.sqrt(dh) + bias[None]
+        att = att.masked_fill(~terminal[:, None, None, :], -torch.inf).softmax(-1)
+        return self.out((att @ v).transpose(1, 2).reshape(B, n, self.hidden))
+
+
 class ProbeMPNN(nn.Module):
     """Message passing on the real arcs and a per-neighbour head (module docstring).
 
     Parameters
     ----------
-    in_channels, edge_channels:
-        Node and arc feature widths (default: those of :mod:`mustpass.learn.features`).
-    hidden, layers, conv, dropout:
-        See :class:`MPNNConfig`.
+    hidden, layers, conv, dropout, attention, tour:
+        See :class:`MPNNConfig`. The input widths are those of
+        :func:`mustpass.learn.features.node_features` (``tour`` adds its columns).
 
     Shapes (PyTorch Geometric's flat layout, any number of graphs of any size):
     ``forward(x (N, in), edge_index (2, E), edge_attr (E, edge), arc (A,))`` returns
@@ -264,15 +308,17 @@ class ProbeMPNN(nn.Module):
     torch.Size([2])
     """
 
-    def __init__(self, in_channels: int = N_NODE_FEATURES, edge_channels: int = N_ARC_FEATURES, hidden: int = 64,
-                 layers: int = 8, conv: str = "gine", dropout: float = 0.0) -> None:
+    def __init__(self, hidden: int = 64, layers: int = 8, conv: str = "gine", dropout: float = 0.0,
+                 attention: int = 0, tour: bool = False) -> None:
         super().__init__()
-        self.in_channels = in_channels
-        self.edge_channels = edge_channels
+        self.tour = bool(tour)
+        self.in_channels = in_channels = N_NODE_FEATURES + (N_TOUR_FEATURES if tour else 0)
+        self.edge_channels = edge_channels = N_ARC_FEATURES
         self.hidden = hidden
         self.layers = layers
         self.conv = conv
         self.dropout = dropout
+        self.attention = attention
         if layers < 1 or hidden < 1:
             raise ModelError(f"ProbeMPNN needs layers >= 1 and hidden >= 1, got {layers} and {hidden}")
         self.embed = nn.Linear(in_channels, hidden)
@@ -280,6 +326,10 @@ class ProbeMPNN(nn.Module):
         self.convs = nn.ModuleList(_conv(conv, hidden) for _ in range(layers))
         self.edge_lins = nn.ModuleList(nn.Linear(hidden, hidden) for _ in range(layers))
         self.norms = nn.ModuleList(nn.LayerNorm(hidden) for _ in range(layers))
+        self.attns = nn.ModuleList(TerminalAttention(hidden) for _ in range(attention))
+        self.attn_norms = nn.ModuleList(nn.LayerNorm(hidden) for _ in range(attention))
+        # attention block j runs after round attn_after[j] (evenly spread, the last after the last round)
+        self.attn_after = [round((j + 1) * layers / attention) - 1 for j in range(attention)] if attention else []
         self.drop = nn.Dropout(dropout)
         self.head = nn.Sequential(nn.LayerNorm(4 * hidden), nn.Linear(4 * hidden, hidden), nn.ReLU(),
                                   nn.Dropout(dropout), nn.Linear(hidden, 1))
@@ -290,12 +340,20 @@ class ProbeMPNN(nn.Module):
                 m.reset_parameters()
 
     def forward(self, x: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor,
-                arc: torch.Tensor, copies: int = 1) -> torch.Tensor:
+                arc: torch.Tensor, copies: int = 1, dist: torch.Tensor | None = None,
+                terminal: torch.Tensor | None = None) -> torch.Tensor:
+        """Scores ``(A,)``; ``dist`` ``(n, n)`` and ``terminal`` ``(copies, n)`` bool are
+        needed when the network has attention blocks (a batch of copies of one graph)."""
         h = self.embed(x)
         e = self.edge_embed(edge_attr)  # (E / copies, hidden)
-        for conv, lin, norm in zip(self.convs, self.edge_lins, self.norms):
+        if self.attention and (dist is None or terminal is None):
+            raise ModelError("a ProbeMPNN with attention blocks needs dist and terminal")
+        for i, (conv, lin, norm) in enumerate(zip(self.convs, self.edge_lins, self.norms)):
             pe = lin(e)
             h = h + self.drop(torch.relu(conv(norm(h), edge_index, pe.repeat(copies, 1) if copies > 1 else pe)))
+            for j in (j for j, after in enumerate(self.attn_after) if after == i):
+                hb = h.view(copies, -1, self.hidden)
+                h = (hb + self.drop(self.attns[j](self.attn_norms[j](hb), dist, terminal))).view(-1, self.hidden)
         hs, hv = h[edge_index[0, arc]], h[edge_index[1, arc]]
         ea = e[arc % e.shape[0]] if copies > 1 else e[arc]
         return self.head(torch.cat([hs, hv, hs * hv, ea], -1)).squeeze(-1)
@@ -320,6 +378,8 @@ class GraphInputs:
         self.arc_attr = torch.as_tensor(pg.arc_attr, device=dev)
         self.adjacency = torch.zeros(pg.n, pg.n, dtype=torch.bool, device=dev)
         self.adjacency[self.arcs[0], self.arcs[1]] = True
+        self.weight = torch.full((pg.n, pg.n), torch.inf, device=dev)  # scaled arc weights
+        self.weight[self.arcs[0], self.arcs[1]] = self.arc_attr[:, 0]
         self._tiles: dict[int, torch.Tensor] = {}
 
     @classmethod
@@ -341,14 +401,22 @@ class GraphInputs:
     def logits(self, net: ProbeMPNN, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
         B, n = start.shape[0], self.n
         E = self.arcs.shape[1]
-        x = node_features(self.dist, start, end, mandatory, self.adjacency[start])
+        x = node_features(self.dist, start, end, mandatory, self.adjacency[start], tour=net.tour,
+                          arc_weight=self.weight[start] if net.tour else None)
         ei = self._tile(B)
         lo, hi = self.arc_ptr[start], self.arc_ptr[start + 1]
         deg = hi - lo
         batch = torch.repeat_interleave(torch.arange(B, device=self.device), deg)
         first = torch.repeat_interleave(lo - torch.cumsum(deg, 0) + deg, deg)
         arc = first + torch.arange(int(deg.sum()), device=self.device)  # ids in the one graph
-        scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B)
+        terminal = None
+        if net.attention:
+            terminal = mandatory.clone()
+            rows = torch.arange(B, device=self.device)
+            terminal[rows, start] = False
+            terminal[rows, end] = True
+        scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B,
+                     dist=self.dist.clamp(max=CLIP), terminal=terminal)
         out = torch.full((B, n), -torch.inf, device=self.device, dtype=scores.dtype)
         out[batch, self.arcs[1, arc]] = scores
         return out
@@ -385,7 +453,8 @@ def build_net(config: ModelConfig | MPNNConfig, n_nodes: int, adjacency: torch.T
     """A fresh network of ``config``'s architecture (``adjacency``: ``Â`` for ``paper``;
     zeros when omitted, as before loading weights)."""
     if isinstance(config, MPNNConfig):
-        return ProbeMPNN(hidden=config.hidden, layers=config.layers, conv=config.conv, dropout=config.dropout)
+        return ProbeMPNN(hidden=config.hidden, layers=config.layers, conv=config.conv, dropout=config.dropout,
+                         attention=config.attention, tour=config.tour)
     adj = adjacency if adjacency is not None else torch.zeros(n_nodes, n_nodes)
     return ProbeGCN(n_nodes, adj, config.hidden, config.dropout, config.bn_momentum)
 

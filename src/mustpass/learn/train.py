@@ -8,7 +8,8 @@ the *test* side once with those weights, and writes a *model directory*::
     model.safetensors   weights (and, for ``paper``, batch-norm statistics and Â)
     config.json         architecture, hyper-parameters, graph id/hash/node order,
                         dataset card hash, metrics (val and test, rules, baseline)
-    curves.csv          per step: train loss/accuracy (the batch), val loss/top-1/top-3
+    curves.csv          train loss/accuracy (means over the steps since the last row; at
+                        most 50 rows an epoch), val loss/top-1/top-3 where evaluated
     tb/                 the same curves as TensorBoard events
     loss.png accuracy.png   train and val curves, exponential smoothing 0.8 (paper appendix)
 
@@ -78,7 +79,8 @@ from mustpass.learn.model import (
 )
 
 __all__ = ["TrainConfig", "Samples", "FitResult", "LOSSES", "ARCH_DEFAULTS", "train", "fit", "save_model",
-           "read_samples", "evaluate_samples", "set_loss", "oracle_samples", "model_ranking", "load_model",
+           "read_samples", "evaluate_samples", "fresh_metrics", "set_loss", "oracle_samples", "model_ranking",
+           "load_model",
            "baseline_predictions", "smooth", "resolve_device", "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
 
 MODEL_FORMAT = "mustpass.learn/probe-gcn"
@@ -92,6 +94,8 @@ LOSSES = ("set", "label")
 #: Per architecture: (learning rate, batch size) when the caller gives none. The
 #: paper's are its §5.5; the mpnn's were chosen on validation.
 ARCH_DEFAULTS = {"paper": (1e-4, 32), "mpnn": (1e-3, 128)}
+#: Curve rows per epoch, at most (train loss/accuracy averaged over the steps between rows).
+CURVE_ROWS_PER_EPOCH = 50
 #: Training metrics are measured on at most this many training samples (seeded).
 TRAIN_METRIC_SAMPLES = 20_000
 
@@ -475,6 +479,9 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
     best_key: tuple[float, float] = (-math.inf, -math.inf)
     best = FitResult(copy.deepcopy(net.state_dict()), 0, {}, 0, 0, False, 0.0, rows)
     bad = step = epoch = 0
+    # a curve row per log_every steps (means over them): about CURVE_ROWS_PER_EPOCH rows an epoch
+    log_every = max(1, math.ceil(math.ceil(len(train) / tc.batch_size) / CURVE_ROWS_PER_EPOCH))
+    pending: list[tuple[float, float]] = []
     t0 = time.perf_counter()
     bar = tqdm(range(1, tc.epochs + 1), desc="train", unit="epoch", disable=not progress, leave=False)
     try:
@@ -495,9 +502,15 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
                 with torch.no_grad():
                     pick = logits.argmax(1, keepdim=True)
                     acc = float(torch.gather(tr["optimal"][idx], 1, pick).float().mean())
-                row: dict[str, Any] = {"step": step, "epoch": epoch, "train_loss": loss.item(), "train_accuracy": acc}
+                pending.append((loss.item(), acc))
                 capped = tc.max_steps is not None and step >= tc.max_steps
-                if b == len(batches) - 1 or capped or (tc.eval_every is not None and step % tc.eval_every == 0):
+                evaluate = b == len(batches) - 1 or capped or (tc.eval_every is not None and step % tc.eval_every == 0)
+                if not evaluate and step % log_every:
+                    continue
+                row: dict[str, Any] = {"step": step, "epoch": epoch, "train_loss": float(np.mean([x[0] for x in pending])),
+                                       "train_accuracy": float(np.mean([x[1] for x in pending]))}
+                pending.clear()
+                if evaluate:
                     m = validate()
                     row.update(val_loss=m["loss"], val_accuracy=m["top1"], val_top3=m["top3"])
                 rows.append(row)
@@ -598,6 +611,29 @@ def _side_metrics(net: torch.nn.Module, inputs: GraphInputs, sides: dict[str, Sa
     return out
 
 
+def fresh_metrics(model: ProbeModel, G: nx.Graph, dataset_path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The model and the rules on the dataset's held-out fresh instances, per holdout.
+
+    ``{pairs: {"model": ..., "nearest_mandatory": ..., "towards_end": ...}}`` in the
+    layout of :func:`mustpass.data.oracle.score_ordering`, for each holdout of the
+    card (:func:`mustpass.data.fresh_test_set`: drawn independently of the dataset,
+    none of them one of its samples); ``{}`` for a dataset without holdouts.
+    """
+    from mustpass.data import fresh_test_set, read_card
+    from mustpass.data.oracle import Oracle, rule_nearest_mandatory, rule_towards_end, score_ordering
+
+    out: dict[str, Any] = {}
+    oracle = Oracle(G)
+    for spec in read_card(dataset_path).get("holdout", []):
+        pairs = spec.get("pairs")
+        xs = fresh_test_set(dataset_path, pairs, graph=oracle)
+        out[pairs] = {"instances": {k: spec.get(k) for k in ("n", "k_range", "seed")},
+                      "model": score_ordering(model_ranking(model, G, xs), xs),
+                      "nearest_mandatory": score_ordering(rule_nearest_mandatory(oracle), xs),
+                      "towards_end": score_ordering(rule_towards_end(oracle), xs)}
+    return out
+
+
 def save_model(out_dir: str | os.PathLike[str], net: torch.nn.Module, config: dict[str, Any],
                curves: Sequence[dict[str, Any]] = ()) -> None:
     """Write a model directory: ``model.safetensors``, ``config.json``, ``curves.csv``,
@@ -632,6 +668,7 @@ def train(
     val_share: float = 0.15,
     model_config: ModelConfig | MPNNConfig | None = None,
     graph: nx.Graph | None = None,
+    fresh: bool = True,
     progress: bool = True,
 ) -> ProbeModel:
     """Train a probe network on ``dataset_path``; write the model directory ``out_dir``.
@@ -659,6 +696,9 @@ def train(
     graph:
         The dataset's graph; default: ``graph.json`` of the card's source directory.
         Its hash must equal the card's.
+    fresh:
+        Also score the model and the rules on the dataset's held-out fresh instances
+        (:func:`fresh_metrics`; ``metrics["fresh"]``), when its card has holdouts.
     progress:
         Show a tqdm bar over epochs with the validation accuracy.
 
@@ -733,9 +773,12 @@ def train(
                     "roots": {side: int(len(np.unique(s.root))) for side, s in sides.items()}, **info},
         "metrics": metrics,
     }
-    save_model(out, net, config, res.curves)
     net.cpu().eval()
-    return ProbeModel(net, node_ids, config["graph"]["hash"], config["graph"]["id"], model_config, config)
+    model = ProbeModel(net, node_ids, config["graph"]["hash"], config["graph"]["id"], model_config, config)
+    if fresh:
+        metrics["fresh"] = fresh_metrics(model, G, dataset_path)
+    save_model(out, net, config, res.curves)
+    return model
 
 
 def _write_curves(path: Path, rows: Sequence[dict[str, Any]]) -> None:
