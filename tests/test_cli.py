@@ -147,7 +147,9 @@ def test_solve_probe_path_option(capsys):
     assert main([*argv, "--solver", "dp"]) == 0
     ref = json.loads(capsys.readouterr().out)["cost"]
     for path in ("follow", "dijkstra", "none"):
-        assert main([*argv, "--solver", "paper", "--probe-path", path, "--probe", "reversed"]) == 0
-        assert json.loads(capsys.readouterr().out)["cost"] == ref, path
+        assert main([*argv, "--solver", "paper", "--probe-path", path, "--ordering", "reversed",
+                     "--time-limit", "120"]) == 0
+        got = json.loads(capsys.readouterr().out)
+        assert got["status"] == "optimal" and got["cost"] == ref, path
     assert main([*argv, "--solver", "bnb", "--probe-path", "follow"]) == 2
     assert "--probe-path is not an option of solver 'bnb'" in capsys.readouterr().err
