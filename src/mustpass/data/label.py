@@ -57,6 +57,7 @@ from typing import Any, Iterator, Sequence
 import networkx as nx
 
 from mustpass._parallel import bounded_map
+from mustpass._tables import markdown_table
 from mustpass.data.generate import DatasetDirectory, DatasetError, load_directory
 from mustpass.errors import MustpassError, SolverError
 
@@ -223,12 +224,10 @@ class Table1:
     def to_markdown(self) -> str:
         """A Markdown table in the paper's shape (a ``labelled`` row while incomplete)."""
         head = ["mandatory waypoints #", *map(str, self.cardinalities), "total"]
-        lines = [f"Instances of {self.graph_id}", "",
-                 "| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 1) + "|"]
-        for name, row in self._rows():
-            cells = [str(row.get(c, 0)) for c in self.cardinalities]
-            lines.append(f"| {name} | " + " | ".join(cells) + f" | {sum(row.values())} |")
-        return "\n".join(lines) + "\n"
+        body = [[name, *(row.get(c, 0) for c in self.cardinalities), sum(row.values())]
+                for name, row in self._rows()]
+        table = markdown_table(head, body, align=["l", *["r"] * (len(head) - 1)])
+        return f"Instances of {self.graph_id}\n\n{table}\n"
 
     def to_csv(self) -> str:
         """One row per cardinality (and a ``total`` row): counts of every status."""
