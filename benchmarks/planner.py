@@ -138,14 +138,21 @@ t4 = time.perf_counter()
 s1 = mustpass.solve(G, "0", "21", ["3", "5", "9"])
 t5 = time.perf_counter()
 s2 = mustpass.solve(G, "0", "21", ["3", "5", "9"])
+import sys
+import mustpass.cli
+t6 = time.perf_counter()
+mustpass.cli._parser()              # the CLI's parser, built for every command
+t7 = time.perf_counter()
 print(json.dumps({"import_mustpass": t1 - t0, "solver_modules": t3 - t2, "numba_init": t4 - t3,
-                  "first_solve_after": t5 - t4, "second_solve": s2.stats.time_s}))
+                  "first_solve_after": t5 - t4, "second_solve": s2.stats.time_s, "parser": t7 - t6,
+                  "parser_imports_torch": "torch" in sys.modules}))
 """
     parts = [json.loads(subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                                        check=True).stdout) for _ in range(3)]
     return {"wall": statistics.median(walls), "time_s": statistics.median(times), "runs": runs,
             "walls": walls, "times": times,
-            "parts": {key: statistics.median(p[key] for p in parts) for key in parts[0]}}
+            "parts": {key: statistics.median(p[key] for p in parts) for key in parts[0]},
+            "torch": any(p["parser_imports_torch"] for p in parts)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -156,10 +163,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cold", action="store_true", help="also time the CLI's cold start")
     ap.add_argument("--cold-runs", type=int, default=5)
+    ap.add_argument("--graphs", nargs="*", default=None, help="only these graphs (default: all)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "planner.md"))
     args = ap.parse_args(argv)
     load = os.getloadavg()[0]
-    rows = [run_graph(name, G, k, args.trials, args.seed) for name, G, k in graphs(args.k, args.k_cal)]
+    rows = [run_graph(name, G, k, args.trials, args.seed) for name, G, k in graphs(args.k, args.k_cal)
+            if args.graphs is None or name in args.graphs]
 
     def ms(x: float) -> str:
         return f"{1000 * x:.3f}" if x < 0.01 else f"{1000 * x:.1f}"
@@ -193,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"{p['numba_init']:.3f}"],
                      ["first solve after both (the DP kernel loaded from numba's cache)", f"{p['first_solve_after']:.3f}"],
                      ["a second solve", f"{p['second_solve']:.4f}"],
+                     ["the CLI builds its parser" + (" (imports torch, for `train`'s choices)" if c["torch"] else ""),
+                      f"{p['parser']:.3f}"],
                  ]), ""]
         print("\n".join(lines))
         text += lines
