@@ -15,14 +15,22 @@ improvement, until neither improves:
 
 Unreachable pairs (``inf``) are replaced by a large finite penalty so moves stay
 comparable; a walk that still uses one is reported with infinite cost by the caller.
+
+Under a ``deadline`` the local search runs one round per kernel call and stops at
+the deadline with the best order so far (nearest neighbour at the least); without
+one it runs to a local optimum (or ``max_rounds``) in one call. The kernels are
+loaded when this module is imported (:mod:`mustpass.solvers.warmup`).
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import numba
 import numpy as np
+
+from mustpass.solvers.warmup import load_kernels
 
 __all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order"]
 
@@ -119,22 +127,42 @@ def nearest_neighbour_order(D: np.ndarray) -> list[int]:
     return [int(x) for x in _nn(_finite(D))]
 
 
-def improve_order(D: np.ndarray, order: list[int], max_rounds: int = 50) -> list[int]:
-    """Local search (2-opt and or-opt) from ``order``; never worse than ``order``."""
+def improve_order(D: np.ndarray, order: list[int], max_rounds: int = 50, *,
+                  deadline: float | None = None) -> list[int]:
+    """Local search (2-opt and or-opt) from ``order``; never worse than ``order``.
+
+    ``deadline`` (a ``time.perf_counter()`` value): stop after the round that passes
+    it, with the best order so far.
+    """
     if len(order) <= 3:
         return list(order)
-    out = _local_search(_finite(D), np.asarray(order, dtype=np.int64), max_rounds)
-    return [int(x) for x in out]
+    Df = _finite(D)
+    o = np.asarray(order, dtype=np.int64)
+    if deadline is None:
+        o = _local_search(Df, o, max_rounds)
+    else:
+        for _ in range(max_rounds):  # one round a call: the same moves, a clock between rounds
+            if time.perf_counter() >= deadline:
+                break
+            nxt = _local_search(Df, o, 1)
+            if np.array_equal(nxt, o):  # a local optimum: no move improves
+                break
+            o = nxt
+    return [int(x) for x in o]
 
 
-def heuristic_order(D: np.ndarray) -> list[int]:
-    """A good terminal order for closure ``D``: nearest neighbour, then local search."""
+def heuristic_order(D: np.ndarray, *, deadline: float | None = None) -> list[int]:
+    """A good terminal order for closure ``D``: nearest neighbour, then local search
+    (until ``deadline``, see :func:`improve_order`)."""
     T = D.shape[0]
     if T <= 3:
         return list(range(T))
-    return improve_order(D, nearest_neighbour_order(D))
+    return improve_order(D, nearest_neighbour_order(D), deadline=deadline)
 
 
 def order_cost(D: np.ndarray, order: list[int]) -> float:
     """Cost of a terminal order on ``D`` (``inf`` if it uses an unreachable pair)."""
     return float(sum(D[a, b] for a, b in zip(order, order[1:]))) if order else math.inf
+
+
+load_kernels("heuristics", lambda: heuristic_order(np.arange(25.0).reshape(5, 5)))

@@ -23,7 +23,9 @@ set and the same last terminal already covers:
 The initial incumbent comes from nearest neighbour + 2-opt/or-opt. The DFS runs in
 a numba kernel that stops every ``chunk`` nodes (and at each new incumbent) so that
 the Python driver can honour the time limit and log incumbents; on time-out the
-lower bound is the least bound among the still-open children.
+lower bound is the least bound among the still-open children (when computing it
+fits before the deadline; else the root bound). The kernels are loaded when this
+module is imported (:mod:`mustpass.solvers.warmup`).
 
 Value ordering: the root's children are ranked by a
 :class:`~mustpass.search.ordering.Ordering` (``nearest`` by default, any object with
@@ -39,16 +41,18 @@ import math
 import time
 from typing import Any
 
+import networkx as nx
 import numba
 import numpy as np
 
-from mustpass.problem import Instance
+from mustpass.problem import Instance, make_instance
 from mustpass.search.bounds import entry_bound, held_karp_multipliers, mst_bound
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import Ordering, PriorityOrdering, make_ordering
 from mustpass.solvers.calibration import estimate_time
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
+from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
 
 __all__ = ["solve_bnb"]
 
@@ -254,10 +258,17 @@ def solve_bnb(
         first: terminal ``j`` after terminal ``i``), computed once before the search
         (:meth:`mustpass.learn.GCNRolloutOrdering.priorities`: the network for every
         terminal in one batched pass).
+
+    Under a ``deadline`` every phase is bounded: the heuristic's local search stops at
+    it, the subgradient ascent gets at most a quarter of the time left, the clock is
+    read between phases and every ``chunk`` bound evaluations (about 4 ms of work),
+    and the bound over the open children is only computed when it fits before the
+    deadline. The incumbent (the heuristic walk at the least) is returned as ``feasible``.
     """
     from mustpass.errors import SolverError
 
     t_start = time.perf_counter()
+    stop = None if deadline is None else deadline - REPORT_MARGIN
     D = np.ascontiguousarray(inst.closure.dist, dtype=np.float64)
     T = D.shape[0]
     directed = bool(inst.graph.directed)
@@ -265,15 +276,19 @@ def solve_bnb(
     fin = np.isfinite(D)
     scale = float(np.abs(D[fin]).max()) if fin.any() else 1.0
     eps = 1e-9 * max(1.0, scale)
-    order0 = heuristic_order(D)
+    order0 = heuristic_order(D, deadline=stop)
     ub = inst.closure.order_cost(order0)
     best = np.array([ub])
     best_path = np.array(order0 if math.isfinite(ub) else [0] * T, dtype=np.int64)
     incumbents: list[tuple[float, float]] = []
     if math.isfinite(ub):
         incumbents.append((time.perf_counter() - t_start, ub))
-    pi, root_lb = held_karp_multipliers(C, 0, T - 1, ub if math.isfinite(ub) else 1e18, subgradient_iters)
-    extra: dict[str, Any] = {"root_bound": float(root_lb), "heuristic_cost": float(ub)}
+    extra: dict[str, Any] = {"heuristic_cost": float(ub)}
+    progress = _Progress(inst, extra, incumbents)
+    if _past(stop):
+        return progress.stopped(best, best_path, -math.inf, "before the root bound")
+    pi, root_lb, mst_s = _root_bound(C, ub if math.isfinite(ub) else 1e18, subgradient_iters, stop)
+    extra["root_bound"] = float(root_lb)
     if not math.isfinite(root_lb):
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, extra=extra,
                             message="the closure has no spanning path through the mandatory nodes")
@@ -296,6 +311,8 @@ def solve_bnb(
     ranked = rank.rank(inst, inst.start, list(inst.mandatory), cands)
     if sorted(ranked) != sorted(cands):
         raise SolverError("the ordering must return a permutation of the candidates")
+    if _past(stop):
+        return progress.stopped(best, best_path, root_lb, "before the search")
     pos_of = {int(terms[j]): j for j in range(1, T - 1)}
     root_children = np.array([pos_of[v] for v in ranked], dtype=np.int64)
 
@@ -314,8 +331,8 @@ def solve_bnb(
     ncand[0] = T - 2
     state = np.zeros(_STATE_SIZE, dtype=np.int64)
     state[_DEPTH] = 1
-    if chunk is None:  # bound evaluations between clock checks: ~10 ms of work
-        chunk = max(16, int(2e6 // (T * T)))
+    if chunk is None:  # bound evaluations between clock checks: ~4 ms of work
+        chunk = max(16, int(1e6 // (T * T)))
     timed_out = False
     while True:
         _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
@@ -324,28 +341,89 @@ def solve_bnb(
             incumbents.append((time.perf_counter() - t_start, float(best[0])))
         if state[_STATUS] == _FINISHED:
             break
-        if deadline is not None and time.perf_counter() > deadline:
+        if _past(stop):
             timed_out = True
             break
     extra.update(nodes=int(state[_NODES]), pruned=int(state[_PRUNED]), swap_pruned=int(state[_SWAPS]),
-                 table_pruned=int(state[_TABLE_HITS]), incumbents=len(incumbents),
-                 time_to_first_incumbent_s=incumbents[0][0] if incumbents else None)
-    nodes, backtracks = int(state[_NODES]), int(state[_PRUNED] + state[_SWAPS] + state[_TABLE_HITS])
+                 table_pruned=int(state[_TABLE_HITS]))
+    progress.nodes, progress.backtracks = int(state[_NODES]), int(state[_PRUNED] + state[_SWAPS] + state[_TABLE_HITS])
     cost = float(best[0])
     if not timed_out:
+        progress.close()
         if not math.isfinite(cost):
-            return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes, backtracks=backtracks,
-                                extra=extra, message="no order of the mandatory nodes can be walked")
+            return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=progress.nodes,
+                                backtracks=progress.backtracks, extra=extra,
+                                message="no order of the mandatory nodes can be walked")
         return SolverResult(Status.OPTIMAL, order=[int(v) for v in best_path], cost=cost, lower_bound=cost,
-                            nodes=nodes, backtracks=backtracks, extra=extra, incumbents=incumbents)
-    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[_DEPTH]), cost, 5e7)
-    bound = float(max(min(low, cost), min(root_lb, cost)))
-    if not math.isfinite(cost):
-        return SolverResult(Status.UNKNOWN, nodes=nodes, backtracks=backtracks, extra=extra,
-                            lower_bound=bound if math.isfinite(bound) else None, message="time limit reached")
-    return SolverResult(Status.FEASIBLE, order=[int(v) for v in best_path], cost=cost, lower_bound=bound,
-                        nodes=nodes, backtracks=backtracks, extra=extra, incumbents=incumbents,
-                        message="time limit reached")
+                            nodes=progress.nodes, backtracks=progress.backtracks, extra=extra, incumbents=incumbents)
+    # The open children's bound, if it fits in half the time to the deadline
+    # (one bound evaluation costs about one root MST, ``mst_s`` per T^2 operations).
+    work = 0.5 * max(0.0, deadline - time.perf_counter()) * T * T / mst_s
+    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[_DEPTH]), cost, min(work, 5e7))
+    return progress.stopped(best, best_path, max(min(low, cost), min(root_lb, cost)), "")
+
+
+def _past(stop: float | None) -> bool:
+    return stop is not None and time.perf_counter() >= stop
+
+
+def _root_bound(C: np.ndarray, upper: float, iters: int, stop: float | None) -> tuple[np.ndarray, float, float]:
+    """Held–Karp multipliers and root bound (``held_karp_multipliers``) and the seconds
+    one subgradient iteration (one MST over every terminal) takes.
+
+    Under ``stop`` the iterations are capped to a quarter of the time left, measured
+    by a first one-iteration run (whose bound is kept when no more fits).
+    """
+    T = C.shape[0]
+    t = time.perf_counter()
+    if stop is None:
+        pi, lb = held_karp_multipliers(C, 0, T - 1, upper, iters)
+        return pi, lb, max(time.perf_counter() - t, 1e-9) / max(iters, 1)
+    pi, lb = held_karp_multipliers(C, 0, T - 1, upper, 1)
+    per = max(time.perf_counter() - t, 1e-9)
+    fit = min(iters, int(0.25 * (stop - time.perf_counter()) / per))
+    if fit > 1:
+        pi, lb = held_karp_multipliers(C, 0, T - 1, upper, fit)
+    return pi, lb, per
+
+
+class _Progress:
+    """Counters and incumbents of one run, and the result when a limit stops it."""
+
+    def __init__(self, inst: Instance, extra: dict[str, Any], incumbents: list[tuple[float, float]]) -> None:
+        self.inst = inst
+        self.extra = extra
+        self.incumbents = incumbents
+        self.nodes = 0
+        self.backtracks = 0
+
+    def close(self) -> None:
+        self.extra.update(incumbents=len(self.incumbents),
+                          time_to_first_incumbent_s=self.incumbents[0][0] if self.incumbents else None)
+
+    def stopped(self, best: np.ndarray, best_path: np.ndarray, bound: float, when: str) -> SolverResult:
+        """Stopped by the deadline (``when``: the phase it stopped before, or empty in
+        the search): the incumbent as ``feasible`` with ``bound``, or ``unknown``."""
+        self.close()
+        order = [int(v) for v in best_path] if math.isfinite(best[0]) else None
+        return walk_result(self.inst, order, f"time limit reached {when}".rstrip(),
+                           lower_bound=bound if math.isfinite(bound) else None, nodes=self.nodes,
+                           backtracks=self.backtracks, extra=self.extra, incumbents=self.incumbents)
+
+
+def _warm() -> None:
+    """The kernels on a 4-terminal closure, with the engine's argument types."""
+    G = nx.cycle_graph(4)
+    nx.set_edge_attributes(G, 1, "weight")
+    inst = make_instance(G, 0, 3, [1, 2])
+    solve_bnb(inst)  # _dfs, _lb, the bounds, held_karp_multipliers, the heuristics
+    T = 4
+    D = np.ascontiguousarray(inst.closure.dist, dtype=np.float64)
+    z = np.zeros(T, dtype=np.int64)
+    _open_bound(D, D.copy(), np.zeros(T), False, z, np.zeros(T), np.zeros((T, T), dtype=np.int64), z, z, 1, 1.0, 5e7)
+
+
+load_kernels("bnb", _warm)
 
 
 def _estimate(inst: Instance) -> float:

@@ -16,7 +16,8 @@ increasing mask order (every predecessor mask is numerically smaller), so the
 sweep can stop between chunks of masks to honour a time limit. Time is
 ``O(2^k k^2)``, memory ``9 * 2^k * k`` bytes: the memory guard refuses instances
 beyond ``memory_limit`` (2 GiB by default, ``k = 23``) with a clear message.
-The kernel is compiled with numba (cached on disk after the first call).
+The kernel is compiled with numba (cached on disk after the first call) and
+loaded when this module is imported (:mod:`mustpass.solvers.warmup`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.calibration import dp_memory_bytes, estimate_time
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
+from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
 
 __all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT"]
 
@@ -114,6 +116,10 @@ def solve_dp(
 ) -> SolverResult:
     """Held–Karp over the closure of ``inst``; exact, ``O(2^k k^2)``.
 
+    Under a ``deadline`` the sweep stops between chunks of ``chunk`` masks; the
+    result is then the heuristic walk (nearest neighbour + 2-opt/or-opt), as
+    ``feasible``. A deadline already passed returns that walk without a sweep.
+
     Raises
     ------
     SolverLimitError
@@ -127,11 +133,14 @@ def solve_dp(
             f"(limit {memory_limit / 1024**3:.1f} GiB); use solver 'auto' or 'cpsat'"
         )
     D = inst.closure.dist
+    size = 1 << k
+    stop = None if deadline is None else deadline - REPORT_MARGIN
+    if stop is not None and time.perf_counter() >= stop:
+        return _heuristic_walk(inst, stop, 0, size)
     DT = np.empty((k, k + 1))
     DT[:, :k] = D[1 : k + 1, 1 : k + 1].T
     DT[:, k] = D[0, 1 : k + 1]
     np.fill_diagonal(DT[:, :k], np.inf)
-    size = 1 << k
     cost = np.empty((size, k), dtype=np.float64)
     parent = np.empty((size, k), dtype=np.int8)
     lo = 1
@@ -139,17 +148,8 @@ def solve_dp(
         hi = min(size, lo + chunk)
         _sweep(DT, cost, parent, lo, hi)
         lo = hi
-        if deadline is not None and lo < size and time.perf_counter() > deadline:
-            order = heuristic_order(D)
-            c = inst.closure.order_cost(order)
-            return SolverResult(
-                Status.FEASIBLE if math.isfinite(c) else Status.UNKNOWN,
-                order=order if math.isfinite(c) else None,
-                cost=c,
-                lower_bound=None,
-                nodes=lo,
-                message=f"time limit reached after {lo} of {size} DP masks; heuristic walk",
-            )
+        if stop is not None and lo < size and time.perf_counter() >= stop:
+            return _heuristic_walk(inst, stop, lo, size)
     best, order = _trace(cost, parent, D)
     if not order:
         return SolverResult(
@@ -159,6 +159,22 @@ def solve_dp(
             message="no order of the mandatory nodes can be walked (directed graph)",
         )
     return SolverResult(Status.OPTIMAL, order=order, cost=best, lower_bound=best, nodes=size * k)
+
+
+def _heuristic_walk(inst: Instance, stop: float, masks: int, size: int) -> SolverResult:
+    """The heuristic walk (its local search cut at ``stop``) after ``masks`` of ``size`` DP masks."""
+    order = heuristic_order(inst.closure.dist, deadline=stop)
+    return walk_result(inst, order, f"time limit reached after {masks} of {size} DP masks; heuristic walk",
+                       nodes=masks)
+
+
+def _warm() -> None:
+    """One sweep of a 2-mandatory-node table, with the engine's argument types."""
+    DT = np.zeros((2, 3))
+    _sweep(DT, np.empty((4, 2), dtype=np.float64), np.empty((4, 2), dtype=np.int8), 1, 4)
+
+
+load_kernels("dp", _warm)
 
 
 def _estimate(inst: Instance) -> float:

@@ -53,7 +53,11 @@ Complete depth-first branch and bound with backtracking:
 all in one decision builder that also propagates connectivity.
 
 ``stats.backtracks`` counts the CP solver's failures, ``stats.nodes`` its branches.
-The default time-out is 3 s, as in the paper.
+The default time-out is 3 s, as in the paper. Under a limit, OR-Tools is imported in
+the background and the model is only built when it can be in time
+(:mod:`mustpass.solvers.warmup`); the labeling fails every open node at the
+deadline, and the incumbent, if any, is returned (the baseline has no heuristic
+walk of its own: without an incumbent the status is ``unknown``).
 
 Why OR-Tools' original CP solver: it is a real CP engine of the paper's family
 (propagation to a fixed point, ``Minimize`` branch and bound, failure counts, time
@@ -79,10 +83,14 @@ from mustpass.search.costs import integer_costs
 from mustpass.search.ordering import Ordering, make_ordering
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
+from mustpass.solvers.warmup import BACKENDS, REPORT_MARGIN, backend
 
 __all__ = ["solve_paper", "DEFAULT_TIME_LIMIT", "PROBE_PATHS"]
 
 DEFAULT_TIME_LIMIT = 3.0
+#: Seconds per arc to build the flow model and the plan (0.39 s for the 9,662 arcs of
+#: rome99 on the 2-core machine).
+_BUILD_S_PER_ARC = 4e-5
 
 
 def _useful_nodes(inst: Instance) -> np.ndarray:
@@ -251,9 +259,12 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe_path: str) -> 
                 v = int(toward[v])
             follow[a] = path
     # static value order: an arc ranks by its weight plus its head's distance to d
-    arc_rank = sorted(range(arcs.n), key=lambda a: (float(arcs.w[a]) + float(to_end[hl[a]]), a))
-    out_ranked = {v: [a for a in arc_rank if tl[a] == v] for v in arcs.out_arcs}
-    in_ranked = {v: [a for a in arc_rank if hl[a] == v] for v in arcs.in_arcs}
+    arc_rank = np.lexsort((np.arange(arcs.n), arcs.w + to_end[arcs.heads])).tolist()  # ties: by arc
+    out_ranked: dict[int, list[int]] = {v: [] for v in arcs.out_arcs}
+    in_ranked: dict[int, list[int]] = {v: [] for v in arcs.in_arcs}
+    for a in arc_rank:  # one pass: each node's arcs in rank order
+        out_ranked[tl[a]].append(a)
+        in_ranked[hl[a]].append(a)
     balance = {s: 1}
     balance[d] = balance.get(d, 0) - 1
     return _Plan(s, tuple(inst.mandatory), [d, *inst.mandatory], balance, root_arcs, probe_arcs, follow,
@@ -451,9 +462,8 @@ def solve_paper(
         static shortest path ``s -> d``, labelled flow-first after the root decision)
         or ``none`` (first-fail from the start).
     """
-    from ortools.constraint_solver import pywrapcp
-
     t_start = time.perf_counter()
+    stop = None if deadline is None else deadline - REPORT_MARGIN
     order_obj = make_ordering(ordering, "dijkstra")
     if probe_path not in PROBE_PATHS:
         raise SolverError(f"unknown probe_path {probe_path!r}; known: {', '.join(PROBE_PATHS)}")
@@ -462,13 +472,21 @@ def solve_paper(
         raise SolverError(f"visit_bound must be >= 1, got {visit_bound!r}")
     keep = _useful_nodes(inst)
     arcs = _useful_arcs(inst, keep)
+    # OR-Tools is imported in the background, and neither waited for nor modelled
+    # with past the time the flow model and the plan need (mustpass.solvers.warmup).
+    build_s = _BUILD_S_PER_ARC * arcs.n
+    pywrapcp = backend(BACKENDS["paper"], None if stop is None else stop - time.perf_counter() - build_s)
+    if pywrapcp is None or (stop is not None and stop - time.perf_counter() < build_s):
+        loading = " (OR-Tools still loading)" if pywrapcp is None else ""
+        return SolverResult(Status.UNKNOWN, extra={"arcs": arcs.n, "timed_out": True},
+                            message=f"time limit reached before the search could start{loading}")
     W, scale = integer_costs(arcs.w, max(arcs.n, 1) * N)
     solver = pywrapcp.Solver("mustpass-paper")
     model = _flow_model(solver, inst, arcs, np.flatnonzero(keep), N, W)
     if model is None:
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
     x, objective = model
-    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), deadline)
+    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), stop)
     best_flow, best_cost, incumbents = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
     return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, deadline)
 

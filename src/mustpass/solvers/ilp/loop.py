@@ -21,11 +21,15 @@ from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.ilp.model import Model
 from mustpass.solvers.ilp.separation import decompose, greedy_from_lp, patch_cycles, separate_fractional
 from mustpass.solvers.result import SolverResult, Status
+from mustpass.solvers.warmup import REPORT_MARGIN, backend, run_until, walk_result
 
 __all__ = ["solve_ilp"]
 
 _MAX_FOUND = 200  # integer solutions kept per MIP solve for cutting their subtours
 _ROOT_STALL = 20  # root rounds without bound progress before the MIP rounds start
+_BUILD_S_PER_COLUMN = 2e-6  # building the model (0.13 s for 126,253 columns on the 2-core machine)
+_FIRST_LP_S = 0.02  # the least worth waiting for HiGHS's import for, beyond the model
+
 
 
 def _tol(c: float) -> float:
@@ -88,9 +92,22 @@ class _Run:
         return True
 
     def interrupt(self, e: Any) -> None:
-        """``cbMipInterrupt``: stop HiGHS at the deadline."""
+        """``cbMipInterrupt`` (and the simplex and IPM interrupts under a deadline):
+        stop HiGHS at the deadline."""
         # Set the flag either way: HiGHS keeps it from an earlier run otherwise.
         e.interrupt(self.deadline is not None and time.perf_counter() > self.deadline)
+
+    def solve(self) -> bool:
+        """``h.run()``, waiting at most until the deadline; ``False`` if HiGHS is still
+        running then.
+
+        HiGHS does not call back while it presolves and factorises (0.3-0.6 s on 500
+        terminals), so under a deadline it runs in a thread of its own
+        (:func:`~mustpass.solvers.warmup.run_until`; ``run`` releases the GIL): the
+        solve left behind stops at its next interrupt check and must not be read or
+        changed. (highspy's own ``startSolve`` allows one solve per process at a time.)
+        """
+        return run_until(self.model.h.run, None if self.deadline is None else self.left(), "mustpass-highs")[0]
 
     def on_solution(self, e: Any) -> None:
         """``cbMipSolution``: keep the integer solution to cut its subtours."""
@@ -117,7 +134,7 @@ class _Run:
         """Offer the LP-guided greedy tour once, from the last root LP solution."""
         if not self.greedy_done and self.root_x is not None:
             self.greedy_done = True
-            g = greedy_from_lp(self.model, self.root_x)
+            g = greedy_from_lp(self.model, self.root_x, deadline=self.deadline)
             if g is not None:
                 self.offer(g)
 
@@ -234,13 +251,25 @@ def solve_ilp(
                                 message="no order of the mandatory nodes can be walked")
         return SolverResult(Status.OPTIMAL, order=order, cost=c, lower_bound=c, extra={"rounds": 0})
 
-    heuristic = heuristic_order(D)
+    stop = None if deadline is None else deadline - REPORT_MARGIN
+    heuristic = heuristic_order(D, deadline=stop)
+    # HiGHS is imported in the background and not waited for past the time a model
+    # and a first LP need (see mustpass.solvers.warmup); no model is built that
+    # cannot be built in time.
+    build_s = _BUILD_S_PER_COLUMN * T * T / (2 if symmetric else 1)
+    if stop is not None and (backend("highspy", stop - time.perf_counter() - build_s - _FIRST_LP_S) is None
+                             or stop - time.perf_counter() < build_s):
+        return walk_result(inst, heuristic, "time limit reached before HiGHS could start; heuristic walk",
+                           extra={"rounds": 0, "root_rounds": 0, "time_s": time.perf_counter() - t0})
     model = Model(D, symmetric, log)
     for key, val in (highs_options or {}).items():
         model.h.setOptionValue(key, val)
-    run = _Run(inst, model, deadline, t0)
+    run = _Run(inst, model, stop, t0)
     run.offer(heuristic)
     model.h.cbMipInterrupt.subscribe(run.interrupt)
+    if stop is not None:
+        model.h.cbSimplexInterrupt.subscribe(run.interrupt)
+        model.h.cbIpmInterrupt.subscribe(run.interrupt)
     if solution_cuts:
         model.h.cbMipSolution.subscribe(run.on_solution)
     if model.empty_degree:
@@ -261,10 +290,10 @@ def _root(run: _Run, root_cuts: bool, max_root_rounds: int) -> SolverResult | No
     Hs = highspy.HighsModelStatus
     model, h, extra = run.model, run.model.h, run.extra
     stall = 0
+    separation_s = 0.0  # the last separation's seconds: the next one is not started without them
     for _ in range(max_root_rounds if root_cuts else 1):
-        if not run.set_time():
+        if not run.set_time() or not run.solve():
             return run.timed_out()
-        h.run()
         st = h.getModelStatus()
         extra["root_rounds"] += 1
         extra["lp_iterations"] += int(h.getInfo().simplex_iteration_count)
@@ -287,7 +316,11 @@ def _root(run: _Run, root_cuts: bool, max_root_rounds: int) -> SolverResult | No
             return run.result(Status.OPTIMAL, "")
         if not root_cuts or stall >= _ROOT_STALL:
             break
+        if run.left() < separation_s:
+            return run.timed_out()
+        t = time.perf_counter()
         sets = separate_fractional(model, run.root_x)
+        separation_s = time.perf_counter() - t
         if not sets or model.add_cuts(sets) == 0:
             break
     extra["root_bound"] = run.lower
@@ -310,7 +343,14 @@ def _mip_rounds(run: _Run, reduced_cost_fixing: bool, max_rounds: int | None, lo
         if reduced_cost_fixing:
             run.fix_columns()
         run.found.clear()
-        h.run()
+        if not run.solve():  # HiGHS still running (and not to be touched): its tours so far
+            extra["rounds"] += 1
+            sols = list(run.found)
+            if log_rounds:
+                extra.setdefault("round_log", []).append(
+                    (round(time.perf_counter() - run.t0, 3), "left running at the deadline", -math.inf, 0, len(sols)))
+            _take_solutions(run, sols, False)
+            return run.timed_out()
         extra["rounds"] += 1
         info = h.getInfo()
         extra["mip_nodes"] += int(info.mip_node_count)
@@ -371,5 +411,5 @@ def _take_solutions(run: _Run, sols: list[np.ndarray], last_is_optimum: bool) ->
             S = np.zeros(T, dtype=bool)
             S[cyc] = True
             cut_sets.append(S)
-        run.offer(patch_cycles(run.model.D, path, cycles, run.model.symmetric))
+        run.offer(patch_cycles(run.model.D, path, cycles, run.model.symmetric, deadline=run.deadline))
     return cut_sets, final_is_tour

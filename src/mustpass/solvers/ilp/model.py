@@ -114,10 +114,12 @@ class Model:
     def _degree_rows(self) -> list[tuple[np.ndarray, float, float]]:
         """Degree 2 at every node (symmetric); out-degree 1 but at ``d``, in-degree 1 but at ``s`` (directed)."""
         T = self.T
+        cols = np.arange(self.n)
         if self.symmetric:
-            return [(np.flatnonzero((self.tails == v) | (self.heads == v)), 2.0, 2.0) for v in range(T)]
-        return ([(np.flatnonzero(self.tails == v), 1.0, 1.0) for v in range(T - 1)]
-                + [(np.flatnonzero(self.heads == v), 1.0, 1.0) for v in range(1, T)])
+            at = _columns_at(np.concatenate([self.tails, self.heads]), np.concatenate([cols, cols]), T)
+            return [(at[v], 2.0, 2.0) for v in range(T)]
+        out_of, into = _columns_at(self.tails, cols, T), _columns_at(self.heads, cols, T)
+        return [(out_of[v], 1.0, 1.0) for v in range(T - 1)] + [(into[v], 1.0, 1.0) for v in range(1, T)]
 
     @staticmethod
     def _add(rows: list[tuple[np.ndarray, float, float]], h: Any) -> None:
@@ -165,3 +167,12 @@ class Model:
             forms.append((np.flatnonzero(~ins_t & ins_h), 1.0, self.inf))
         nonempty = [f for f in forms if f[0].size] or forms[-1:]
         return min(nonempty, key=lambda f: f[0].size)
+
+
+def _columns_at(node: np.ndarray, col: np.ndarray, T: int) -> list[np.ndarray]:
+    """For each of the ``T`` nodes, the columns ``col[i]`` with ``node[i]`` that node,
+    ascending (one sort instead of a scan of every column per node)."""
+    order = np.lexsort((col, node))
+    bounds = np.searchsorted(node[order], np.arange(T + 1))
+    c = col[order]
+    return [c[bounds[v] : bounds[v + 1]] for v in range(T)]

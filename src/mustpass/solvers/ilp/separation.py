@@ -17,6 +17,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, maxi
 
 from mustpass.search.heuristics import improve_order
 from mustpass.solvers.ilp.model import Model
+from mustpass.solvers.warmup import load_kernels
 
 __all__ = ["stoer_wagner_cuts", "components", "separate_fractional", "decompose", "patch_cycles", "greedy_from_lp"]
 
@@ -182,8 +183,10 @@ def decompose(model: Model, x: np.ndarray) -> tuple[list[int], list[list[int]]] 
     return path, cycles
 
 
-def patch_cycles(D: np.ndarray, path: list[int], cycles: list[list[int]], symmetric: bool) -> list[int]:
-    """Splice each cycle into the path where it costs least, then local search.
+def patch_cycles(D: np.ndarray, path: list[int], cycles: list[list[int]], symmetric: bool, *,
+                 deadline: float | None = None) -> list[int]:
+    """Splice each cycle into the path where it costs least, then local search
+    (until ``deadline``, see :func:`~mustpass.search.heuristics.improve_order`).
 
     Breaking cycle arc ``c[r-1] -> c[r]`` and inserting the segment
     ``c[r] .. c[r-1]`` between path neighbours ``a -> b`` changes the cost by
@@ -210,13 +213,14 @@ def patch_cycles(D: np.ndarray, path: list[int], cycles: list[list[int]], symmet
         if rev:
             seg = seg[::-1]
         order = order[: p + 1] + seg + order[p + 1 :]
-    return improve_order(D, order)
+    return improve_order(D, order, deadline=deadline)
 
 
-def greedy_from_lp(model: Model, x: np.ndarray) -> list[int] | None:
+def greedy_from_lp(model: Model, x: np.ndarray, *, deadline: float | None = None) -> list[int] | None:
     """A tour built greedily from an LP solution: arcs by decreasing LP value, then
     by cost, kept when they extend a set of disjoint paths towards one ``s -> d``
-    path (the greedy-edge heuristic steered by the LP); then local search."""
+    path (the greedy-edge heuristic steered by the LP); then local search (until
+    ``deadline``)."""
     T = model.T
     tails, heads = model.tails, model.heads
     keep = np.ones(model.n, dtype=bool)
@@ -282,4 +286,7 @@ def greedy_from_lp(model: Model, x: np.ndarray) -> list[int] | None:
         order.append(nxt[0])
     if len(order) != T:
         return None
-    return improve_order(model.D, order)
+    return improve_order(model.D, order, deadline=deadline)
+
+
+load_kernels("ilp", lambda: stoer_wagner_cuts(np.ones((3, 3)), 2.0 - _VIOLATION))

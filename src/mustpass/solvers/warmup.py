@@ -1,0 +1,194 @@
+"""One-off start-up costs of the solvers: paid up front, or kept inside the deadline.
+
+A process's first solve pays costs that later solves do not:
+
+* **numba's kernels** (``dp``, ``bnb``, the heuristics, ``ilp``'s separation). Loading
+  them from numba's on-disk cache costs about 0.6 s for the first kernel of a process
+  and 20-50 ms for each further one (a first compilation, without a cache, takes
+  seconds). Each solver module loads its own kernels when it is imported
+  (:func:`load_kernels`): ``mustpass solve --solver NAME`` imports the solver before
+  the clock starts, and :func:`warm_up` reports what each module paid
+  (:data:`KERNEL_LOAD_S`).
+* **the backends**: OR-Tools CP-SAT (about 2 s to import on the 2-core reference
+  machine), OR-Tools' original CP solver (about 0.3 s) and HiGHS (about 0.5 s). They
+  are too slow to import with the solver modules (``auto`` imports every solver module
+  to choose one), so an engine gets its backend from :func:`backend`, which imports it
+  in a background thread and waits at most for the time the engine can spare: a
+  backend not loaded by then is not entered, the engine returns its heuristic walk,
+  and the import completes in the background for the next call.
+* **first use** of a backend (a first model, HiGHS's banner, CP-SAT's first solve):
+  small, and inside the deadline, which every engine checks between its phases.
+
+:func:`warm_up` pays all of these now, for a process that will solve under short
+limits: a service before its first request, a benchmark before its clock starts.
+"""
+
+from __future__ import annotations
+
+import atexit
+import importlib
+import math
+import sys
+import threading
+import time
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, Callable
+
+from mustpass.solvers.result import SolverResult, Status
+
+if TYPE_CHECKING:
+    from mustpass.problem import Instance
+
+__all__ = ["warm_up", "backend", "run_until", "load_kernels", "walk_result", "BACKENDS", "KERNEL_LOAD_S",
+           "REPORT_MARGIN"]
+
+#: The module each backend-driven solver imports on first use.
+BACKENDS: dict[str, str] = {
+    "cpsat": "ortools.sat.python.cp_model",
+    "paper": "ortools.constraint_solver.pywrapcp",
+    "ilp": "highspy",
+}
+
+#: Seconds each module spent loading its numba kernels when it was imported.
+KERNEL_LOAD_S: dict[str, float] = {}
+
+#: Seconds an engine keeps back from its backend for reporting: reading the backend's
+#: answer, building the result, and the driver's expansion and check of the walk.
+REPORT_MARGIN = 0.01
+
+
+def walk_result(inst: Instance, order: list[int] | None, message: str, **fields: Any) -> SolverResult:
+    """An engine's result when its deadline stops it with ``order`` (a terminal
+    order, typically the heuristic's) as its best walk: ``feasible`` with that walk,
+    or ``unknown`` when there is none or it cannot be walked. ``fields`` go to
+    :class:`~mustpass.solvers.result.SolverResult` (``lower_bound``, counters, ``extra``)."""
+    cost = inst.closure.order_cost(order) if order else math.inf
+    if not math.isfinite(cost):
+        return SolverResult(Status.UNKNOWN, message=message, **fields)
+    return SolverResult(Status.FEASIBLE, order=list(order), cost=cost, message=message, **fields)
+
+
+def load_kernels(owner: str, warm: Callable[[], object]) -> None:
+    """Run ``warm`` (calls of ``owner``'s numba kernels on tiny inputs of the types the
+    engine passes) and record its seconds in :data:`KERNEL_LOAD_S`."""
+    t = time.perf_counter()
+    warm()
+    KERNEL_LOAD_S[owner] = time.perf_counter() - t
+
+
+class _Job:
+    """``fn()`` in a daemon thread: ``done`` is set when it returns or raises."""
+
+    def __init__(self, fn: Callable[[], Any], name: str) -> None:
+        self.fn = fn
+        self.done = threading.Event()
+        self.value: Any = None
+        self.error: BaseException | None = None
+        with _jobs_lock:
+            _jobs[:] = [j for j in _jobs if not j.done.is_set()]
+            _jobs.append(self)
+        threading.Thread(target=self._run, name=name, daemon=True).start()
+
+    def _run(self) -> None:
+        try:
+            self.value = self.fn()
+        except BaseException as e:  # noqa: BLE001 - handed to the waiting engine
+            self.error = e
+        finally:
+            self.done.set()
+
+    def wait(self, seconds: float | None) -> bool:
+        """Whether it finished within ``seconds``; its error, if any, is raised here."""
+        if not self.done.wait(None if seconds is None else max(0.0, seconds)):
+            return False
+        if self.error is not None:
+            raise self.error
+        return True
+
+
+_jobs: list[_Job] = []  # started and, until they finish, waited for at exit
+_jobs_lock = threading.RLock()
+_loads: dict[str, _Job] = {}
+
+
+@atexit.register
+def _finish_jobs() -> None:
+    """At exit, let the imports and solves still running in the background finish (at
+    most 10 s each): a process must not tear down a C++ library that a thread is
+    initialising or running."""
+    for job in list(_jobs):
+        job.done.wait(10.0)
+
+
+def run_until(fn: Callable[[], Any], seconds: float | None, name: str = "mustpass-solve") -> tuple[bool, Any]:
+    """``(True, fn())``, or ``(False, None)`` when ``fn`` has not returned within
+    ``seconds`` (``None``: no limit; ``fn`` then runs in this thread).
+
+    Under a limit ``fn`` runs in a thread of its own, for a backend call that may not
+    look at its clock for a while (a presolve, a first factorisation) and releases
+    the GIL: the engine stops waiting on time, tells the backend to stop, and returns
+    its incumbent; the call left behind ends in the background and must not be read.
+    """
+    if seconds is None:
+        return True, fn()
+    job = _Job(fn, name)
+    return (True, job.value) if job.wait(seconds) else (False, None)
+
+
+def _loaded(name: str) -> ModuleType | None:
+    """``sys.modules[name]`` when its import has completed."""
+    mod = sys.modules.get(name)
+    if mod is None or getattr(getattr(mod, "__spec__", None), "_initializing", False):
+        return None
+    return mod
+
+
+def backend(name: str, wait: float | None = None) -> ModuleType | None:
+    """Module ``name``, imported in a background thread; ``None`` when it is not
+    loaded within ``wait`` seconds (``None``: wait as long as it takes).
+
+    The import goes on after a ``None``, so a later call finds the module. An import
+    that fails (the package is not installed) raises here, in the engine's thread.
+    The importing thread holds the GIL for tens of milliseconds at a time (native
+    library initialisation), so callers stop waiting with some time in hand.
+    """
+    mod = _loaded(name)
+    if mod is not None:
+        return mod
+    with _jobs_lock:
+        job = _loads.get(name)
+        if job is None:
+            job = _loads[name] = _Job(lambda: importlib.import_module(name), f"mustpass-import-{name}")
+    return job.value if job.wait(wait) else None
+
+
+def warm_up(*solvers: str) -> dict[str, float]:
+    """Pay the one-off costs of ``solvers`` now (default: every built-in solver).
+
+    For each solver: its module is imported (numba kernels included), then it
+    solves a 6-node instance once without a time limit, which imports its backend
+    and makes a first model. Returns the seconds each solver took; a second call
+    costs next to nothing.
+
+    Examples
+    --------
+    >>> from mustpass.solvers.warmup import warm_up
+    >>> costs = warm_up("dp", "bnb")
+    >>> sorted(costs)
+    ['bnb', 'dp']
+    """
+    import networkx as nx
+
+    import mustpass
+    from mustpass.solvers.registry import BUILTIN, get_solver
+
+    G = nx.cycle_graph(6)
+    nx.set_edge_attributes(G, 1, "weight")
+    G.add_edge(0, 3, weight=2)
+    out: dict[str, float] = {}
+    for name in solvers or tuple(BUILTIN):
+        t = time.perf_counter()
+        get_solver(name)
+        mustpass.solve(G, 0, 5, [1, 2, 4], solver=name, time_limit=math.inf)
+        out[name] = time.perf_counter() - t
+    return out
