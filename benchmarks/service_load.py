@@ -130,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{1000 * r['p99']:.1f}", f"{1000 * r['mean']:.1f}"] for r in rows])
     text = [f"# Service load: `python benchmarks/service_load.py --seconds {args.seconds:g}`", "",
             f"{machine()}; load average {load:.1f} at the start. `mustpass serve {args.graph} --workers "
-            f"{args.workers}` in its own process on 127.0.0.1, the clients (threads, one httpx keep-alive connection each) in this one, both on "
+            f"{args.workers}` in its own process on 127.0.0.1, the clients (threads, one httpx keep-alive "
+            "connection each) in this one, both on "
             f"the same 2 cores. `POST /solve` on {args.graph}, |M| = {args.k}, random instances, "
             f"{args.seconds:g} s per client count.", "", table, ""]
     for r in rows:

@@ -269,6 +269,15 @@ def test_mission_events_refused(client):
     assert client.get(f"/missions/{m['id']}").json() == m
 
 
+def test_an_event_whose_replan_fails_changes_nothing(client):
+    nine = [str(i) for i in range(1, 10)]
+    m = client.post("/missions", json=solve_body(mandatory=nine, solver="brute", time_limit=0.05)).json()
+    events = f"/missions/{m['id']}/events"
+    assert "at most 9" in error(client.post(events, json={"type": "add_waypoint", "node": "12"}), 400,
+                                "solver_error")
+    assert client.get(f"/missions/{m['id']}").json() == m
+
+
 def test_missions_per_server_limit():
     with TestClient(create_app(graphs(), limits=Limits(max_missions=2), warm=False)) as c:
         ids = [c.post("/missions", json=solve_body()).json()["id"] for _ in range(2)]

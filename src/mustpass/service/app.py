@@ -38,6 +38,7 @@ from importlib import resources
 from typing import Annotated, Any, Callable, Hashable, Literal, Union
 
 import networkx as nx
+import numpy as np
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, Response
@@ -246,11 +247,12 @@ def _graph_json(g: _Graph) -> bytes:
     """``GET /graphs/{name}``, rendered once."""
     from mustpass.plot import map_aspect, node_positions
 
-    import numpy as np
-
     G, cg = g.G, g.cg
-    pos = node_positions(G)
-    file_coords = all(("x" in d and "y" in d) or "pos" in d for _, d in G.nodes(data=True))
+    try:
+        pos = node_positions(G)
+        file_coords = all(("x" in d and "y" in d) or "pos" in d for _, d in G.nodes(data=True))
+    except (TypeError, ValueError, IndexError):  # coordinates that are not numbers: draw a layout
+        pos, file_coords = nx.random_layout(G, seed=0), False
     xy = np.array([pos[v] for v in cg.nodes], dtype=float).reshape(-1, 2)
     nodes = []
     for v, (x, y) in zip(cg.nodes, xy.tolist()):
@@ -337,6 +339,11 @@ class _State:
         except KeyError:
             raise ServiceError(404, "unknown_mission", f"mission {mid!r} does not exist") from None
 
+    def lock(self, mid: str) -> asyncio.Lock:
+        """The lock that keeps a mission's events in order."""
+        self.mission(mid)
+        return self.locks.setdefault(mid, asyncio.Lock())
+
     def check(self, req: SolveRequest) -> float | None:
         """Refuse what the limits forbid; the time limit to solve with."""
         lim = self.limits
@@ -367,8 +374,10 @@ class _State:
     def expire(self) -> None:
         now = time.monotonic()
         for mid, m in list(self.missions.items()):
-            if now - m.touched > self.limits.mission_ttl_s and not self.locks[mid].locked():
-                del self.missions[mid], self.locks[mid]
+            lock = self.locks.get(mid)
+            if now - m.touched > self.limits.mission_ttl_s and not (lock is not None and lock.locked()):
+                self.missions.pop(mid, None)
+                self.locks.pop(mid, None)
 
 
 # ---------------------------------------------------------------------------- the app
@@ -583,7 +592,7 @@ def create_app(
         if isinstance(event, WeightEvent) and event.weight > state.limits.max_weight:
             raise ServiceError(422, "invalid_weight", f"weight {event.weight:g}: this server allows at most "
                                f"{state.limits.max_weight:g}")
-        async with state.locks[mission_id]:
+        async with state.lock(mission_id):
             await state.run(mission.apply, event.model_dump())
         return _json(mission.to_dict())
 
@@ -591,7 +600,8 @@ def create_app(
                 summary="Forget a mission")
     async def delete_mission(mission_id: str) -> Response:
         state.mission(mission_id)
-        del state.missions[mission_id], state.locks[mission_id]
+        state.missions.pop(mission_id, None)
+        state.locks.pop(mission_id, None)
         return Response(status_code=204)
 
     return app

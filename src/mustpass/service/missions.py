@@ -122,21 +122,19 @@ class Mission:
             at = self._advance_index(event)
             plan = self.plan
             assert plan is not None
-            self.waypoints = remaining_waypoints(plan, at)
+            position, waypoints = plan.path[at], remaining_waypoints(plan, at)
+            record = self._replan(event, position, waypoints)
             self.driven.extend(plan.path[1 : at + 1])
-            self.position = plan.path[at]
-            return self._replan(event)
+            return record
         node = self.node(event["node"], "waypoint")
         if kind == "add_waypoint":
             if node in self.waypoints:
                 raise MustpassError(f"{event['node']!r} is already a waypoint")
-            self.waypoints.append(node)
-        else:
-            if node not in self.waypoints:
-                pending = ", ".join(map(str, self.waypoints)) or "none"
-                raise MustpassError(f"{event['node']!r} is not a waypoint still to visit (pending: {pending})")
-            self.waypoints.remove(node)
-        return self._replan(event)
+            return self._replan(event, self.position, [*self.waypoints, node])
+        if node not in self.waypoints:
+            pending = ", ".join(map(str, self.waypoints)) or "none"
+            raise MustpassError(f"{event['node']!r} is not a waypoint still to visit (pending: {pending})")
+        return self._replan(event, self.position, [w for w in self.waypoints if w != node])
 
     def _advance_index(self, event: dict[str, Any]) -> int:
         plan = self.plan
@@ -154,16 +152,22 @@ class Mission:
             raise MustpassError(f"at must be an index of the walk, 0 to {len(plan.path) - 1}, got {at}")
         return int(at)
 
-    def _replan(self, event: dict[str, Any]) -> dict[str, Any]:
+    def _replan(self, event: dict[str, Any], position: Hashable | None = None,
+                waypoints: list[Hashable] | None = None) -> dict[str, Any]:
+        """Plan from ``position`` through ``waypoints`` (default: the current ones) and
+        only then make them the mission's: an event whose plan fails changes nothing."""
+        position = self.position if position is None else position
+        waypoints = self.waypoints if waypoints is None else waypoints
         t0 = time.perf_counter()
-        self.plan = self.planner.solve(self.position, self.end, self.waypoints, self.solver, self.time_limit)
+        plan = self.planner.solve(position, self.end, waypoints, self.solver, self.time_limit)
+        self.plan, self.position, self.waypoints = plan, position, list(waypoints)
         self.touched = time.monotonic()
         record = {
             "event": event,
-            "from": str(self.position),
-            "status": self.plan.status.value,
-            "cost": self.plan.to_dict()["cost"],
-            "solver": self.plan.solver,
+            "from": str(position),
+            "status": plan.status.value,
+            "cost": plan.to_dict()["cost"],
+            "solver": plan.solver,
             "time_s": time.perf_counter() - t0,
         }
         self.replans.append(record)
