@@ -310,10 +310,11 @@ def test_a_long_solve_does_not_stall_other_requests():
         long = {}
 
         def run_long():
-            body = solve_body(solver="paper", mandatory=[str(i) for i in range(1, 10)], time_limit=3)
+            body = solve_body(solver="paper", mandatory=[str(i) for i in range(1, 21)], time_limit=3)
             t = time.perf_counter()
             long["status"] = c.post("/solve", json=body).json()["status"]
             long["s"] = time.perf_counter() - t
+            long["done"] = time.perf_counter()
 
         th = threading.Thread(target=run_long)
         th.start()
@@ -324,8 +325,10 @@ def test_a_long_solve_does_not_stall_other_requests():
             assert c.get("/graphs").status_code == 200
             assert c.post("/solve", json=solve_body()).json()["status"] == "optimal"
             latencies.append(time.perf_counter() - t)
+        shorts_done = time.perf_counter()
         th.join()
-    assert long["s"] > 1.5 and long["status"] in ("optimal", "feasible")
+    assert long["s"] > 2 and long["status"] in ("optimal", "feasible")
+    assert shorts_done < long["done"]  # all ten answered while the long solve ran
     assert max(latencies) < 1.0, latencies  # under 1 s each while the long solve runs (ms when idle)
 
 
