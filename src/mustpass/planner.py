@@ -4,9 +4,10 @@ A vehicle team plans once, then the terrain changes under it: a bridge is found
 blocked, a track dries out, a waypoint is added, the vehicle has moved on. A
 :class:`Planner` compiles the graph once and keeps one single-source shortest-path
 row (distances and predecessors) per terminal it has seen. A change to an edge
-drops only the rows it can affect; the next :meth:`Planner.solve` recomputes those
-(one batched Dijkstra) and reuses the others, then runs the same solvers as
-:func:`mustpass.solve` on the closure built from the rows.
+touches only the rows it can affect: those of the last solve are repaired in place
+(the part of the tree the change invalidates is settled again), others are dropped
+and recomputed when next needed (one batched Dijkstra). :meth:`Planner.solve` then
+runs the same solvers as :func:`mustpass.solve` on the closure built from the rows.
 
 >>> import networkx as nx, mustpass
 >>> G = nx.Graph()
@@ -29,14 +30,16 @@ the tree path to ``v``.
 * The arc ``u -> v`` gets *dearer* (a weight increase, or blocked: ``w = inf``).
   If ``P[v] != u`` the tree does not use the arc: every tree path keeps its length,
   and no inequality is weakened (weights only went up), so ``D`` and ``P`` stay
-  exact. Only rows with ``P[v] == u`` are recomputed.
+  exact. Only rows with ``P[v] == u`` are affected, and in them only the subtree
+  under ``v``: the repair resets it and settles it again from the arcs entering it.
 * The arc ``u -> v`` gets *cheaper* (a decrease, or unblocked) with new weight ``w``.
   If ``D[u] + w >= D[v]`` the new inequality already holds; the other arcs are
   untouched, and the tree cannot use the arc (that would mean ``D[v] = D[u] + w_old
   > D[u] + w``), so the tree paths keep their lengths: ``D`` is still feasible and
-  attained, hence exact. A row is recomputed iff ``D[u] + w < D[v]``.
+  attained, hence exact. A row is affected iff ``D[u] + w < D[v]``; the repair
+  lowers ``D[v]`` and propagates the improvement (Dijkstra from ``v``).
 
-An undirected edge is the two arcs ``u -> v`` and ``v -> u``; a row is recomputed
+An undirected edge is the two arcs ``u -> v`` and ``v -> u``; a row is affected
 when either test fires. The tests in ``tests/test_planner.py`` check the planner
 against a fresh :func:`mustpass.solve` on the changed graph over random change
 sequences, directed and undirected.
