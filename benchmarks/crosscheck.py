@@ -131,6 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT, help="Markdown summary (default benchmarks/results/crosscheck.md)")
     args = ap.parse_args(argv)
     solvers = [x.strip() for x in args.solvers.split(",") if x.strip()]
+    commit = source_commit()  # the code this run imports, before others commit more
     signal.signal(signal.SIGALRM, _ring)
 
     verdicts: dict[str, Counter[str]] = defaultdict(Counter)
@@ -173,7 +174,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = (
         "# Exact solvers against a brute-force oracle\n\n"
         f"`nice -n 19 .venv/bin/python benchmarks/crosscheck.py --n {args.n} --seed {args.seed} "
-        f"--max-nodes {args.max_nodes} --max-mandatory {args.max_mandatory}` (commit {source_commit()}; "
+        f"--max-nodes {args.max_nodes} --max-mandatory {args.max_mandatory}` (commit {commit}; "
         f"{machine()}, shared with other jobs): {args.n:,} instances ({fam}; 3-{args.max_nodes} nodes plus up to 3 unreachable ones, "
         f"0-{args.max_mandatory} mandatory), {infeasible:,} of them infeasible, in {elapsed / 60:.1f} min. "
         "`paper` runs with `time_limit=inf`, the others with no limit. An answer agrees when it is `optimal` "

@@ -57,6 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     suite = load_suite(args.scale)
+    commit = source_commit()  # the code this run imports, before others commit more
     rows, findings = [], []
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mustpass-fuzz-volume-") as d:
@@ -83,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"`nice -n 19 .venv/bin/python benchmarks/fuzz_volume.py --scale {args.scale:g}"
         + (f" --only {args.only}" if args.only else "")
         + "` "
-        f"(commit {source_commit()}; {machine()}, shared with other jobs)\n\n"
+        f"(commit {commit}; {machine()}, shared with other jobs)\n\n"
         f"**{total:,} inputs in {elapsed / 60:.1f} min, {len(findings)} finding(s).**\n\n"
         "Every input must end in success or a `MustpassError`: any other exception, a hang "
         f"(alarm: {suite.READ_SECONDS} s per read, {suite.SOLVE_SECONDS} s per solve) or a `MemoryError` "
