@@ -43,6 +43,9 @@ import mustpass
 from mustpass.errors import MustpassError
 from mustpass.io import MAX_MEMORY_ENV, read_graph
 
+# networkx warns about the GraphML keys the mutations break; expected, not a finding
+pytestmark = pytest.mark.filterwarnings("ignore:No key type for id:UserWarning")
+
 SCALE = float(os.environ.get("MUSTPASS_FUZZ_SCALE", "1") or 1)
 
 #: Inputs tried per test, for benchmarks/fuzz_volume.py.
