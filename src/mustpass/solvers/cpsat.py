@@ -112,6 +112,7 @@ def solve_cpsat(
     done, code = run_until(lambda: solver.solve(model), None if stop is None else left, "mustpass-cpsat")
     if not done:
         solver.stop_search()
+        extra["cpsat_status"] = "STOPPED_AT_DEADLINE"
         return _hinted(inst, hint, stop, "time limit reached before CP-SAT returned; the hint", extra)
     extra.update(cpsat_status=solver.status_name(code), branches=int(solver.num_branches),
                  conflicts=int(solver.num_conflicts))

@@ -3,7 +3,7 @@
 A process's first solve pays costs that later solves do not:
 
 * **numba's kernels** (``dp``, ``bnb``, the heuristics, ``ilp``'s separation). Loading
-  them from numba's on-disk cache costs about 0.6 s for the first kernel of a process
+  them from numba's on-disk cache costs 0.3-0.6 s for the first kernel of a process
   and 20-50 ms for each further one (a first compilation, without a cache, takes
   seconds). Each solver module loads its own kernels when it is imported
   (:func:`load_kernels`): ``mustpass solve --solver NAME`` imports the solver before
@@ -15,7 +15,8 @@ A process's first solve pays costs that later solves do not:
   to choose one), so an engine gets its backend from :func:`backend`, which imports it
   in a background thread and waits at most for the time the engine can spare: a
   backend not loaded by then is not entered, the engine returns its heuristic walk,
-  and the import completes in the background for the next call.
+  and the import completes in the background for the next call (under a limit too
+  short to wait at all, the import is not started).
 * **first use** of a backend (a first model, HiGHS's banner, CP-SAT's first solve):
   small, and inside the deadline, which every engine checks between its phases.
 
@@ -40,7 +41,7 @@ if TYPE_CHECKING:
     from mustpass.problem import Instance
 
 __all__ = ["warm_up", "backend", "run_until", "load_kernels", "walk_result", "BACKENDS", "KERNEL_LOAD_S",
-           "REPORT_MARGIN"]
+           "REPORT_MARGIN", "IMPORT_GUARD"]
 
 #: The module each backend-driven solver imports on first use.
 BACKENDS: dict[str, str] = {
@@ -143,14 +144,21 @@ def _loaded(name: str) -> ModuleType | None:
     return mod
 
 
+#: Seconds before the end of its ``wait`` that :func:`backend` stops waiting: an import
+#: thread holds the GIL for up to tens of milliseconds at a time (native library
+#: initialisation), so the engine needs some time in hand to get back to work.
+IMPORT_GUARD = 0.05
+
+
 def backend(name: str, wait: float | None = None) -> ModuleType | None:
     """Module ``name``, imported in a background thread; ``None`` when it is not
     loaded within ``wait`` seconds (``None``: wait as long as it takes).
 
-    The import goes on after a ``None``, so a later call finds the module. An import
-    that fails (the package is not installed) raises here, in the engine's thread.
-    The importing thread holds the GIL for tens of milliseconds at a time (native
-    library initialisation), so callers stop waiting with some time in hand.
+    The waiting stops :data:`IMPORT_GUARD` seconds early; with no more than that to
+    wait, a module not yet imported is not started on either (its import would only
+    slow the rest of the call): :func:`warm_up` loads it up front. An import that is
+    started goes on after a ``None``, so a later call finds the module. An import that
+    fails (the package is not installed) raises here, in the engine's thread.
     """
     mod = _loaded(name)
     if mod is not None:
@@ -158,8 +166,10 @@ def backend(name: str, wait: float | None = None) -> ModuleType | None:
     with _jobs_lock:
         job = _loads.get(name)
         if job is None:
+            if wait is not None and wait <= IMPORT_GUARD:
+                return None
             job = _loads[name] = _Job(lambda: importlib.import_module(name), f"mustpass-import-{name}")
-    return job.value if job.wait(wait) else None
+    return job.value if job.wait(None if wait is None else wait - IMPORT_GUARD) else None
 
 
 def warm_up(*solvers: str) -> dict[str, float]:
