@@ -306,7 +306,7 @@ _GHOSTS = ["ghost", 99, -1, None, (1, 2)]  # ids that are not nodes of the graph
 _GOOD_WEIGHTS = st.one_of(st.integers(0, 20), st.just(0), st.floats(0, 50, allow_nan=False, allow_infinity=False))
 # A string weight ("3") is left out until brute stops tracebacking on it: see
 # test_brute_refuses_or_reads_a_string_weight below.
-_BAD_WEIGHTS = st.sampled_from([-1, -0.5, math.nan, math.inf, None, 10**400, 1e308, True])
+_BAD_WEIGHTS = st.sampled_from([-1, -0.5, math.nan, math.inf, None, 10**400, 1e308, True, "3"])
 
 
 @st.composite
@@ -404,13 +404,6 @@ def test_the_oracle_is_right_on_a_known_case():
     assert oracle(G, 0, 2, [9]) == math.inf
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="found by this fuzz suite: the other solvers read weight '3' as 3, brute runs networkx's"
-    " Dijkstra on the raw attribute and raises TypeError (src/mustpass/solvers/brute.py); when this"
-    " passes, remove the marker and put '3' back into _BAD_WEIGHTS",
-)
 @pytest.mark.parametrize("kind", [nx.Graph, nx.MultiGraph])
 def test_brute_refuses_or_reads_a_string_weight(kind):
     G = kind()

@@ -24,6 +24,16 @@ __all__ = ["solve_brute", "MAX_K"]
 MAX_K = 9
 
 
+def _weight_function(attr: str | None, multigraph: bool) -> Any:
+    """Edge weights as floats, the way compile_graph reads them (a weight ``"3"`` is 3;
+    the cheapest of parallel edges)."""
+    if attr is None:
+        return lambda u, v, d: 1.0
+    if multigraph:
+        return lambda u, v, d: min(float(e[attr]) for e in d.values())
+    return lambda u, v, d: float(d[attr])
+
+
 def _distances(inst: Instance) -> tuple[dict, dict]:
     """Shortest distances and paths out of each terminal, by networkx."""
     cg = inst.graph
@@ -38,7 +48,7 @@ def _distances(inst: Instance) -> tuple[dict, dict]:
         weight: Any = "weight"
     else:
         name = lambda i: cg.nodes[i]  # noqa: E731
-        weight = (lambda u, v, d: 1) if w is None else w
+        weight = _weight_function(w, G.is_multigraph())
     dist, paths = {}, {}
     for t in {inst.start, *inst.mandatory}:
         d, p = nx.single_source_dijkstra(G, name(t), weight=weight)
