@@ -36,7 +36,10 @@ try:
     out = {{"result": result}}
 except BaseException as exc:
     out = {{"error": type(exc).__name__, "message": str(exc)}}
-out["maxrss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+# the peak of this process's own memory: VmHWM belongs to the exec'd image, whereas
+# getrusage's ru_maxrss survives exec and would report the forking parent's peak
+hwm = [ln for ln in open("/proc/self/status") if ln.startswith("VmHWM:")]
+out["maxrss_mb"] = (int(hwm[0].split()[1]) if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) / 1024
 print(json.dumps(out))
 """
 
