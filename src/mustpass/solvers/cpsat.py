@@ -92,7 +92,7 @@ def solve_cpsat(
     start_s = _BUILD_S_PER_ARC * arcs + _MIN_SOLVE_S
     cp_model = backend(BACKENDS["cpsat"], None if stop is None else stop - time.perf_counter() - start_s)
     if cp_model is None or _left(stop) < start_s:
-        loading = " (OR-Tools still loading)" if cp_model is None else ""
+        loading = " (OR-Tools not loaded yet)" if cp_model is None else ""
         return _hinted(inst, hint, stop, f"time limit reached: too little time left to start CP-SAT{loading}", extra)
     model, tails, heads = _model(cp_model, D, C, hint)
     left = _left(stop)

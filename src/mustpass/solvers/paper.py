@@ -477,7 +477,7 @@ def solve_paper(
     build_s = _BUILD_S_PER_ARC * arcs.n
     pywrapcp = backend(BACKENDS["paper"], None if stop is None else stop - time.perf_counter() - build_s)
     if pywrapcp is None or (stop is not None and stop - time.perf_counter() < build_s):
-        loading = " (OR-Tools still loading)" if pywrapcp is None else ""
+        loading = " (OR-Tools not loaded yet)" if pywrapcp is None else ""
         return SolverResult(Status.UNKNOWN, extra={"arcs": arcs.n, "timed_out": True},
                             message=f"time limit reached before the search could start{loading}")
     W, scale = integer_costs(arcs.w, max(arcs.n, 1) * N)

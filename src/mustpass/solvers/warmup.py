@@ -16,7 +16,7 @@ A process's first solve pays costs that later solves do not:
   in a background thread and waits at most for the time the engine can spare: a
   backend not loaded by then is not entered, the engine returns its heuristic walk,
   and the import completes in the background for the next call (under a limit too
-  short to wait at all, the import is not started).
+  short for the import, it is not started: :data:`IMPORT_S`).
 * **first use** of a backend (a first model, HiGHS's banner, CP-SAT's first solve):
   small, and inside the deadline, which every engine checks between its phases.
 
@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from mustpass.problem import Instance
 
 __all__ = ["warm_up", "backend", "run_until", "load_kernels", "walk_result", "BACKENDS", "KERNEL_LOAD_S",
-           "REPORT_MARGIN", "IMPORT_GUARD"]
+           "REPORT_MARGIN", "IMPORT_GUARD", "IMPORT_S"]
 
 #: The module each backend-driven solver imports on first use.
 BACKENDS: dict[str, str] = {
@@ -149,16 +149,28 @@ def _loaded(name: str) -> ModuleType | None:
 #: initialisation), so the engine needs some time in hand to get back to work.
 IMPORT_GUARD = 0.05
 
+#: The least ``wait`` (beyond :data:`IMPORT_GUARD`) for which :func:`backend` starts an
+#: import: about what the import takes with the library's files in the page cache
+#: (cold: CP-SAT 2.1 s, HiGHS 0.5 s, the CP solver 0.3 s on the 2-core machine). An
+#: import started that cannot finish in time only slows the rest of the call, its
+#: thread holding the GIL in long stretches: cpsat under a 0.3 s limit on 60
+#: terminals returned after 0.43-0.48 s while OR-Tools loaded behind it.
+IMPORT_S: dict[str, float] = {
+    "ortools.sat.python.cp_model": 1.0,
+    "ortools.constraint_solver.pywrapcp": 0.1,
+    "highspy": 0.1,
+}
+
 
 def backend(name: str, wait: float | None = None) -> ModuleType | None:
     """Module ``name``, imported in a background thread; ``None`` when it is not
     loaded within ``wait`` seconds (``None``: wait as long as it takes).
 
-    The waiting stops :data:`IMPORT_GUARD` seconds early; with no more than that to
-    wait, a module not yet imported is not started on either (its import would only
-    slow the rest of the call): :func:`warm_up` loads it up front. An import that is
-    started goes on after a ``None``, so a later call finds the module. An import that
-    fails (the package is not installed) raises here, in the engine's thread.
+    The waiting stops :data:`IMPORT_GUARD` seconds early, and a module not yet
+    imported is not started on with less than :data:`IMPORT_S` to wait beyond that:
+    :func:`warm_up` loads it up front. An import that is started goes on after a
+    ``None``, so a later call finds the module. An import that fails (the package is
+    not installed) raises here, in the engine's thread.
     """
     mod = _loaded(name)
     if mod is not None:
@@ -166,7 +178,7 @@ def backend(name: str, wait: float | None = None) -> ModuleType | None:
     with _jobs_lock:
         job = _loads.get(name)
         if job is None:
-            if wait is not None and wait <= IMPORT_GUARD:
+            if wait is not None and wait < IMPORT_GUARD + IMPORT_S.get(name, 0.0):
                 return None
             job = _loads[name] = _Job(lambda: importlib.import_module(name), f"mustpass-import-{name}")
     return job.value if job.wait(None if wait is None else wait - IMPORT_GUARD) else None

@@ -31,7 +31,6 @@ _BUILD_S_PER_COLUMN = 2e-6  # building the model (0.13 s for 126,253 columns on 
 _FIRST_LP_S = 0.02  # the least worth waiting for HiGHS's import for, beyond the model
 
 
-
 def _tol(c: float) -> float:
     """How far below a tour of cost ``c`` a bound may lie and still prove it optimal."""
     return 1e-6 + 1e-9 * abs(c)
@@ -53,6 +52,9 @@ class _Run:
         its reduced costs (``None`` without).
     fixed:
         Columns fixed by reduced costs.
+    first_lp_s:
+        Seconds of the first root LP solve: a MIP solve, which solves the root LP
+        again after its presolve, is not started with less time left.
     found:
         Integer solutions HiGHS met during the current MIP solve.
     extra:
@@ -73,6 +75,7 @@ class _Run:
         self.root_rc: np.ndarray | None = None
         self.fixed = np.zeros(model.n, dtype=bool)
         self.found: list[np.ndarray] = []
+        self.first_lp_s = 0.0
         self.greedy_done = False
         self.extra: dict[str, Any] = {"rounds": 0, "root_rounds": 0, "cuts": 0, "lp_iterations": 0, "mip_nodes": 0,
                                       "model": "symmetric" if model.symmetric else "directed", "columns": model.n}
@@ -292,8 +295,11 @@ def _root(run: _Run, root_cuts: bool, max_root_rounds: int) -> SolverResult | No
     stall = 0
     separation_s = 0.0  # the last separation's seconds: the next one is not started without them
     for _ in range(max_root_rounds if root_cuts else 1):
+        t = time.perf_counter()
         if not run.set_time() or not run.solve():
             return run.timed_out()
+        if not extra["root_rounds"]:
+            run.first_lp_s = time.perf_counter() - t
         st = h.getModelStatus()
         extra["root_rounds"] += 1
         extra["lp_iterations"] += int(h.getInfo().simplex_iteration_count)
@@ -338,7 +344,7 @@ def _mip_rounds(run: _Run, reduced_cost_fixing: bool, max_rounds: int | None, lo
     extra["fixed_columns"] = 0
     h.changeColsIntegrality(model.n, np.arange(model.n, dtype=np.int32), np.ones(model.n, dtype=np.uint8))
     while True:
-        if not run.set_time():
+        if not run.set_time() or run.left() < run.first_lp_s:  # no time for the MIP to get past its root
             return run.timed_out()
         if reduced_cost_fixing:
             run.fix_columns()
