@@ -372,15 +372,19 @@ def _root_bound(C: np.ndarray, upper: float, iters: int, stop: float | None) -> 
     one subgradient iteration (one MST over every terminal) takes.
 
     Under ``stop`` the iterations are capped to a quarter of the time left, measured
-    by a first one-iteration run (whose bound is kept when no more fits).
+    by one-iteration runs (the quickest of three, against a descheduled one; their
+    bound is kept when no more fits).
     """
     T = C.shape[0]
     t = time.perf_counter()
     if stop is None:
         pi, lb = held_karp_multipliers(C, 0, T - 1, upper, iters)
         return pi, lb, max(time.perf_counter() - t, 1e-9) / max(iters, 1)
-    pi, lb = held_karp_multipliers(C, 0, T - 1, upper, 1)
-    per = max(time.perf_counter() - t, 1e-9)
+    per = math.inf
+    for _ in range(3):
+        pi, lb = held_karp_multipliers(C, 0, T - 1, upper, 1)
+        now = time.perf_counter()
+        per, t = min(per, max(now - t, 1e-9)), now
     fit = min(iters, int(0.25 * (stop - time.perf_counter()) / per))
     if fit > 1:
         pi, lb = held_karp_multipliers(C, 0, T - 1, upper, fit)
