@@ -95,3 +95,44 @@ def test_evaluate_out_must_not_be_a_file(capsys, tmp_path):
     f.write_text("")
     assert main(["evaluate", "maneuver", "--model", "m", "--out", str(f)]) == 2
     assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_generate_refuses_more_mandatory_nodes_than_the_graph_has(capsys, tmp_path):
+    assert main(["generate", "maneuver", "--out", str(tmp_path / "g"), "--cardinalities", "20"]) == 2
+    assert "cardinality 20 needs 20 mandatory nodes" in capsys.readouterr().err
+    assert not (tmp_path / "g").exists()  # nothing left behind
+
+
+def test_dataset_out_an_existing_directory_is_one_line(capsys, tmp_path):
+    from mustpass.data import generate_directory, label_directory
+    from mustpass.scenarios import scenario
+
+    d = tmp_path / "d"
+    generate_directory(scenario("maneuver"), d, cardinalities=(1,), seed=0)
+    label_directory(d, solver="dp", workers=1, progress=False)
+    assert main(["dataset", str(d), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "is a directory" in err and "Traceback" not in err
+    assert not list(tmp_path.parent.glob(tmp_path.name + ".tmp*"))  # no partial file
+
+
+def test_train_refuses_a_file_that_is_not_parquet_and_an_out_that_is_a_file(capsys, tmp_path):
+    bad = tmp_path / "x.parquet"
+    bad.write_text("x")
+    assert main(["train", str(bad), "--out", str(tmp_path / "m")]) == 2
+    assert "not a Parquet file" in capsys.readouterr().err
+    f = tmp_path / "f"
+    f.write_text("")
+    assert main(["train", str(bad), "--out", str(f)]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_a_refused_scheduler_is_named(capsys, tmp_path):
+    from mustpass.data import generate_directory
+    from mustpass.scenarios import scenario
+
+    d = tmp_path / "d"
+    generate_directory(scenario("maneuver"), d, cardinalities=(1,), seed=0)
+    assert main(["label", str(d), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in err and "refused" in err.lower()

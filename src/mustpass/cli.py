@@ -185,13 +185,16 @@ def _gcn_ordering(args: argparse.Namespace, G: nx.Graph, *, rollout: bool):  # n
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if Path(args.out).exists() and not Path(args.out).is_dir():  # said before the training, not after
+        raise _UsageError(f"--out {args.out}: exists and is not a directory")
     try:
         from mustpass.learn import train
     except ImportError:
         raise _UsageError("mustpass train needs PyTorch: pip install -e '.[learn]'") from None
     model = train(args.dataset, args.out, arch=args.arch, loss=args.loss, epochs=args.epochs, lr=args.lr,
                   batch_size=args.batch_size, patience=args.patience, seed=args.seed, max_steps=args.max_steps,
-                  lr_decay=args.lr_decay, device=args.device, progress=not args.no_progress)
+                  lr_decay=args.lr_decay, time_limit=args.time_limit, device=args.device,
+                  progress=not args.no_progress)
     m, t = model.meta["metrics"], model.meta["training"]
     print(f"model written to {args.out} ({model.config.arch}, best epoch {t['best_epoch']} of {t['epochs_run']}, "
           f"{t['seconds']:.0f} s)")
@@ -364,6 +367,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="early stopping: epochs without a better validation top-1")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--max-steps", type=positive_int, default=None)
+    q.add_argument("--time-limit", type=positive_float, default=None,
+                   help="seconds of fitting; training stops after the step that passes it (best validated weights kept)")
     q.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),
                    help="where to train (default cpu; auto: CUDA when available)")
     q.add_argument("--no-progress", action="store_true")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from mustpass._argtypes import fraction, non_negative_float, non_negative_int, positive_int
@@ -47,6 +48,10 @@ def _cardinalities(text: str) -> tuple[int, ...]:
     return tuple(cards)
 
 
+#: From this many nodes on, ``generate`` says up front what the pair selection costs.
+LARGE_GRAPH_NODES = 2_000
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     from mustpass.data.generate import generate_directory
     from mustpass.scenarios import resolve_graph, scenario_names
@@ -54,6 +59,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     G = resolve_graph(args.graph)
     spec = str(args.graph).strip().lower()
     graph_id = spec if spec in scenario_names() else (G.graph.get("name") or str(args.graph))
+    n = G.number_of_nodes()
+    if n > LARGE_GRAPH_NODES:  # said before the work: all-pairs distances come first
+        print(f"mustpass generate: {n:,} nodes, {n * (n - 1):,} ordered pairs: the all-pairs shortest paths "
+              f"behind the pair selection take about {8 * n * n / 2**20:,.0f} MiB and a while", file=sys.stderr)
     m = generate_directory(G, args.out, graph_id=graph_id, decimation=args.decimation,
                            cardinalities=_cardinalities(args.cardinalities), per_pair=args.per_pair,
                            seed=args.seed, count=args.count, all_pairs_share=args.all_pairs_share)

@@ -475,6 +475,8 @@ def build_dataset(
     from mustpass.data.oracle import Oracle
 
     val, test = _shares(split, val_share, test_share)
+    if Path(out).is_dir():
+        raise DatasetError(f"--out {out}: is a directory; name the Parquet file to write (e.g. {Path(out) / 'data.parquet'})")
     dd = load_directory(directory)
     roots, labelling = _roots(dd, walks)
     oracle = Oracle(dd.graph)
@@ -665,7 +667,7 @@ def read_card(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     try:
         meta = pq.read_schema(p).metadata or {}
-    except OSError as exc:
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
         raise DatasetError(f"{p}: no card and not a Parquet file ({exc})") from None
     if b"mustpass.card" not in meta:
         raise DatasetError(f"{p}: no dataset card")

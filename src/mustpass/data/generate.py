@@ -133,6 +133,16 @@ def instance_id(graph_digest: str, start: str, end: str, mandatory: Iterable[str
 # --------------------------------------------------------------------------------------
 
 
+def check_cardinalities(G: nx.Graph, cardinalities: Sequence[int]) -> None:
+    """:class:`DatasetError` when a mandatory-set size cannot be drawn on ``G``: a set
+    of ``c`` mandatory nodes besides ``s`` and ``d`` needs ``c <= n - 2``."""
+    n = G.number_of_nodes()
+    too_big = [c for c in cardinalities if c > max(n - 2, 0)]
+    if too_big:
+        raise DatasetError(f"cardinality {too_big[0]} needs {too_big[0]} mandatory nodes besides start and end, "
+                           f"but the graph has {n} nodes (at most {max(n - 2, 0)})")
+
+
 def _check_params(decimation: float, cardinalities: Sequence[int], per_pair: int) -> tuple[int, ...]:
     try:
         dec = float(decimation)
@@ -384,6 +394,7 @@ def _generate(G: nx.Graph, decimation: float, cardinalities: Sequence[int], per_
     cards = _check_params(decimation, cardinalities, per_pair)
     if G.number_of_nodes() < 2:
         raise DatasetError("the graph needs at least two nodes to have a pair (s, d)")
+    check_cardinalities(G, cards)
     nodes, D = _distances(G)
     n = len(nodes)
     index = {v: i for i, v in enumerate(nodes)}
@@ -496,7 +507,7 @@ def generate_directory(
     """
     from mustpass.io import read_graph, write_graph
 
-    _check_params(decimation, cardinalities, per_pair)
+    check_cardinalities(G, _check_params(decimation, cardinalities, per_pair))
     if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
         raise DatasetError(f"count must be an integer >= 1, got {count!r}")
     out = Path(out)

@@ -554,14 +554,36 @@ def _label_one_chunk(chunk: list[Any], digest: str, solver: str, time_limit: flo
     return _label_chunk(None, digest, chunk, solver, time_limit, options)
 
 
+#: Seconds to reach a Dask scheduler before giving up (a refused port fails at once,
+#: an unreachable host within this time).
+SCHEDULER_TIMEOUT_S = 5
+
+
+def _probe_scheduler(address: str) -> None:
+    """A refused or unreachable ``tcp://HOST:PORT`` fails here at once, not after the
+    Dask client's own retries."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme != "tcp" or not parts.hostname or parts.port is None:
+        return  # another transport: Dask says what is wrong with it
+    try:
+        with socket.create_connection((parts.hostname, parts.port), timeout=SCHEDULER_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        raise DatasetError(f"cannot reach the Dask scheduler at {address}: {exc.strerror or exc}") from None
+
+
 def _run_dask(address: str, dd: DatasetDirectory, chunks: list[list[Any]], solver: str,
               time_limit: float | None, options: dict[str, Any]) -> Iterator[list[dict[str, Any]]]:
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover - a dependency of mustpass
         raise DatasetError("scheduler= needs the 'distributed' package (pip install 'dask[distributed]')") from None
+    _probe_scheduler(address)
     try:
-        client = Client(address, timeout=20, set_as_default=False)
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise DatasetError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
