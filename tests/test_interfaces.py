@@ -196,3 +196,27 @@ def test_readme_cli_synopsis_names_every_flag():
                 if flag.startswith("--") and flag != "--help" and flag not in section:
                     missing.append(f"{name} {flag}")
     assert missing == []
+
+
+def test_building_the_parser_imports_no_torch():
+    code = "import sys, mustpass.cli; mustpass.cli._parser(); print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+def test_the_cli_train_choices_are_the_library_ones():
+    pytest.importorskip("torch")
+    from mustpass import cli
+    from mustpass.learn.model import ARCHS
+    from mustpass.learn.train import ARCH_DEFAULTS, LOSSES
+
+    assert cli.ARCHS == tuple(ARCHS) and cli.LOSSES == tuple(LOSSES) and cli.ARCH_DEFAULTS == ARCH_DEFAULTS
+
+
+def test_every_cli_flag_has_help():
+    from mustpass.cli import _parser
+
+    sub = next(a for a in _parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    empty = [f"{name} {max(a.option_strings, key=len)}" for name, q in sub.choices.items()
+             for a in q._actions if a.option_strings and not a.help]
+    assert empty == []

@@ -303,6 +303,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``train``'s choices and per-architecture (learning rate, batch size) defaults, as
+#: :mod:`mustpass.learn` defines them (a test keeps them equal): spelt out here so
+#: that building the parser never imports torch.
+ARCHS = ("mpnn", "paper")
+LOSSES = ("set", "label")
+ARCH_DEFAULTS = {"paper": (1e-4, 32), "mpnn": (1e-3, 128)}
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mustpass", description="Shortest walks through mandatory nodes.")
     p.add_argument("--version", action="version", version=f"mustpass {mustpass.__version__}")
@@ -344,8 +352,6 @@ def _parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("train", help="train the probe network on a dataset (paper section 5.4)")
     from mustpass._argtypes import positive_float
-    from mustpass.learn.model import ARCHS
-    from mustpass.learn.train import ARCH_DEFAULTS, LOSSES
 
     q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`")
     q.add_argument("--out", required=True, help="model directory to write")
@@ -355,7 +361,7 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--loss", choices=LOSSES, default="set",
                    help="set: -log of the probability of the optimal next nodes (default); "
                         "label: the paper's cross-entropy against the one target")
-    q.add_argument("--epochs", type=positive_int, default=200)
+    q.add_argument("--epochs", type=positive_int, default=200, help="most epochs (default 200)")
     q.add_argument("--lr", type=positive_float, default=None,
                    help="Adam learning rate (default: " + ", ".join(f"{a} {v[0]:g}" for a, v in ARCH_DEFAULTS.items())
                         + "; the paper's is 1e-4)")
@@ -365,13 +371,13 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--lr-decay", type=positive_float, default=1.0, help="learning rate factor after each epoch")
     q.add_argument("--patience", type=positive_int, default=10,
                    help="early stopping: epochs without a better validation top-1")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--max-steps", type=positive_int, default=None)
+    q.add_argument("--seed", type=int, default=0, help="seed of the weights and the batch order (default 0)")
+    q.add_argument("--max-steps", type=positive_int, default=None, help="stop after this many optimiser steps")
     q.add_argument("--time-limit", type=positive_float, default=None,
                    help="seconds of fitting; training stops after the step that passes it (best validated weights kept)")
     q.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),
                    help="where to train (default cpu; auto: CUDA when available)")
-    q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_train)
 
     q = sub.add_parser("evaluate", help="reference vs network probing on fresh instances (paper section 6)")
