@@ -29,6 +29,7 @@ _MAX_FOUND = 200  # integer solutions kept per MIP solve for cutting their subto
 _ROOT_STALL = 20  # root rounds without bound progress before the MIP rounds start
 _BUILD_S_PER_COLUMN = 2e-6  # building the model (0.13 s for 126,253 columns on the 2-core machine)
 _FIRST_LP_S = 0.02  # the least worth waiting for HiGHS's import for, beyond the model
+_GREEDY_S_PER_COLUMN = 6e-7  # the LP-guided greedy tour (0.08 s for 126,253 columns)
 
 
 def _tol(c: float) -> float:
@@ -134,7 +135,11 @@ class _Run:
         return self.best_order is not None and self.best_cost <= self.lower + _tol(self.best_cost)
 
     def try_greedy(self) -> None:
-        """Offer the LP-guided greedy tour once, from the last root LP solution."""
+        """Offer the LP-guided greedy tour once, from the last root LP solution, if it
+        can be built before the deadline (the report margin included: it is the last
+        thing a stopped run does)."""
+        if self.left() + REPORT_MARGIN < _GREEDY_S_PER_COLUMN * self.model.n:
+            return
         if not self.greedy_done and self.root_x is not None:
             self.greedy_done = True
             g = greedy_from_lp(self.model, self.root_x, deadline=self.deadline)
