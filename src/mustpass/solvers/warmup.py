@@ -144,21 +144,22 @@ def _loaded(name: str) -> ModuleType | None:
     return mod
 
 
-#: Seconds before the end of its ``wait`` that :func:`backend` stops waiting: an import
-#: thread holds the GIL for up to tens of milliseconds at a time (native library
-#: initialisation), so the engine needs some time in hand to get back to work.
-IMPORT_GUARD = 0.05
+#: Seconds before the end of its ``wait`` that :func:`backend` stops waiting. An
+#: import left running holds the GIL in long stretches (native library
+#: initialisation), which delays the rest of the call: cpsat under a 0.3 s limit on
+#: 60 terminals returned after 0.43-0.48 s while OR-Tools loaded behind it. A backend
+#: that arrives in the last :data:`IMPORT_GUARD` seconds would have too little time
+#: to be of use anyway.
+IMPORT_GUARD = 0.15
 
 #: The least ``wait`` (beyond :data:`IMPORT_GUARD`) for which :func:`backend` starts an
-#: import: about what the import takes with the library's files in the page cache
-#: (cold: CP-SAT 2.1 s, HiGHS 0.5 s, the CP solver 0.3 s on the 2-core machine). An
-#: import started that cannot finish in time only slows the rest of the call, its
-#: thread holding the GIL in long stretches: cpsat under a 0.3 s limit on 60
-#: terminals returned after 0.43-0.48 s while OR-Tools loaded behind it.
+#: import: about what it takes with the library's files in the page cache (cold:
+#: CP-SAT 2.1 s, HiGHS 0.5 s, the CP solver 0.3 s on the 2-core machine); an import
+#: that cannot finish would only slow the rest of the call.
 IMPORT_S: dict[str, float] = {
-    "ortools.sat.python.cp_model": 1.0,
-    "ortools.constraint_solver.pywrapcp": 0.1,
-    "highspy": 0.1,
+    "ortools.sat.python.cp_model": 0.4,
+    "ortools.constraint_solver.pywrapcp": 0.05,
+    "highspy": 0.05,
 }
 
 
