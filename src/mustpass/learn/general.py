@@ -76,7 +76,7 @@ GENERAL_NAME = "general"
 #: ``config.json["scope"]`` of a model that serves any graph.
 SCOPE = "any graph"
 #: The network of the shipped model.
-GENERAL_CONFIG = MPNNConfig(hidden=64, layers=6, conv="gine", dropout=0.0, attention=2, tour=True)
+GENERAL_CONFIG = MPNNConfig(hidden=48, layers=4, conv="gine", dropout=0.0, attention=1, tour=True)
 
 
 class GeneralProbeModel(ProbeModel):
@@ -326,6 +326,14 @@ def _rule_metrics(sets: Sequence[GraphSamples]) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------
 
 
+def _capped(gs: GraphSamples, cap: int, seed: int) -> GraphSamples:
+    """``gs`` with at most ``cap`` of its samples (seeded)."""
+    if len(gs) <= cap:
+        return gs
+    keep = np.sort(np.random.default_rng([seed, len(gs)]).permutation(len(gs))[:cap])
+    return GraphSamples(gs.graph_id, gs.family, gs.graph, gs.inputs, gs.samples.take(keep), gs.depth[keep])
+
+
 def train_general(
     dataset_dir: str | os.PathLike[str],
     out_dir: str | os.PathLike[str] = GENERAL_DIR,
@@ -341,13 +349,16 @@ def train_general(
     eval_every: int | None = None,
     lr_decay: float = 1.0,
     time_limit: float | None = None,
+    val_cap: int | None = 64,
     device: str | torch.device | None = "cpu",
     progress: bool = True,
 ) -> GeneralProbeModel:
     """Train the general model on a general dataset; write the model directory ``out_dir``.
 
     Parameters are those of :func:`mustpass.learn.train` and :func:`fit_general`;
-    ``model_config`` defaults to :data:`GENERAL_CONFIG`. The written ``config.json``
+    ``model_config`` defaults to :data:`GENERAL_CONFIG`; ``val_cap``: the validation
+    during training reads at most that many samples of each validation graph
+    (seeded; ``None``: all), the final metrics read them all. The written ``config.json``
     has ``"scope": "any graph"`` (so :func:`mustpass.learn.load_model` accepts any
     graph), the dataset card, and metrics on the validation and test graphs (all
     samples, and roots only beside the hand-made rules).
@@ -364,7 +375,8 @@ def train_general(
     sides = read_general(dataset_dir, dev)
     torch.manual_seed(seed)
     net = build_net(mc, 0).to(dev)
-    res = fit_general(net, sides["train"], sides["val"], tc, graphs_per_step=graphs_per_step,
+    val = sides["val"] if val_cap is None else [_capped(gs, val_cap, seed) for gs in sides["val"]]
+    res = fit_general(net, sides["train"], val, tc, graphs_per_step=graphs_per_step,
                       eval_every=eval_every, progress=progress)
     net.eval()
     metrics: dict[str, Any] = {}
@@ -379,7 +391,7 @@ def train_general(
         "mustpass_version": _version(),
         "scope": SCOPE,
         "model": mc.to_dict(),
-        "training": {**asdict(tc), "graphs_per_step": graphs_per_step, "device": str(dev), "steps": res.steps,
+        "training": {**asdict(tc), "graphs_per_step": graphs_per_step, "val_cap": val_cap, "device": str(dev), "steps": res.steps,
                      "epochs_run": res.epochs_run, "best_epoch": res.best_epoch, "best_val": res.best_val,
                      "stopped_early": res.stopped_early, "seconds": round(res.seconds, 1),
                      "torch_threads": torch.get_num_threads(), "optimizer": "Adam",
@@ -477,6 +489,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--patience", type=int, default=6)
     t.add_argument("--eval-every", type=int, default=None)
     t.add_argument("--time-limit", type=float, default=None, help="seconds of fitting")
+    t.add_argument("--val-cap", type=int, default=64, help="validation samples per graph during training")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     t.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
@@ -493,7 +506,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     model = train_general(args.dataset, args.out, epochs=args.epochs, lr=args.lr, lr_decay=args.lr_decay,
                           batch_size=args.batch_size, graphs_per_step=args.graphs_per_step, patience=args.patience,
-                          eval_every=args.eval_every, time_limit=args.time_limit, seed=args.seed,
+                          eval_every=args.eval_every, time_limit=args.time_limit, val_cap=args.val_cap, seed=args.seed,
                           device=args.device, progress=not args.no_progress)
     m, tr = model.meta["metrics"], model.meta["training"]
     print(f"model written to {args.out}: {tr['steps']} steps, best epoch {tr['best_epoch']}, {tr['seconds']:.0f} s")
