@@ -48,23 +48,27 @@ def _cardinalities(text: str) -> tuple[int, ...]:
     return tuple(cards)
 
 
+_DEFAULT_CARDINALITIES = ",".join(map(str, DEFAULT_CARDINALITIES))
 #: From this many nodes on, ``generate`` says up front what the pair selection costs.
 LARGE_GRAPH_NODES = 2_000
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from mustpass.data.generate import generate_directory
+    from mustpass.data.generate import check_cardinalities, generate_directory
     from mustpass.scenarios import resolve_graph, scenario_names
 
     G = resolve_graph(args.graph)
     spec = str(args.graph).strip().lower()
     graph_id = spec if spec in scenario_names() else (G.graph.get("name") or str(args.graph))
+    cards = _cardinalities(args.cardinalities)
+    if args.cardinalities != _DEFAULT_CARDINALITIES:  # sizes the user asked for must all fit
+        check_cardinalities(G, cards)
     n = G.number_of_nodes()
     if n > LARGE_GRAPH_NODES:  # said before the work: all-pairs distances come first
         print(f"mustpass generate: {n:,} nodes, {n * (n - 1):,} ordered pairs: the all-pairs shortest paths "
               f"behind the pair selection take about {8 * n * n / 2**20:,.0f} MiB and a while", file=sys.stderr)
     m = generate_directory(G, args.out, graph_id=graph_id, decimation=args.decimation,
-                           cardinalities=_cardinalities(args.cardinalities), per_pair=args.per_pair,
+                           cardinalities=cards, per_pair=args.per_pair,
                            seed=args.seed, count=args.count, all_pairs_share=args.all_pairs_share)
     counts = ", ".join(f"|M|={c}: {k}" for c, k in m["counts"].items())
     print(f"{m['instances']} instances of {m['graph_id']} ({m['pairs']['kept']} of "
@@ -127,7 +131,7 @@ def add_subcommands(sub: Any) -> None:
     q.add_argument("--out", required=True, help="dataset directory to create")
     q.add_argument("--decimation", type=fraction, default=0.9,
                    help="share of (s, d) pairs dropped, shortest first (default 0.9)")
-    q.add_argument("--cardinalities", default=",".join(map(str, DEFAULT_CARDINALITIES)),
+    q.add_argument("--cardinalities", default=_DEFAULT_CARDINALITIES,
                    help="mandatory-set sizes, comma separated (default 0,1,2,4,6,8,10)")
     q.add_argument("--per-pair", type=positive_int, default=1, help="mandatory sets per pair and size (default 1)")
     q.add_argument("--count", type=positive_int, default=None,

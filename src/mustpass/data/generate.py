@@ -133,14 +133,18 @@ def instance_id(graph_digest: str, start: str, end: str, mandatory: Iterable[str
 # --------------------------------------------------------------------------------------
 
 
-def check_cardinalities(G: nx.Graph, cardinalities: Sequence[int]) -> None:
-    """:class:`DatasetError` when a mandatory-set size cannot be drawn on ``G``: a set
-    of ``c`` mandatory nodes besides ``s`` and ``d`` needs ``c <= n - 2``."""
+def check_cardinalities(G: nx.Graph, cardinalities: Sequence[int], *, every: bool = True) -> None:
+    """:class:`DatasetError` when mandatory-set sizes cannot be drawn on ``G`` (a set of
+    ``c`` mandatory nodes besides ``s`` and ``d`` needs ``c <= n - 2``): when any of
+    them cannot (``every=True``, the sizes a user asked for), or when none can
+    (``every=False``: the paper's default sizes on a small graph keep those that fit).
+    """
     n = G.number_of_nodes()
-    too_big = [c for c in cardinalities if c > max(n - 2, 0)]
-    if too_big:
+    most = max(n - 2, 0)
+    too_big = [c for c in cardinalities if c > most]
+    if too_big and (every or len(too_big) == len(cardinalities)):
         raise DatasetError(f"cardinality {too_big[0]} needs {too_big[0]} mandatory nodes besides start and end, "
-                           f"but the graph has {n} nodes (at most {max(n - 2, 0)})")
+                           f"but the graph has {n} nodes (at most {most})")
 
 
 def _check_params(decimation: float, cardinalities: Sequence[int], per_pair: int) -> tuple[int, ...]:
@@ -394,7 +398,6 @@ def _generate(G: nx.Graph, decimation: float, cardinalities: Sequence[int], per_
     cards = _check_params(decimation, cardinalities, per_pair)
     if G.number_of_nodes() < 2:
         raise DatasetError("the graph needs at least two nodes to have a pair (s, d)")
-    check_cardinalities(G, cards)
     nodes, D = _distances(G)
     n = len(nodes)
     index = {v: i for i, v in enumerate(nodes)}
@@ -507,7 +510,7 @@ def generate_directory(
     """
     from mustpass.io import read_graph, write_graph
 
-    check_cardinalities(G, _check_params(decimation, cardinalities, per_pair))
+    check_cardinalities(G, _check_params(decimation, cardinalities, per_pair), every=False)
     if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
         raise DatasetError(f"count must be an integer >= 1, got {count!r}")
     out = Path(out)
