@@ -50,6 +50,7 @@ __all__ = [
     "solver_names",
     "scenario",
     "scenario_names",
+    "warm_up",
     "MustpassError",
     "GraphError",
     "GraphFormatError",
@@ -92,3 +93,11 @@ def scenario_names() -> list[str]:
     from mustpass.scenarios import scenario_names as _names
 
     return list(_names())
+
+
+def warm_up(*solvers: str) -> dict[str, float]:
+    """Pay the one-off costs of ``solvers`` (default: every built-in one) now, before
+    a first call under a short time limit; see :func:`mustpass.solvers.warmup.warm_up`."""
+    from mustpass.solvers.warmup import warm_up as _warm_up
+
+    return _warm_up(*solvers)

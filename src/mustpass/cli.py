@@ -145,6 +145,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         _check_png(args.plot, "--plot")
     options = _solve_options(args, G)
+    if args.solver == "auto":
+        solver_specs()  # import every solver module (auto chooses among them) before the clock starts
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
     if args.json:
