@@ -8,7 +8,9 @@ root) is cut to its first ``N`` training roots (a seeded order) for ``N`` in
 ``--epochs`` epochs and ``--max-samples`` training samples seen, early stopping on a
 fixed validation subset) and scored on the dataset's held-out fresh instances (the
 card's holdouts, none of them a dataset sample; top-1 in the optimal set), on the
-paper's pairs and on all pairs. The hand-made rules are scored on the same instances.
+paper's pairs and on all pairs. The hand-made rules are scored on the same instances,
+among them ``local_search``, the walk heuristic the ``mpnn`` network is fed and starts
+from.
 
     .venv/bin/python benchmarks/learning_curve.py                      # both scenarios, ~40 min on 2 cores
     .venv/bin/python benchmarks/learning_curve.py --scenarios maneuver --sizes 100 1000
@@ -34,18 +36,29 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from mustpass.data import fresh_test_set, read_card  # noqa: E402
+from mustpass.data import fresh_test_set  # noqa: E402
 from mustpass.data.oracle import rule_nearest_mandatory, rule_towards_end, score_ordering  # noqa: E402
 from mustpass.graph import compile_graph  # noqa: E402
 from mustpass.learn.features import gcn_operator  # noqa: E402
 from mustpass.learn.model import GraphInputs, ModelConfig, MPNNConfig, ProbeModel, build_net  # noqa: E402
-from mustpass.learn.train import ARCH_DEFAULTS, TrainConfig, fit, model_ranking, read_samples  # noqa: E402
+from mustpass.learn.train import (  # noqa: E402
+    ARCH_DEFAULTS,
+    TrainConfig,
+    fit,
+    local_search_ranking,
+    model_ranking,
+    read_samples,
+)
 from mustpass.scenarios import graph_hash, scenario  # noqa: E402
 
 from _common import markdown_table  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
 PAIRS = ("longest", "all")
+#: Architectures: the paper's, ours, and ours without the walk-heuristic features and
+#: prior (distances only: what the network learns by itself).
+ARCHS = {"paper": lambda: ModelConfig(), "mpnn": lambda: MPNNConfig(),
+         "mpnn-distances": lambda: MPNNConfig(tour=False)}
 
 
 def _subset(s: Any, roots: np.ndarray) -> Any:
@@ -66,9 +79,11 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         val = sides["val"].take(rng.permutation(len(sides["val"]))[:args.val_samples])
         order = rng.permutation(np.unique(sides["train"].root))
         fresh = {p: fresh_test_set(data, p, graph=G) for p in PAIRS}
-        for rule, make in (("nearest_mandatory", rule_nearest_mandatory), ("towards_end", rule_towards_end)):
-            rank = make(G)
-            sc = {p: score_ordering(rank, fresh[p]) for p in PAIRS}
+        rules = {"nearest_mandatory": lambda xs: rule_nearest_mandatory(G),
+                 "towards_end": lambda xs: rule_towards_end(G),
+                 "local_search": lambda xs: local_search_ranking(G, xs)}
+        for rule, make in rules.items():
+            sc = {p: score_ordering(make(fresh[p]), fresh[p]) for p in PAIRS}
             rows.append({"scenario": name, "model": rule, "roots": "", "samples": "", "epochs": "", "seconds": "",
                          "val_top1": "", **{f"{p}_top1": sc[p]["top1"] for p in PAIRS},
                          **{f"{p}_top3": sc[p]["top3"] for p in PAIRS}})
@@ -79,13 +94,13 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                 continue
             tr = _subset(sides["train"], order[:n_roots])
             for arch in args.archs:
-                lr, bs = ARCH_DEFAULTS[arch]
+                mc = ARCHS[arch]()
+                lr, bs = ARCH_DEFAULTS[mc.arch]
                 steps = max(1, math.ceil(min(args.epochs * len(tr), args.max_samples) / bs))
                 tc = TrainConfig(epochs=args.epochs, lr=lr, batch_size=bs, patience=args.patience, seed=0,
-                                 max_steps=steps, lr_decay=args.lr_decay if arch == "mpnn" else 1.0)
-                mc = MPNNConfig() if arch == "mpnn" else ModelConfig()
+                                 max_steps=steps, lr_decay=args.lr_decay if mc.arch == "mpnn" else 1.0)
                 torch.manual_seed(0)
-                net = build_net(mc, cg.n, gcn_operator(cg) if arch == "paper" else None)
+                net = build_net(mc, cg.n, gcn_operator(cg) if mc.arch == "paper" else None)
                 t0 = time.perf_counter()
                 res = fit(net, inputs, tr, val, tc, progress=False)
                 secs = time.perf_counter() - t0
@@ -107,7 +122,7 @@ def write(rows: list[dict[str, Any]], args: argparse.Namespace, out: Path, elaps
         w.writerows(rows)
     pct = (lambda v: f"{100 * v:.1f}" if isinstance(v, float) else str(v))
     lines = ["# Learning curve: fresh held-out top-1 against labelled roots", "",
-             f"Command: `.venv/bin/python benchmarks/learning_curve.py {' '.join(sys.argv[1:])}`".replace(" `", "`"),
+             "Command: `" + " ".join([".venv/bin/python benchmarks/learning_curve.py", *sys.argv[1:]]) + "`",
              "",
              f"Budget per fit: at most {args.epochs} epochs and {args.max_samples:,} training samples seen, early "
              f"stopping after {args.patience} epochs without a better top-1 on {args.val_samples:,} validation "
@@ -140,13 +155,13 @@ def write(rows: list[dict[str, Any]], args: argparse.Namespace, out: Path, elaps
     for i, name in enumerate(args.scenarios):
         ax = fig.add_subplot(1, len(args.scenarios), i + 1)
         sub = [r for r in rows if r["scenario"] == name]
-        for arch, color in zip(args.archs, ("tab:blue", "tab:orange", "tab:green")):
+        for arch, color in zip(args.archs, ("tab:blue", "tab:orange", "tab:green", "tab:red")):
             pts = sorted((r["roots"], r["longest_top1"], r["all_top1"]) for r in sub if r["model"] == arch)
             if pts:
                 ax.plot([p[0] for p in pts], [100 * p[1] for p in pts], "o-", color=color, label=f"{arch}, paper's pairs")
                 ax.plot([p[0] for p in pts], [100 * p[2] for p in pts], "s--", color=color, alpha=0.6,
                         label=f"{arch}, all pairs")
-        for r, style in zip((r for r in sub if r["roots"] == ""), (":", "-.")):
+        for r, style in zip((r for r in sub if r["roots"] == ""), (":", "-.", "--")):
             ax.axhline(100 * r["longest_top1"], color="grey", ls=style, lw=1, label=f"{r['model']}, paper's pairs")
         ax.set_xscale("log")
         ax.set_xlabel("labelled roots")
@@ -162,12 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenarios", nargs="+", default=["maneuver", "exploration"])
     p.add_argument("--sizes", nargs="+", type=int, default=[100, 300, 1000, 3000, 10000, 30000])
-    p.add_argument("--archs", nargs="+", default=["paper", "mpnn"], choices=["paper", "mpnn"])
-    p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--max-samples", type=int, default=300_000, help="training samples seen per fit, at most")
-    p.add_argument("--patience", type=int, default=5)
-    p.add_argument("--lr-decay", type=float, default=0.9, help="mpnn: learning-rate factor per epoch")
-    p.add_argument("--val-samples", type=int, default=4000)
+    p.add_argument("--archs", nargs="+", default=list(ARCHS), choices=list(ARCHS))
+    p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--max-samples", type=int, default=40_000, help="training samples seen per fit, at most")
+    p.add_argument("--patience", type=int, default=3)
+    p.add_argument("--lr-decay", type=float, default=0.85, help="mpnn: learning-rate factor per epoch")
+    p.add_argument("--val-samples", type=int, default=3000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", type=Path, default=OUT / "learning_curve")
     args = p.parse_args(argv)

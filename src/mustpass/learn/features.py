@@ -72,7 +72,7 @@ from scipy.sparse.csgraph import dijkstra
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
-__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "CLIP", "nearest_neighbour_tours",
+__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "nearest_neighbour_tours",
            "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
            "probe_graph", "node_features", "instance_tensors"]
@@ -171,6 +171,8 @@ CLIP = 8.0
 N_NODE_FEATURES = 4 + 2 + 4 + 1 + J_SLACK + 1
 #: Extra features per node with ``tour=True`` (:func:`node_features`).
 N_TOUR_FEATURES = 4
+#: Column of the local-search regret among the features of ``tour=True``.
+REGRET_COLUMN = N_NODE_FEATURES + 3
 #: Features per arc: ``w / L``.
 N_ARC_FEATURES = 1
 
@@ -268,16 +270,22 @@ def nearest_neighbour_tours(D: torch.Tensor, end: torch.Tensor, mand: torch.Tens
 @functools.lru_cache(maxsize=None)
 def _moves(L: int) -> torch.Tensor:
     """Position permutations of a walk of ``L`` positions with both ends fixed: every
-    2-opt reversal and every relocation of one position (duplicates dropped)."""
+    2-opt reversal, every relocation of a segment of 1 to 3 positions (either way
+    round) and every swap of two positions, duplicates dropped."""
     base = list(range(L))
     seen: dict[tuple[int, ...], None] = {}
     for i in range(1, L - 1):
         for j in range(i + 1, L - 1):
             seen[tuple(base[:i] + base[i:j + 1][::-1] + base[j + 1:])] = None
-    for i in range(1, L - 1):
-        rest = base[:i] + base[i + 1:]
-        for j in range(1, L - 1):
-            seen[tuple(rest[:j] + [i] + rest[j:])] = None
+            swap = base[:]
+            swap[i], swap[j] = swap[j], swap[i]
+            seen[tuple(swap)] = None
+    for length in (1, 2, 3):
+        for i in range(1, L - length):
+            seg, rest = base[i:i + length], base[:i] + base[i + length:]
+            for j in range(1, len(rest)):
+                for piece in ((seg, seg[::-1]) if length > 1 else (seg,)):
+                    seen[tuple(rest[:j] + piece + rest[j:])] = None
     seen.pop(tuple(base), None)
     return torch.tensor(list(seen), dtype=torch.int64).reshape(-1, L)
 
@@ -288,7 +296,8 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
 
     The nearest-neighbour order of the mandatory nodes (``first`` and ``end`` excluded),
     then up to ``passes`` rounds of best-improvement local search over every 2-opt
-    reversal and every relocation of one node, all rows at once. Each row's cost is
+    reversal, or-opt move (a segment of 1 to 3 nodes moved elsewhere, either way round)
+    and swap of two nodes, all rows at once. Each row's cost is
     that of a real walk (an upper bound of the optimum); rows with fewer mandatory
     nodes are padded with ``end``, which costs nothing (``D[end, end] = 0``). Costs are
     recomputed along the whole sequence, so directed distances are right.

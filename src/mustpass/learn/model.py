@@ -8,9 +8,13 @@ Two architectures, named by ``arch`` in a model's config:
   runs over all ``|V|`` nodes. Bound to one graph by its ``|V|``-wide last layer.
 * ``mpnn`` — :class:`ProbeMPNN`: message passing on the real arcs with the arc weight
   as an arc feature (PyTorch Geometric ``GINEConv`` by default), pre-LayerNorm
-  residual blocks, and a per-neighbour head: ``score(s -> v)`` from the embeddings of
-  ``s``, ``v`` and the arc, softmax over the start's out-neighbours only. No layer's
-  width depends on ``|V|``; inputs are :func:`mustpass.learn.features.node_features`.
+  residual blocks, :class:`TerminalAttention` blocks (each node attends to the
+  remaining terminals, biased by distance), and a per-neighbour head:
+  ``score(s -> v)`` from the embeddings of ``s``, ``v`` and the arc, softmax over the
+  start's out-neighbours only. No layer's width depends on ``|V|``; inputs are
+  :func:`mustpass.learn.features.node_features` (distances, and walk heuristics:
+  the cost of a nearest-neighbour walk from every node and of a local-search walk from
+  each of the start's neighbours).
 
 Both answer through :func:`batch_logits`: ``(B, |V|)`` logits of a batch of instances
 on one graph (``-inf`` where a node can never be chosen), so training, metrics and
@@ -37,6 +41,7 @@ from mustpass.learn.features import (
     N_FEATURES,
     N_NODE_FEATURES,
     N_TOUR_FEATURES,
+    REGRET_COLUMN,
     ProbeGraph,
     instance_tensors,
     node_features,
@@ -49,6 +54,9 @@ __all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "Pro
 
 #: Architecture names (``--arch``).
 ARCHS = ("mpnn", "paper")
+#: Initial weight of the local-search regret in :class:`ProbeMPNN`'s score (per unit of
+#: the graph's mean distance: a regret of 0.1 L costs 2 logits).
+PRIOR_INIT = 20.0
 
 
 @dataclass
@@ -101,8 +109,9 @@ class MPNNConfig:
     hidden:
         Width of every node and arc embedding.
     layers:
-        Message-passing rounds; at least the hop diameter of the graphs it is meant
-        for (maneuver 5, exploration 7), so the start hears about every node.
+        Message-passing rounds. Without attention blocks, at least the hop diameter
+        of the graphs it is meant for (maneuver 5, exploration 7), so the start hears
+        about every node; the attention blocks reach every terminal in one step.
     conv:
         ``"gine"`` (GINEConv, sum of ``ReLU(h_u + e_uv)``), ``"gatv2"`` or
         ``"transformer"`` (attention with the arc embedding, 4 heads).
@@ -119,11 +128,11 @@ class MPNNConfig:
     """
 
     hidden: int = 64
-    layers: int = 8
+    layers: int = 6
     conv: str = "gine"
     dropout: float = 0.0
-    attention: int = 0
-    tour: bool = False
+    attention: int = 2
+    tour: bool = True
 
     arch = "mpnn"
 
@@ -295,21 +304,24 @@ class ProbeMPNN(nn.Module):
     ``(A,)`` scores of the arcs ``arc`` (ids into ``edge_index``), each from the
     embeddings of its tail (the start), its head (the candidate) and the arc. A
     round is ``h <- h + Dropout(ReLU(conv(LayerNorm(h), P_l e)))`` with ``e`` the arc
-    embedding and ``P_l`` a linear map per round. When a batch is ``copies`` copies of
+    embedding and ``P_l`` a linear map per round. With ``tour``, the score of ``s -> v``
+    also gets ``-prior * regret(v)`` (the local-search walk's regret, an input column;
+    ``prior`` learnt, initially :data:`PRIOR_INIT`): the network starts as that rule and
+    learns where to overrule it. When a batch is ``copies`` copies of
     one graph (a per-graph model), ``edge_attr`` may hold the ``E / copies`` arcs of one
     copy: their embeddings are computed once and repeated, which saves most of the
     arc-side work.
 
     Examples
     --------
-    >>> net = ProbeMPNN(hidden=8, layers=2)
+    >>> net = ProbeMPNN(hidden=8, layers=2, attention=0, tour=False)
     >>> ei = torch.tensor([[0, 1, 1, 2], [1, 0, 2, 1]])
     >>> net(torch.zeros(3, N_NODE_FEATURES), ei, torch.ones(4, 1), torch.tensor([2, 3])).shape
     torch.Size([2])
     """
 
-    def __init__(self, hidden: int = 64, layers: int = 8, conv: str = "gine", dropout: float = 0.0,
-                 attention: int = 0, tour: bool = False) -> None:
+    def __init__(self, hidden: int = 64, layers: int = 6, conv: str = "gine", dropout: float = 0.0,
+                 attention: int = 2, tour: bool = True) -> None:
         super().__init__()
         self.tour = bool(tour)
         self.in_channels = in_channels = N_NODE_FEATURES + (N_TOUR_FEATURES if tour else 0)
@@ -333,6 +345,9 @@ class ProbeMPNN(nn.Module):
         self.drop = nn.Dropout(dropout)
         self.head = nn.Sequential(nn.LayerNorm(4 * hidden), nn.Linear(4 * hidden, hidden), nn.ReLU(),
                                   nn.Dropout(dropout), nn.Linear(hidden, 1))
+        # with walk features, the score starts as the local-search rule (minus its regret)
+        # and the network learns corrections to it
+        self.prior = nn.Parameter(torch.tensor(PRIOR_INIT)) if tour else None
 
     def reset_parameters(self) -> None:
         for m in self.modules():
@@ -356,7 +371,10 @@ class ProbeMPNN(nn.Module):
                 h = (hb + self.drop(self.attns[j](self.attn_norms[j](hb), dist, terminal))).view(-1, self.hidden)
         hs, hv = h[edge_index[0, arc]], h[edge_index[1, arc]]
         ea = e[arc % e.shape[0]] if copies > 1 else e[arc]
-        return self.head(torch.cat([hs, hv, hs * hv, ea], -1)).squeeze(-1)
+        score = self.head(torch.cat([hs, hv, hs * hv, ea], -1)).squeeze(-1)
+        if self.prior is not None:
+            score = score - self.prior * x[edge_index[1, arc], REGRET_COLUMN]
+        return score
 
 
 class GraphInputs:

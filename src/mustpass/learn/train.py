@@ -7,7 +7,8 @@ the *test* side once with those weights, and writes a *model directory*::
 
     model.safetensors   weights (and, for ``paper``, batch-norm statistics and Â)
     config.json         architecture, hyper-parameters, graph id/hash/node order,
-                        dataset card hash, metrics (val and test, rules, baseline)
+                        dataset card hash, metrics (val and test, the rules and the
+                        baseline on the same samples, the fresh held-out instances)
     curves.csv          train loss/accuracy (means over the steps since the last row; at
                         most 50 rows an epoch), val loss/top-1/top-3 where evaluated
     tb/                 the same curves as TensorBoard events
@@ -15,7 +16,10 @@ the *test* side once with those weights, and writes a *model directory*::
 
 The work is split in three: :func:`read_samples` (the dataset as arrays),
 :func:`fit` (the optimisation and the choice of the epoch, on validation only) and
-:func:`save_model`; :func:`evaluate_samples` scores any network or rule on a side.
+:func:`save_model`; :func:`evaluate_samples` scores a network on a side,
+:func:`fresh_metrics` on the dataset's held-out fresh instances, and
+:func:`model_ranking` turns a model into a ranking for
+:func:`mustpass.data.oracle.score_ordering`.
 :func:`load_model` reads a model directory back for a graph, refusing any other graph.
 
 Notes
@@ -30,15 +34,20 @@ by root (``val_share`` of the training roots, seeded).
 neighbours that begin some optimal walk (dataset column ``optimal``; older datasets
 have only ``target``, and the set is ``{target}``). The default loss ``"set"`` is
 ``-log sum_{v in OPT} p(v)``: any optimal step is right. ``"label"`` is the paper's
-cross-entropy against the single ``target``. Metrics: ``top1`` = the arg-max over the
-start's neighbours is in the optimal set; ``label_accuracy`` = it is the target (the
-paper's accuracy); ``top3`` = one of the three best neighbours is optimal; each also
-per number of remaining mandatory nodes (``by_cardinality``).
+cross-entropy against the single ``target``. Metrics, in the layout of
+:func:`mustpass.data.oracle.score_ordering`: ``top1`` = the arg-max over the start's
+neighbours is in the optimal set; ``label`` = it is the target (the paper's accuracy);
+``top3`` = one of the three best neighbours is optimal; ``top1_by_cardinality`` = top-1
+per number of remaining mandatory nodes. (The paper's softmax runs over all ``|V|``
+nodes; its choice as a probe is still the best of the start's neighbours.)
 
-*Baselines on the same samples.* ``nearest_mandatory``: the first step of a shortest
-path to the remaining mandatory node nearest the start (the end when none is left);
-``towards_end``: the first step of a shortest path to the end (the paper's Dijkstra
-probe); ``most_frequent_neighbour``: the neighbour of ``s`` that is most often the
+*Baselines on the same samples.* ``nearest_mandatory`` and ``towards_end``: the
+oracle's hand-made rules (:func:`mustpass.data.oracle.rule_nearest_mandatory`, first
+step towards the remaining mandatory node nearest the start;
+:func:`~mustpass.data.oracle.rule_towards_end`, the paper's Dijkstra probe);
+``local_search``: the walk heuristic inside the ``mpnn`` features
+(:func:`local_search_ranking`), the rule the ``mpnn`` network starts from;
+``most_frequent_neighbour``: the neighbour of ``s`` that is most often the
 target of training samples starting at ``s`` (over the whole training set when none
 starts there; ties and an unseen neighbourhood fall to the first neighbour in graph
 order). A network below the last has learnt nothing about ``(d, M)``.
@@ -80,6 +89,7 @@ from mustpass.learn.model import (
 
 __all__ = ["TrainConfig", "Samples", "FitResult", "LOSSES", "ARCH_DEFAULTS", "train", "fit", "save_model",
            "read_samples", "evaluate_samples", "fresh_metrics", "set_loss", "oracle_samples", "model_ranking",
+           "local_search_ranking",
            "load_model",
            "baseline_predictions", "smooth", "resolve_device", "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
 
@@ -111,7 +121,9 @@ class TrainConfig:
     (``None``: no cap); ``loss`` is ``"set"`` or ``"label"`` (module Notes);
     ``lr_decay`` multiplies the learning rate after every epoch; ``val_share`` is
     the share of training roots moved to validation when the dataset has no
-    ``val`` side.
+    ``val`` side; ``time_limit`` (seconds of fitting, ``None``: none) stops training
+    after the step that passes it, as ``max_steps`` does (validation is scored there,
+    and the best validated weights are kept).
     """
 
     epochs: int = 200
@@ -124,6 +136,7 @@ class TrainConfig:
     loss: str = "set"
     lr_decay: float = 1.0
     val_share: float = 0.15
+    time_limit: float | None = None
 
     def check(self) -> None:
         """Raise :class:`ModelError` for values out of range."""
@@ -139,6 +152,8 @@ class TrainConfig:
             raise ModelError(f"lr_decay must be in (0, 1], got {self.lr_decay}")
         if not 0 < self.val_share < 1:
             raise ModelError(f"val_share must be in (0, 1), got {self.val_share}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ModelError(f"time_limit must be > 0 seconds or None, got {self.time_limit}")
 
 
 # --------------------------------------------------------------------------------------
@@ -367,19 +382,9 @@ def oracle_samples(s: Samples, node_ids: Sequence[str]) -> list[Any]:
             for a, b, m, t, o in zip(s.start, s.end, s.mandatory, s.target, s.optimal)]
 
 
-def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Sequence[Any] = (),
-                  batch: int = 1024) -> Callable[[Any], list[str]]:
-    """A :data:`mustpass.data.oracle.RankFn` of a model: the start's neighbours by
-    decreasing probability (ties: graph order).
-
-    ``instances`` (objects with ``start``, ``end``, ``mandatory`` node ids, such as
-    :class:`~mustpass.data.oracle.OracleSample`) are scored up front in batches; others
-    one at a time when asked.
-
-    >>> from mustpass.data.oracle import fresh_instances, score_ordering  # doctest: +SKIP
-    >>> insts = fresh_instances(G, 2000, "longest", (1, 10), seed=1, exclude=dataset_keys(data))  # doctest: +SKIP
-    >>> score_ordering(model_ranking(model, G, insts), insts)["top1"]  # doctest: +SKIP
-    """
+def _ranking(G: nx.Graph | CompiledGraph, instances: Sequence[Any], batch: int,
+             scores: Callable[[list[Any]], np.ndarray]) -> Callable[[Any], list[str]]:
+    """A RankFn from ``scores(instances) -> (B, n)`` (higher first; ties: graph order)."""
     from mustpass.problem import make_instance
 
     cg = compile_graph(G)
@@ -391,7 +396,7 @@ def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Seq
 
     def run(xs: Sequence[Any]) -> None:
         insts = [make_instance(cg, x.start, x.end, list(x.mandatory)) for x in xs]
-        for x, p in zip(xs, model.probabilities_batch(insts)):
+        for x, p in zip(xs, scores(insts)):
             cache[key(x)] = p
 
     for i in range(0, len(instances), batch):
@@ -405,6 +410,44 @@ def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Seq
         return [str(cg.nodes[v]) for v in sorted(nb, key=lambda v: -p[v])]
 
     return rank
+
+
+def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Sequence[Any] = (),
+                  batch: int = 1024) -> Callable[[Any], list[str]]:
+    """A :data:`mustpass.data.oracle.RankFn` of a model: the start's neighbours by
+    decreasing probability (ties: graph order).
+
+    ``instances`` (objects with ``start``, ``end``, ``mandatory`` node ids, such as
+    :class:`~mustpass.data.oracle.OracleSample`) are scored up front in batches; others
+    one at a time when asked.
+
+    >>> from mustpass.data.oracle import fresh_instances, score_ordering  # doctest: +SKIP
+    >>> insts = fresh_instances(G, 2000, "longest", (1, 10), seed=1, exclude=dataset_keys(data))  # doctest: +SKIP
+    >>> score_ordering(model_ranking(model, G, insts), insts)["top1"]  # doctest: +SKIP
+    """
+    return _ranking(G, instances, batch, model.probabilities_batch)
+
+
+def local_search_ranking(G: nx.Graph | CompiledGraph, instances: Sequence[Any] = (),
+                         batch: int = 1024) -> Callable[[Any], list[str]]:
+    """The walk heuristic inside the ``mpnn`` features as a hand-made rule (a RankFn):
+    the start's neighbours ``v`` by ``w(s, v)`` plus the cost of the local-search walk
+    from ``v`` (:func:`mustpass.learn.features.local_search_tours`), cheapest first.
+
+    The untrained ``mpnn`` network starts as this rule (its score's prior term), so it
+    is the baseline the learning has to beat.
+    """
+    from mustpass.learn.features import REGRET_COLUMN, instance_tensors, node_features
+
+    gi = GraphInputs.of(G)
+
+    def scores(insts: list[Any]) -> np.ndarray:
+        s, e, m = (torch.from_numpy(a) for a in instance_tensors(insts))
+        with torch.no_grad():
+            x = node_features(gi.dist, s, e, m, gi.adjacency[s], tour=True, arc_weight=gi.weight[s])
+        return (-x[..., REGRET_COLUMN]).numpy()
+
+    return _ranking(G, instances, batch, scores)
 
 
 # --------------------------------------------------------------------------------------
@@ -489,6 +532,7 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
             net.train()
             perm = torch.randperm(len(train), generator=gen).to(dev)
             batches = _batches(len(train), tc.batch_size)
+            capped = False
             for b, sl in enumerate(batches):
                 idx = perm[sl]
                 if batch_norm and len(idx) < 2:  # batch norm needs two samples to train
@@ -503,7 +547,8 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
                     pick = logits.argmax(1, keepdim=True)
                     acc = float(torch.gather(tr["optimal"][idx], 1, pick).float().mean())
                 pending.append((loss.item(), acc))
-                capped = tc.max_steps is not None and step >= tc.max_steps
+                capped = ((tc.max_steps is not None and step >= tc.max_steps)
+                          or (tc.time_limit is not None and time.perf_counter() - t0 >= tc.time_limit))
                 evaluate = b == len(batches) - 1 or capped or (tc.eval_every is not None and step % tc.eval_every == 0)
                 if not evaluate and step % log_every:
                     continue
@@ -537,7 +582,7 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
                 if bad >= tc.patience:
                     best.stopped_early = True
                     break
-            if tc.max_steps is not None and step >= tc.max_steps:
+            if capped:
                 break
     finally:
         bar.close()
@@ -598,13 +643,15 @@ def _side_metrics(net: torch.nn.Module, inputs: GraphInputs, sides: dict[str, Sa
     out: dict[str, Any] = {"train": {k: v for k, v in evaluate_samples(score, few, inputs, loss).items()
                                      if k != "top1_by_cardinality"}}
     oracle = Oracle(cg)
-    rules: dict[str, Any] = {"nearest_mandatory": {}, "towards_end": {}, "most_frequent_neighbour": {}}
+    rules: dict[str, Any] = {"nearest_mandatory": {}, "towards_end": {}, "local_search": {},
+                             "most_frequent_neighbour": {}}
     for side in ("val", "test"):
         s = sides[side]
         out[side] = evaluate_samples(score, s, inputs, loss)
         xs = oracle_samples(s, node_ids)
         rules["nearest_mandatory"][side] = score_ordering(rule_nearest_mandatory(oracle), xs)
         rules["towards_end"][side] = score_ordering(rule_towards_end(oracle), xs)
+        rules["local_search"][side] = score_ordering(local_search_ranking(cg, xs), xs)
         pred = baseline_predictions(tr.start, tr.target, s.start, nbrs)
         rules["most_frequent_neighbour"][side] = _prediction_summary(pred, s)
     out["rules"] = rules
@@ -614,7 +661,8 @@ def _side_metrics(net: torch.nn.Module, inputs: GraphInputs, sides: dict[str, Sa
 def fresh_metrics(model: ProbeModel, G: nx.Graph, dataset_path: str | os.PathLike[str]) -> dict[str, Any]:
     """The model and the rules on the dataset's held-out fresh instances, per holdout.
 
-    ``{pairs: {"model": ..., "nearest_mandatory": ..., "towards_end": ...}}`` in the
+    ``{pairs: {"model": ..., "nearest_mandatory": ..., "towards_end": ...,
+    "local_search": ...}}`` in the
     layout of :func:`mustpass.data.oracle.score_ordering`, for each holdout of the
     card (:func:`mustpass.data.fresh_test_set`: drawn independently of the dataset,
     none of them one of its samples); ``{}`` for a dataset without holdouts.
@@ -630,7 +678,8 @@ def fresh_metrics(model: ProbeModel, G: nx.Graph, dataset_path: str | os.PathLik
         out[pairs] = {"instances": {k: spec.get(k) for k in ("n", "k_range", "seed")},
                       "model": score_ordering(model_ranking(model, G, xs), xs),
                       "nearest_mandatory": score_ordering(rule_nearest_mandatory(oracle), xs),
-                      "towards_end": score_ordering(rule_towards_end(oracle), xs)}
+                      "towards_end": score_ordering(rule_towards_end(oracle), xs),
+                      "local_search": score_ordering(local_search_ranking(G, xs), xs)}
     return out
 
 
@@ -666,6 +715,7 @@ def train(
     eval_every: int | None = None,
     lr_decay: float = 1.0,
     val_share: float = 0.15,
+    time_limit: float | None = None,
     model_config: ModelConfig | MPNNConfig | None = None,
     graph: nx.Graph | None = None,
     fresh: bool = True,
@@ -684,7 +734,7 @@ def train(
         when ``model_config`` is given (its class decides).
     loss:
         ``"set"`` (any optimal next node is right) or ``"label"`` (the paper's).
-    epochs, patience, seed, max_steps, eval_every, lr_decay, val_share:
+    epochs, patience, seed, max_steps, eval_every, lr_decay, val_share, time_limit:
         See :class:`TrainConfig`. ``seed`` drives initialisation, dropout, shuffling
         and a carved validation side.
     lr, batch_size:
@@ -728,7 +778,7 @@ def train(
     arch = model_config.arch
     d_lr, d_bs = ARCH_DEFAULTS[arch]
     tc = TrainConfig(epochs, d_lr if lr is None else lr, d_bs if batch_size is None else batch_size, patience, seed,
-                     eval_every, max_steps, loss, lr_decay, val_share)
+                     eval_every, max_steps, loss, lr_decay, val_share, time_limit)
     tc.check()
     dataset_path = Path(dataset_path)
     out = Path(out_dir)
