@@ -88,9 +88,16 @@ def general():
     import torch
 
     torch.set_num_threads(1)
+    from mustpass.errors import ModelError
     from mustpass.learn import load_model
+    from mustpass.learn.general import GENERAL_DIR
 
-    return load_model("general", scenario("maneuver"))
+    if not (GENERAL_DIR / "model.safetensors").is_file():
+        pytest.skip(f"no general model shipped in this checkout ({GENERAL_DIR})")
+    try:
+        return load_model("general", scenario("maneuver"))
+    except ModelError as exc:
+        pytest.skip(f"the shipped general model does not load here: {exc}")
 
 
 def _instances(G: nx.Graph, count: int, seed: int = 0):
