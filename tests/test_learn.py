@@ -260,7 +260,7 @@ def test_training_learns_and_beats_the_baseline(trained) -> None:
     for side in ("val", "test"):
         assert m[side]["top3"] >= m[side]["top1"] >= m[side]["label"] - 1e-9
         assert sum(v["count"] for v in m[side]["top1_by_cardinality"].values()) == m[side]["count"]
-        for rule in ("nearest_mandatory", "towards_end", "most_frequent_neighbour"):
+        for rule in ("nearest_mandatory", "towards_end", "local_search", "most_frequent_neighbour"):
             assert m["rules"][rule][side]["count"] == m[side]["count"]
     assert cfg["dataset"]["val"] > 0 and cfg["dataset"]["test"] > 0
     assert cfg["graph"]["hash"] == mustpass.scenarios.graph_hash(scenario("maneuver"))
