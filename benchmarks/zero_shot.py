@@ -21,11 +21,15 @@ Buckets:
 
 Beside the model, always: ``nearest_mandatory`` (first step towards the nearest
 remaining mandatory node), ``towards_end`` (the paper's Dijkstra probe) and
-``local_search`` (the neighbour whose local-search walk, one of the network's own
-input features, is cheapest: what the network adds over its strongest input).
+``local_search`` (:func:`mustpass.learn.train.local_search_ranking`: the neighbour
+whose local-search walk, one of the network's own input features, is cheapest; the
+rule the network's score starts from, so what the learning adds is the difference).
 
     .venv/bin/python benchmarks/zero_shot.py            # full run, writes benchmarks/results/zero_shot.{md,json,png}
     .venv/bin/python benchmarks/zero_shot.py --quick    # a few graphs per bucket
+    .venv/bin/python benchmarks/zero_shot.py --tables maneuver,exploration --per-cardinality 20
+        # Tables 2 and 3 (mustpass.evaluate) with the general model beside the per-graph one,
+        # on the same instances; writes benchmarks/results/zero_shot_tables.md
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import networkx as nx
 import numpy as np
@@ -53,40 +57,14 @@ from mustpass.data.oracle import (  # noqa: E402
     rule_towards_end,
     score_ordering,
 )
-from mustpass.families import FAMILIES, HELD_OUT_FAMILIES, TRAIN_FAMILIES, graph_suite  # noqa: E402
-from mustpass.graph import compile_graph  # noqa: E402
-from mustpass.learn.features import local_search_tours  # noqa: E402
+from mustpass.families import HELD_OUT_FAMILIES, TRAIN_FAMILIES, graph_suite  # noqa: E402
 from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
-from mustpass.learn.train import model_ranking  # noqa: E402
+from mustpass.learn.train import local_search_ranking, model_ranking  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "zero_shot"
 RULES = ("nearest_mandatory", "towards_end", "local_search")
 #: Graph suites of buckets (b) and (c) use this seed: the training suite used 0.
 EVAL_SEED = 101
-
-
-def local_search_rule(G: nx.Graph | Oracle) -> Callable[[OracleSample], list[str]]:
-    """Rank the start's neighbours ``v`` by ``w(s, v) + T*(v)``, ``T*`` the cost of the
-    local-search walk from ``v`` through the remaining mandatory nodes to the end
-    (:func:`mustpass.learn.features.local_search_tours`, on the true distances)."""
-    o = G if isinstance(G, Oracle) else Oracle(G)
-    cg = o.graph
-    from scipy.sparse.csgraph import dijkstra
-
-    D = torch.as_tensor(dijkstra(cg.csr, directed=True), dtype=torch.float64)
-
-    def rank(x: OracleSample) -> list[str]:
-        s, d = o.index(x.start), o.index(x.end)
-        nbrs, w = o.neighbours(s)
-        mand = torch.zeros(len(nbrs), cg.n, dtype=torch.bool)
-        rest = [o.index(m) for m in x.mandatory]
-        mand[:, rest] = True
-        mand[:, s] = False
-        cost = local_search_tours(D, torch.as_tensor(nbrs), torch.full((len(nbrs),), d), mand).numpy() + w
-        order = np.lexsort((nbrs, cost))
-        return [o.names[int(nbrs[i])] for i in order]
-
-    return rank
 
 
 def score_graph(G: nx.Graph, xs: Sequence[OracleSample], models: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -95,7 +73,7 @@ def score_graph(G: nx.Graph, xs: Sequence[OracleSample], models: dict[str, Any])
     out = {name: score_ordering(model_ranking(m, G, xs), xs) for name, m in models.items()}
     out["nearest_mandatory"] = score_ordering(rule_nearest_mandatory(o), xs)
     out["towards_end"] = score_ordering(rule_towards_end(o), xs)
-    out["local_search"] = score_ordering(local_search_rule(o), xs)
+    out["local_search"] = score_ordering(local_search_ranking(o.graph, xs), xs)
     return out
 
 
@@ -311,6 +289,49 @@ def plot(res: dict[str, Any], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def tables(names: Sequence[str], per_cardinality: int, workers: int, out: Path, argv: Sequence[str]) -> str:
+    """Tables 2 and 3 of :func:`mustpass.evaluate.evaluate` on each scenario, probing with
+    the general model and with the per-graph model, on the same instances.
+
+    The instances of an evaluation leave out those of the model's training dataset;
+    the general model's copy under ``out`` names the per-graph model's dataset, so both
+    runs draw the very same instances (the general model never saw the graph at all).
+    """
+    import os
+    import shutil
+
+    from mustpass.evaluate import evaluate, write_tables
+    from mustpass.scenarios import scenario
+
+    text = ["# Probing with the general model (zero-shot) beside the per-graph model", "",
+            f"Command: `.venv/bin/python benchmarks/zero_shot.py {' '.join(argv)}` ({machine()}); "
+            f"`mustpass.evaluate` with {per_cardinality} instances per cardinality, 3 s time-out, {workers} worker "
+            "processes on the shared machine (the `paper` solver's limit is wall-clock, so proved counts vary a "
+            "little with load). Both runs use the same instances; `reference` is the same configuration in both "
+            "(solved again).", ""]
+    for name in names:
+        G = scenario(name)
+        per_graph = ROOT / "results" / "models" / name
+        pcfg = json.loads((per_graph / "config.json").read_text())
+        data = (per_graph / pcfg["dataset"]["path"]).resolve()
+        gdir = out / name / "general-model"
+        gdir.mkdir(parents=True, exist_ok=True)
+        shutil.copy(Path(GENERAL_DIR) / "model.safetensors", gdir / "model.safetensors")
+        gcfg = json.loads((Path(GENERAL_DIR) / "config.json").read_text())
+        gcfg["dataset"]["path"] = os.path.relpath(data, gdir)
+        (gdir / "config.json").write_text(json.dumps(gcfg, indent=1) + "\n")
+        for label, mdir in (("general", gdir), ("per-graph", per_graph)):
+            run_dir = out / name / label
+            evaluate(G, mdir, run_dir, per_cardinality=per_cardinality, workers=workers, progress=False)
+            summary = write_tables(run_dir, command=f"mustpass evaluate {name} --model {mdir.relative_to(ROOT)} "
+                                                    f"--per-cardinality {per_cardinality} --workers {workers}")
+            text += [f"## {name}, probing with the {label} model", "", summary]
+            print(f"{name} / {label}:\n{summary}", flush=True)
+    md = out.with_suffix(".md")
+    md.write_text("\n".join(text) + "\n")
+    return str(md)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--model", default=str(GENERAL_DIR), help="a general model directory (default: the shipped one)")
@@ -318,9 +339,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--per-graph", type=int, default=50, help="fresh instances per graph")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", default=str(OUT), help="output path without suffix (.md, .json, .png)")
+    p.add_argument("--tables", default=None, help="scenarios (comma-separated): Tables 2 and 3 instead")
+    p.add_argument("--per-cardinality", type=int, default=20, help="with --tables: instances per |M|")
+    p.add_argument("--workers", type=int, default=2, help="with --tables: solver processes")
     args = p.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if args.tables:
+        torch.set_num_threads(1)
+        out = ROOT / "benchmarks" / "results" / "zero_shot_tables"
+        print(f"written {tables(args.tables.split(','), args.per_cardinality, args.workers, out, argv)}")
+        return 0
     res = run(args)
-    write(res, Path(args.out), list(sys.argv[1:] if argv is None else argv))
+    write(res, Path(args.out), argv)
     print(f"written {args.out}.md / .json / .png")
     return 0
 

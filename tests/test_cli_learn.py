@@ -56,8 +56,8 @@ def test_solve_with_gcn_probe_keeps_the_optimum(model_dir, capsys):
 
 def test_probe_errors(model_dir, capsys):
     base = ["solve", "maneuver", "--start", "0", "--end", "14", "--mandatory", "3"]
-    assert main([*base, "--solver", "paper", "--probe", "gcn"]) == 2
-    assert "needs --model" in capsys.readouterr().err
+    assert main([*base, "--solver", "paper", "--ordering", "gcn", "--json"]) == 0  # no --model: the shipped general model
+    assert json.loads(capsys.readouterr().out)["status"] in ("optimal", "feasible")
     assert main([*base, "--solver", "dp", "--ordering", "nearest"]) == 2
     assert "--ordering is not an option of solver 'dp'" in capsys.readouterr().err
     assert main([*base, "--solver", "paper", "--probe", "nearest"]) == 0  # the deprecated spelling

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import json
+from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -88,16 +90,9 @@ def general():
     import torch
 
     torch.set_num_threads(1)
-    from mustpass.errors import ModelError
     from mustpass.learn import load_model
-    from mustpass.learn.general import GENERAL_DIR
 
-    if not (GENERAL_DIR / "model.safetensors").is_file():
-        pytest.skip(f"no general model shipped in this checkout ({GENERAL_DIR})")
-    try:
-        return load_model("general", scenario("maneuver"))
-    except ModelError as exc:
-        pytest.skip(f"the shipped general model does not load here: {exc}")
+    return load_model("general", scenario("maneuver"))  # shipped with the package: must load
 
 
 def _instances(G: nx.Graph, count: int, seed: int = 0):
@@ -148,7 +143,7 @@ def test_permuting_node_ids_does_not_change_the_ranking(general) -> None:
 
 
 @torch_only
-def test_shipped_model_ranks_a_graph_it_never_saw_and_per_graph_models_still_refuse(general, tmp_path) -> None:
+def test_shipped_model_ranks_a_graph_it_never_saw_and_per_graph_models_still_refuse(general) -> None:
     from mustpass.learn import GCNRootOrdering, load_model
 
     G = family_graph("waxman", 60, seed=123)  # a held-out family
@@ -162,13 +157,16 @@ def test_shipped_model_ranks_a_graph_it_never_saw_and_per_graph_models_still_ref
                                          cg.csr.indices[cg.csr.indptr[insts[0].start]:cg.csr.indptr[insts[0].start + 1]].tolist())
     assert len(ranked) >= 1
     # a per-graph model keeps refusing another graph
-    from mustpass.learn import ModelError, train
-    from _pipeline import maneuver_dataset
+    from mustpass.learn import ModelError
 
-    per_graph = train(maneuver_dataset(tmp_path), tmp_path / "m", max_steps=2, epochs=1, progress=False, fresh=False)
-    assert per_graph.meta.get("scope") is None
-    with pytest.raises(ModelError):
-        load_model(tmp_path / "m", scenario("exploration"))
+    per_graph = Path(__file__).resolve().parents[1] / "results" / "models" / "maneuver"
+    assert load_model(per_graph, scenario("maneuver")).meta.get("scope") is None
+    with pytest.raises(ModelError, match="hash"):
+        load_model(per_graph, scenario("exploration"))
+    with pytest.raises(ModelError, match="per-graph"):
+        from mustpass.learn import load_general
+
+        load_general(per_graph)
 
 
 @torch_only
@@ -209,3 +207,16 @@ def test_probing_with_the_general_model_never_changes_the_optimum(general) -> No
             bnb = mustpass.solve(G, x.start, x.end, list(x.mandatory), solver="bnb",
                                  ordering=GCNRolloutOrdering(general))
             assert bnb.cost == pytest.approx(want)
+
+
+@torch_only
+def test_cli_gcn_ordering_without_model_uses_the_shipped_general_model(general, capsys) -> None:
+    from mustpass.cli import main
+
+    argv = ["solve", "exploration", "--start", "0", "--end", "21", "--mandatory", "3,7,11,15", "--json"]
+    assert main([*argv, "--solver", "dp"]) == 0
+    want = json.loads(capsys.readouterr().out)["cost"]
+    for solver in ("paper", "bnb"):
+        assert main([*argv, "--solver", solver, "--ordering", "gcn", "--time-limit", "60"]) == 0
+        got = json.loads(capsys.readouterr().out)
+        assert got["status"] == "optimal" and got["cost"] == pytest.approx(want)

@@ -176,13 +176,11 @@ def _check_png(path: str, flag: str) -> None:
 
 
 def _gcn_ordering(args: argparse.Namespace, G: nx.Graph, *, rollout: bool):  # noqa: ANN202
-    if not args.model:
-        raise _UsageError("--ordering gcn needs --model MODEL_DIR (from `mustpass train`)")
     try:
         from mustpass.learn import GCNRolloutOrdering, GCNRootOrdering, load_model
     except ImportError:
         raise _UsageError("--ordering gcn needs PyTorch: pip install -e '.[learn]'") from None
-    model = load_model(args.model, G)
+    model = load_model(args.model or "general", G)  # no --model: the shipped general model, any graph
     return GCNRolloutOrdering(model) if rollout else GCNRootOrdering(model)
 
 

@@ -8,6 +8,7 @@ solver (:mod:`.policy`)::
     train("runs/maneuver/data.parquet", "models/maneuver")            # arch="mpnn"
     model = load_model("models/maneuver", G)
     mustpass.solve(G, s, d, M, solver="paper", ordering=GCNRootOrdering(model))
+    model = load_model("general", H)      # the shipped general model: any graph H
 
 Needs the ``learn`` extra: ``pip install -e '.[learn]'``.
 """
@@ -37,6 +38,7 @@ from mustpass.learn.model import (
     ProbeMPNN,
     batch_logits,
 )
+from mustpass.learn.general import GENERAL_DIR, GeneralProbeModel, load_general, train_general
 from mustpass.learn.policy import GCNOrdering, GCNRolloutOrdering, GCNRootOrdering
 from mustpass.learn.train import (
     TrainConfig,
@@ -84,4 +86,8 @@ __all__ = [
     "model_ranking",
     "load_model",
     "baseline_predictions",
+    "GENERAL_DIR",
+    "GeneralProbeModel",
+    "train_general",
+    "load_general",
 ]

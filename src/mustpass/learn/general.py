@@ -38,7 +38,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Hashable, Sequence
 
@@ -48,12 +48,10 @@ import torch
 
 from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph, compile_graph
-from mustpass.learn.model import GraphInputs, MPNNConfig, ProbeModel, ProbeMPNN, batch_logits, build_net
+from mustpass.learn.model import GraphInputs, MPNNConfig, ProbeModel, batch_logits, build_net, model_config_from_dict
 from mustpass.learn.train import (
-    CONFIG_FILE,
     MODEL_FORMAT,
     MODEL_FORMAT_VERSION,
-    WEIGHTS_FILE,
     FitResult,
     Samples,
     TrainConfig,
@@ -61,13 +59,16 @@ from mustpass.learn.train import (
     _node_indices,
     _scores,
     _summary,
+    load_net,
+    read_model_dir,
     resolve_device,
     save_model,
     set_loss,
 )
 
 __all__ = ["GENERAL_DIR", "GENERAL_NAME", "SCOPE", "GENERAL_CONFIG", "GraphSamples", "GeneralProbeModel",
-           "read_general", "fit_general", "evaluate_general", "train_general", "load_general", "main"]
+           "read_general", "fit_general", "evaluate_general", "train_general", "general_model", "load_general",
+           "main"]
 
 #: The shipped general model.
 GENERAL_DIR = Path(__file__).resolve().with_name("models") / "general"
@@ -411,52 +412,26 @@ def train_general(
 # --------------------------------------------------------------------------------------
 
 
+def general_model(config: dict[str, Any], wfile: Path, device: str | torch.device | None = None) -> GeneralProbeModel:
+    """The :class:`GeneralProbeModel` of a general model's ``config.json`` and weights."""
+    mc = model_config_from_dict(config.get("model") or {})
+    if not isinstance(mc, MPNNConfig):
+        raise ModelError(f"{wfile.parent}: a general model needs the mpnn architecture, not {mc.arch!r}")
+    return GeneralProbeModel(load_net(mc, 0, wfile, device), (), "", SCOPE, mc, config)
+
+
 def load_general(model_dir: str | os.PathLike[str] = GENERAL_DIR,
                  device: str | torch.device | None = None) -> GeneralProbeModel:
     """The general model of ``model_dir`` (default: the shipped one), for any graph.
 
-    Raises :class:`ModelError` when ``model_dir`` is not a model directory or its
-    model is bound to one graph (no ``"scope": "any graph"``).
+    ``load_model(model_dir, G)`` gives the same; this one needs no graph and refuses
+    a per-graph model. Raises :class:`ModelError` when ``model_dir`` is not a model
+    directory or its model is bound to one graph (no ``"scope": "any graph"``).
     """
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
-    from mustpass._json import read_json
-
-    d = Path(model_dir)
-    cfile, wfile = d / CONFIG_FILE, d / WEIGHTS_FILE
-    for f in (cfile, wfile):
-        if not f.is_file():
-            raise ModelError(f"{d}: not a model directory (no {f.name})")
-    config = read_json(cfile, ModelError)
-    if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
-        raise ModelError(f"{cfile}: not a {MODEL_FORMAT} config")
+    config, wfile = read_model_dir(model_dir)
     if config.get("scope") != SCOPE:
-        raise ModelError(f"{d}: a per-graph model, not a general one; load it with load_model(DIR, G)")
-    try:
-        mc = MPNNConfig.from_dict(config["model"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ModelError(f"{cfile}: malformed config ({type(exc).__name__}: {exc})") from None
-    try:
-        state = load_file(str(wfile))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise ModelError(f"{wfile}: unreadable weights ({exc})") from None
-    net = build_net(mc, 0)
-    try:
-        net.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise ModelError(f"{wfile}: weights do not match config.json ({str(exc).splitlines()[0]})") from None
-    if device is not None:
-        net.to(resolve_device(device))
-    return GeneralProbeModel(net, (), "", SCOPE, mc, config)
-
-
-def is_general(model_dir: str | os.PathLike[str]) -> bool:
-    """Whether ``model_dir`` holds a general model (its config says ``"scope": "any graph"``)."""
-    try:
-        return json.loads((Path(model_dir) / CONFIG_FILE).read_text(encoding="utf-8")).get("scope") == SCOPE
-    except (OSError, ValueError, AttributeError):
-        return False
+        raise ModelError(f"{model_dir}: a per-graph model, not a general one; load it with load_model(DIR, G)")
+    return general_model(config, wfile, device)
 
 
 # --------------------------------------------------------------------------------------

@@ -267,7 +267,9 @@ class TerminalAttention(nn.Module):
     from where it stands, in one step instead of a diameter of rounds.
 
     Shapes: ``forward(h (B, n, hidden), dist (n, n), terminal (B, n) bool)`` returns
-    ``(B, n, hidden)``; ``dist`` is shared by the batch (one graph).
+    ``(B, n, hidden)``; ``dist`` is shared by the batch (one graph). Only the columns of
+    nodes that are a terminal of some instance of the batch are computed (the others
+    get no weight), so the cost is ``O(n T)`` for ``T`` such nodes, not ``O(n^2)``.
     """
 
     def __init__(self, hidden: int, heads: int = 4) -> None:
@@ -284,7 +286,9 @@ class TerminalAttention(nn.Module):
         B, n, _ = h.shape
         H, dh = self.heads, self.hidden // self.heads
         q, k, v = self.qkv(h).view(B, n, 3, H, dh).permute(2, 0, 3, 1, 4)  # each (B, H, n, dh)
-        bias = self.bias(torch.stack([dist, dist.T], -1)).permute(2, 0, 1)  # (H, n, n)
+        cols = terminal.any(0).nonzero().squeeze(1)  # (T,): a terminal of some instance
+        k, v, terminal = k[:, :, cols], v[:, :, cols], terminal[:, cols]
+        bias = self.bias(torch.stack([dist[:, cols], dist[cols].T], -1)).permute(2, 0, 1)  # (H, n, T)
         att = q @ k.transpose(-1, -2) / math.sqrt(dh) + bias[None]
         att = att.masked_fill(~terminal[:, None, None, :], -torch.inf).softmax(-1)
         return self.out((att @ v).transpose(1, 2).reshape(B, n, self.hidden))

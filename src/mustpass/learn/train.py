@@ -91,7 +91,7 @@ __all__ = ["TrainConfig", "Samples", "FitResult", "LOSSES", "ARCH_DEFAULTS", "tr
            "read_samples", "evaluate_samples", "fresh_metrics", "set_loss", "oracle_samples", "model_ranking",
            "local_search_ranking",
            "load_model",
-           "baseline_predictions", "smooth", "resolve_device", "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
+           "read_model_dir", "load_net", "baseline_predictions", "smooth", "resolve_device", "MODEL_FORMAT", "WEIGHTS_FILE", "CONFIG_FILE"]
 
 MODEL_FORMAT = "mustpass.learn/probe-gcn"
 MODEL_FORMAT_VERSION = 2  # 2: "model.arch" (absent in 1: paper), metrics per side
@@ -876,22 +876,8 @@ def plot_curves(rows: Sequence[dict[str, Any]], out_dir: Path, smoothing: float 
 # --------------------------------------------------------------------------------------
 
 
-def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGraph,
-               device: str | torch.device | None = None) -> ProbeModel:
-    """The :class:`ProbeModel` of a model directory written by :func:`train`, for ``graph``.
-
-    Reads both architectures, and model directories of format 1 (before ``arch``
-    was recorded: ``paper``).
-
-    Raises
-    ------
-    ModelError
-        ``model_dir`` is not a model directory (missing or malformed ``config.json``
-        or ``model.safetensors``), or ``graph`` is not the graph the model was
-        trained on (its :func:`mustpass.scenarios.graph_hash` differs).
-    """
-    from mustpass.scenarios import graph_hash
-
+def read_model_dir(model_dir: str | os.PathLike[str]) -> tuple[dict[str, Any], Path]:
+    """``(config, weights file)`` of a model directory; :class:`ModelError` when it is not one."""
     d = Path(model_dir)
     if not d.is_dir():
         raise ModelError(f"{d}: no such model directory")
@@ -902,6 +888,54 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     config = read_json(cfile, ModelError)
     if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
         raise ModelError(f"{cfile}: not a {MODEL_FORMAT} config")
+    return config, wfile
+
+
+def load_net(config: ModelConfig | MPNNConfig, n_nodes: int, wfile: Path,
+             device: str | torch.device | None = None) -> torch.nn.Module:
+    """A network of ``config`` with the weights of ``wfile`` (strictly matched), on ``device``."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    try:
+        state = load_file(str(wfile))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise ModelError(f"{wfile}: unreadable weights ({exc})") from None
+    net = build_net(config, n_nodes)
+    try:
+        net.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise ModelError(f"{wfile}: weights do not match config.json ({str(exc).splitlines()[0]})") from None
+    if device is not None:
+        net.to(resolve_device(device))
+    return net
+
+
+def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGraph,
+               device: str | torch.device | None = None) -> ProbeModel:
+    """The :class:`ProbeModel` of a model directory written by :func:`train`, for ``graph``.
+
+    Reads both architectures, and model directories of format 1 (before ``arch``
+    was recorded: ``paper``). ``model_dir="general"`` is the general model shipped
+    with the package (:mod:`mustpass.learn.general`; write ``./general`` for a
+    directory of that name): it, and any model directory whose config says
+    ``"scope": "any graph"``, serves every graph.
+
+    Raises
+    ------
+    ModelError
+        ``model_dir`` is not a model directory (missing or malformed ``config.json``
+        or ``model.safetensors``), or ``graph`` is not the graph a per-graph model was
+        trained on (its :func:`mustpass.scenarios.graph_hash` differs).
+    """
+    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME, SCOPE, general_model
+    from mustpass.scenarios import graph_hash
+
+    d = GENERAL_DIR if str(model_dir) == GENERAL_NAME else Path(model_dir)
+    config, wfile = read_model_dir(d)
+    if config.get("scope") == SCOPE:
+        return general_model(config, wfile, device)
+    cfile = d / CONFIG_FILE
     try:
         g = config["graph"]
         want, gid, node_ids, n = str(g["hash"]), str(g.get("id", "")), tuple(str(v) for v in g["nodes"]), int(config["n_nodes"])
@@ -915,18 +949,4 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     if got != want:
         raise ModelError(f"{d}: the model was trained on graph {gid!r} (hash {want[:12]}…); "
                          f"the given graph's hash is {got[:12]}…; train a model for this graph")
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
-    try:
-        state = load_file(str(wfile))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise ModelError(f"{wfile}: unreadable weights ({exc})") from None
-    net = build_net(mc, n)
-    try:
-        net.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise ModelError(f"{wfile}: weights do not match config.json ({str(exc).splitlines()[0]})") from None
-    if device is not None:
-        net.to(resolve_device(device))
-    return ProbeModel(net, node_ids, want, gid, mc, config)
+    return ProbeModel(load_net(mc, n, wfile, device), node_ids, want, gid, mc, config)
