@@ -49,7 +49,7 @@ from mustpass.problem import Instance, make_instance
 from mustpass.search.bounds import entry_bound, held_karp_multipliers, mst_bound
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import Ordering, PriorityOrdering, make_ordering
-from mustpass.solvers.calibration import estimate_time
+from mustpass.solvers.calibration import estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
@@ -430,17 +430,12 @@ def _warm() -> None:
 load_kernels("bnb", _warm)
 
 
-def _estimate(inst: Instance) -> float:
-    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
-    return estimate_time("bnb", inst)
-
-
 SPEC = SolverSpec(
     name="bnb",
     run=solve_bnb,
     exact=True,
     anytime=True,
     max_k=None,
-    estimate=_estimate,
+    estimate=estimator("bnb"),
     description="depth-first branch and bound over the closure, Held–Karp bounds, dominance; anytime",
 )

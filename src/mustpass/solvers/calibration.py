@@ -59,7 +59,7 @@ import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from mustpass._json import read_json
 from mustpass.errors import SolverError
@@ -75,6 +75,7 @@ __all__ = [
     "TimeModel",
     "dp_memory_bytes",
     "estimate_time",
+    "estimator",
     "expected_gap",
     "fit_time_model",
     "load_calibration",
@@ -381,6 +382,17 @@ def estimate_time(name: str, inst: Instance | int, *, calibration: Calibration |
         if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
             return math.inf
     return model.seconds(k)
+
+
+def estimator(name: str) -> Callable[[Instance], float]:
+    """``estimate(inst)`` for solver ``name``'s :class:`~mustpass.solvers.spec.SolverSpec`:
+    :func:`estimate_time` with the calibration in force when it is called."""
+
+    def estimate(inst: Instance) -> float:
+        return estimate_time(name, inst)
+
+    estimate.__doc__ = f"Seconds for {name!r} to prove optimality, from the fitted calibration."
+    return estimate
 
 
 def expected_gap(

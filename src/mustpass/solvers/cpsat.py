@@ -35,7 +35,7 @@ from mustpass.problem import Instance
 from mustpass.search.costs import integer_costs
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import HintOrdering
-from mustpass.solvers.calibration import estimate_time
+from mustpass.solvers.calibration import estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.warmup import BACKENDS, REPORT_MARGIN, backend, run_until, walk_result
@@ -201,17 +201,12 @@ def _model(cp_model: Any, D: np.ndarray, C: np.ndarray, hint: list[int] | None) 
     return model, tails, heads
 
 
-def _estimate(inst: Instance) -> float:
-    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
-    return estimate_time("cpsat", inst)
-
-
 SPEC = SolverSpec(
     name="cpsat",
     run=solve_cpsat,
     exact=True,
     anytime=True,
     max_k=None,
-    estimate=_estimate,
+    estimate=estimator("cpsat"),
     description="OR-Tools CP-SAT, AddCircuit over the closure; exact and anytime",
 )

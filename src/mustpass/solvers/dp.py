@@ -32,7 +32,7 @@ import numpy as np
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
-from mustpass.solvers.calibration import dp_memory_bytes, estimate_time
+from mustpass.solvers.calibration import dp_memory_bytes, estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
@@ -177,17 +177,12 @@ def _warm() -> None:
 load_kernels("dp", _warm)
 
 
-def _estimate(inst: Instance) -> float:
-    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
-    return estimate_time("dp", inst)
-
-
 SPEC = SolverSpec(
     name="dp",
     run=solve_dp,
     exact=True,
     anytime=False,
     max_k=23,
-    estimate=_estimate,
+    estimate=estimator("dp"),
     description="Held–Karp DP over the metric closure (numba); exact, up to ~23 mandatory nodes",
 )

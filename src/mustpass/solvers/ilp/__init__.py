@@ -63,17 +63,11 @@ the incumbent), capped at the incumbent's cost; the reported cost is
 
 from __future__ import annotations
 
-from mustpass.problem import Instance
-from mustpass.solvers.calibration import estimate_time
+from mustpass.solvers.calibration import estimator
 from mustpass.solvers.ilp.loop import solve_ilp
 from mustpass.solvers.spec import SolverSpec
 
 __all__ = ["solve_ilp"]
-
-
-def _estimate(inst: Instance) -> float:
-    """Seconds to prove optimality, from the fitted calibration (``benchmarks/calibrate.py``)."""
-    return estimate_time("ilp", inst)
 
 
 SPEC = SolverSpec(
@@ -82,6 +76,6 @@ SPEC = SolverSpec(
     exact=True,
     anytime=True,
     max_k=None,
-    estimate=_estimate,
+    estimate=estimator("ilp"),
     description="HiGHS branch and cut over the closure (lazy subtour cuts, min-cut separation at the root); exact and anytime",
 )
