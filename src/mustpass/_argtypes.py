@@ -18,28 +18,26 @@ def _number(text: str, kind: type) -> float | int:
     return value
 
 
+def _at_least(text: str, kind: type, low: int) -> float | int:
+    value = _number(text, kind)
+    if value < low:
+        raise argparse.ArgumentTypeError(f"must be at least {low}, got {text}")
+    return kind(value)
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1 (counts, workers)."""
-    value = _number(text, int)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
-    return int(value)
+    return _at_least(text, int, 1)
 
 
 def non_negative_int(text: str) -> int:
     """An integer >= 0."""
-    value = _number(text, int)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {text}")
-    return int(value)
+    return _at_least(text, int, 0)
 
 
 def non_negative_float(text: str) -> float:
     """A number >= 0 (seconds); ``inf`` allowed."""
-    value = _number(text, float)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {text}")
-    return float(value)
+    return _at_least(text, float, 0)
 
 
 def positive_float(text: str) -> float:
