@@ -136,3 +136,12 @@ def test_a_refused_scheduler_is_named(capsys, tmp_path):
     assert main(["label", str(d), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in err and "refused" in err.lower()
+
+
+def test_walk_cost_is_the_sum_of_arc_weights_and_inf_off_the_graph():
+    G = nx.DiGraph([(0, 1, {"weight": 2.5}), (1, 2, {"weight": 0}), (2, 0, {"weight": 4})])
+    cg = mustpass.compile_graph(G)
+    walk = [0, 1, 2, 0, 1]
+    assert cg.walk_cost(walk) == sum(cg.arc_weight(a, b) for a, b in zip(walk, walk[1:])) == 9.0
+    assert cg.walk_cost([0]) == cg.walk_cost([]) == 0.0
+    assert cg.walk_cost([0, 2]) == math.inf  # 0 -> 2 is not an arc

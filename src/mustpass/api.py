@@ -192,7 +192,7 @@ def _finish(
     path = [cg.nodes[i] for i in idx_path]
     cost: float | None = None
     if path:
-        cost = float(sum(cg.arc_weight(a, b) for a, b in zip(idx_path, idx_path[1:])))  # the snapshot's
+        cost = cg.walk_cost(idx_path)  # the snapshot's
         if check and cg.source is not None:
             m_nodes = [cg.nodes[i] for i in inst.mandatory]
             now = verify(cg.source, cg.nodes[inst.start], cg.nodes[inst.end], m_nodes, path, weight=cg.weight)

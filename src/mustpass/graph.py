@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Hashable
+from functools import cached_property
+from typing import Any, Hashable, Sequence
 
 import networkx as nx
 import numpy as np
@@ -69,10 +70,30 @@ class CompiledGraph:
     weight: str | None
     source: nx.Graph | None = field(default=None, repr=False)
 
-    @property
+    @cached_property
     def weight_sum(self) -> float:
         """Sum of every stored arc weight: no shortest path costs more."""
         return float(self.csr.data.sum())
+
+    @cached_property
+    def _arc_keys(self) -> np.ndarray:
+        """``u * n + v`` of every stored arc, in CSR order (sorted: rows, then columns)."""
+        rows = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(self.csr.indptr))
+        return rows * self.n + self.csr.indices.astype(np.int64)
+
+    def walk_cost(self, walk: Sequence[int]) -> float:
+        """Cost of a walk given by graph indices (``inf`` when a step is not an arc),
+        in one vectorised lookup: :meth:`arc_weight` for every step."""
+        idx = np.asarray(walk, dtype=np.int64)
+        if idx.size < 2:
+            return 0.0
+        keys, want = self._arc_keys, idx[:-1] * self.n + idx[1:]
+        pos = np.searchsorted(keys, want)
+        hit = pos < keys.size
+        hit[hit] = keys[pos[hit]] == want[hit]
+        if not hit.all():
+            return math.inf
+        return float(self.csr.data[pos].sum())
 
     @property
     def n(self) -> int:
