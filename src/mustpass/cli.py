@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Hashable, NoReturn, Sequence
+from typing import Callable, Hashable, NoReturn, Sequence
 
 import networkx as nx
 
@@ -109,31 +109,32 @@ def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
         raise _UsageError("--model is only used with --ordering gcn")
     if args.every_node and args.ordering != "gcn":
         raise _UsageError("--every-node needs --solver bnb --ordering gcn")
-    options: dict[str, object] = {}
+    # which options, checked against the solver before any is built (a gcn ordering loads torch)
+    wanted: dict[str, Callable[[], object]] = {}
     if args.workers is not None:
-        options["workers"] = args.workers
+        wanted["workers"] = lambda: args.workers
     if args.ordering is not None:
         if args.solver == "cpsat":
             if args.ordering != "gcn":
                 raise _UsageError("cpsat takes only --ordering gcn (the network's rollout as its hint)")
-            options["hint"] = _gcn_ordering(args, G, rollout=True)
+            wanted["hint"] = lambda: _gcn_ordering(args, G, rollout=True)
         elif args.ordering == "gcn":
-            options["ordering"] = _gcn_ordering(args, G, rollout=args.solver != "paper")
+            wanted["ordering"] = lambda: _gcn_ordering(args, G, rollout=args.solver != "paper")
         else:
-            options["ordering"] = args.ordering  # a built-in ordering by name
+            wanted["ordering"] = lambda: args.ordering  # a built-in ordering by name
     if args.probe_path is not None:
-        options["probe_path"] = args.probe_path
+        wanted["probe_path"] = lambda: args.probe_path
     if args.every_node:
-        options["inner"] = "ordering"
+        wanted["inner"] = lambda: "ordering"
     if args.solver != "auto":
         spec = get_solver(args.solver)
-        for name in options:
+        for name in wanted:
             if name not in spec.accepted_options:
                 raise _UsageError(f"{_OPTION_FLAGS[name]} is not an option of solver {spec.name!r}")
-    elif options:
-        flags = ", ".join(_OPTION_FLAGS[name] for name in options)
+    elif wanted:
+        flags = ", ".join(_OPTION_FLAGS[name] for name in wanted)
         raise _UsageError(f"{flags} needs a named --solver (auto may choose a solver that does not take it)")
-    return options
+    return {name: make() for name, make in wanted.items()}
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
