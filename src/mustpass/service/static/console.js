@@ -70,8 +70,12 @@ async function loadGraphs() {
   if (graphs.length) await loadGraph(sel.value);
 }
 
+let loadSeq = 0;  // only the latest graph request is applied: an older one that answers late is dropped
+
 async function loadGraph(name) {
+  const mine = ++loadSeq;
   const g = await api("GET", "/graphs/" + encodeURIComponent(name));
+  if (mine !== loadSeq) return;
   S.graph = g;
   S.mission = null;
   S.blocked = new Set();
@@ -339,7 +343,12 @@ async function advance() {
 function init() {
   const params = new URLSearchParams(location.search);
   $("token").value = params.get("token") || sessionStorage.getItem("mustpass-token") || "";
-  $("token").addEventListener("change", () => { sessionStorage.setItem("mustpass-token", token()); start(); });
+  // a new token reloads the graphs only while none could be loaded: re-entering it must
+  // not wipe the operator's start, end, waypoints and mission
+  $("token").addEventListener("change", () => {
+    sessionStorage.setItem("mustpass-token", token());
+    if (!S.graph) start();
+  });
   $("graph").addEventListener("change", () => loadGraph($("graph").value).catch(showError));
   $("plan").addEventListener("click", plan);
   $("advance").addEventListener("click", advance);
@@ -353,9 +362,12 @@ function init() {
   start();
 }
 
+let starting = null;  // the graph list load in flight: a second start joins it instead of loading again
+
 function start() {
   showError(null);
-  loadGraphs().catch(showError);
+  if (!starting) starting = loadGraphs().catch(showError).finally(() => { starting = null; });
+  return starting;
 }
 
 busy(0);
