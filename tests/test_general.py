@@ -220,3 +220,32 @@ def test_cli_gcn_ordering_without_model_uses_the_shipped_general_model(general, 
         assert main([*argv, "--solver", solver, "--ordering", "gcn", "--time-limit", "60"]) == 0
         got = json.loads(capsys.readouterr().out)
         assert got["status"] == "optimal" and got["cost"] == pytest.approx(want)
+
+
+@torch_only
+def test_cli_train_general_writes_a_model_for_any_graph(tmp_path, capsys) -> None:
+    from mustpass.cli import main
+    from mustpass.learn import load_model
+    from mustpass.problem import make_instance
+
+    general_dataset(tmp_path / "data", families=("grid",), count=6, n_range=(8, 12), roots=4,
+                    child_share=0.3, seed=0)
+    out = tmp_path / "model"
+    assert main(["train", str(tmp_path / "data"), "--general", "--out", str(out), "--max-steps", "3",
+                 "--epochs", "1", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "general model written to" in text and "nearest_mandatory" in text
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["scope"] == "any graph" and cfg["training"]["max_steps"] == 3
+    G = family_graph("knn", 14, 3)  # a graph of a family it never saw
+    x = next(iter(fresh_instances(G, 1, "longest", (2, 3), seed=0)))
+    inst = make_instance(G, x.start, x.end, list(x.mandatory))
+    p = load_model(out, G).probabilities(inst)
+    ids = inst.graph.nodes
+    support = {ids[i] for i in np.flatnonzero(p > 0)}
+    assert support <= set(G.neighbors(x.start)) and p.sum() == pytest.approx(1.0, abs=1e-5)
+    # the paper's |V|-wide architecture and a Parquet file are refused, in one line, before training
+    assert main(["train", str(tmp_path / "data"), "--general", "--out", str(out), "--arch", "paper"]) == 2
+    assert main(["train", str(tmp_path / "data" / "data.parquet"), "--general", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--arch paper" in err and "dataset directory" in err

@@ -192,8 +192,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         from mustpass.learn import train
     except ImportError:
         raise _UsageError("mustpass train needs PyTorch: pip install -e '.[learn]'") from None
-    model = train(args.dataset, args.out, arch=args.arch, loss=args.loss, epochs=args.epochs, lr=args.lr,
-                  batch_size=args.batch_size, patience=args.patience, seed=args.seed, max_steps=args.max_steps,
+    if args.general:
+        return _train_general(args)
+    model = train(args.dataset, args.out, arch=args.arch, loss=args.loss, epochs=args.epochs or 200, lr=args.lr,
+                  batch_size=args.batch_size, patience=args.patience or 10, seed=args.seed, max_steps=args.max_steps,
                   lr_decay=args.lr_decay, time_limit=args.time_limit, device=args.device,
                   progress=not args.no_progress)
     m, t = model.meta["metrics"], model.meta["training"]
@@ -208,6 +210,31 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"fresh, {pairs} pairs ({f['model']['count']} instances): top-1 {f['model']['top1']:.4f}, top-3 "
               f"{f['model']['top3']:.4f}; nearest_mandatory {f['nearest_mandatory']['top1']:.4f}, "
               f"towards_end {f['towards_end']['top1']:.4f}")
+    return 0
+
+
+def _train_general(args: argparse.Namespace) -> int:
+    """``mustpass train --general``: :func:`mustpass.learn.general.train_general` on a general dataset."""
+    from mustpass.learn.general import train_general
+
+    if args.arch != "mpnn" or args.loss != "set":
+        raise _UsageError("--general trains the mpnn with the tie-aware loss: --arch paper and --loss label are "
+                          "bound to one graph's node list")
+    if not Path(args.dataset).is_dir():
+        raise _UsageError(f"{args.dataset}: --general needs a dataset directory from "
+                          "`python -m mustpass.learn.general dataset` (graphs.parquet, data.parquet, card.json)")
+    kwargs = {k: v for k, v in (("lr", args.lr), ("batch_size", args.batch_size)) if v is not None}
+    model = train_general(args.dataset, args.out, epochs=args.epochs or 50, patience=args.patience or 6,
+                          seed=args.seed, max_steps=args.max_steps, lr_decay=args.lr_decay, time_limit=args.time_limit,
+                          device=args.device, progress=not args.no_progress, **kwargs)
+    m, t = model.meta["metrics"], model.meta["training"]
+    print(f"general model written to {args.out} ({t['steps']} steps, best epoch {t['best_epoch']} of "
+          f"{t['epochs_run']}, {t['seconds']:.0f} s)")
+    for side in ("val", "test"):
+        r = m[f"{side}_roots"]
+        rules = ", ".join(f"{name} {r[name]['top1']:.4f}" for name in r if name != "model")
+        print(f"{side} graphs ({m[side].get('count', 0)} samples): top-1 {m[side]['top1']:.4f}; roots: model "
+              f"{r['model']['top1']:.4f}, {rules}")
     return 0
 
 
@@ -354,15 +381,19 @@ def _parser() -> argparse.ArgumentParser:
     q = sub.add_parser("train", help="train the probe network on a dataset (paper section 5.4)")
     from mustpass._argtypes import positive_float
 
-    q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`")
+    q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`; with --general, a directory from "
+                                   "`python -m mustpass.learn.general dataset`")
     q.add_argument("--out", required=True, help="model directory to write")
+    q.add_argument("--general", action="store_true",
+                   help="train the graph-size-free general model (any graph; mpnn, tie-aware loss) on a general "
+                        "dataset of many graphs; --out src/mustpass/learn/models/general replaces the shipped one")
     q.add_argument("--arch", choices=ARCHS, default="mpnn",
                    help="mpnn: message passing with distance features and a per-neighbour head (default); "
                         "paper: the paper's GCN with a |V|-wide output")
     q.add_argument("--loss", choices=LOSSES, default="set",
                    help="set: -log of the probability of the optimal next nodes (default); "
                         "label: the paper's cross-entropy against the one target")
-    q.add_argument("--epochs", type=positive_int, default=200, help="most epochs (default 200)")
+    q.add_argument("--epochs", type=positive_int, default=None, help="most epochs (default 200; --general 50)")
     q.add_argument("--lr", type=positive_float, default=None,
                    help="Adam learning rate (default: " + ", ".join(f"{a} {v[0]:g}" for a, v in ARCH_DEFAULTS.items())
                         + "; the paper's is 1e-4)")
@@ -370,8 +401,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="mini-batch size (default: " + ", ".join(f"{a} {v[1]}" for a, v in ARCH_DEFAULTS.items())
                         + "; the paper's is 32)")
     q.add_argument("--lr-decay", type=positive_float, default=1.0, help="learning rate factor after each epoch")
-    q.add_argument("--patience", type=positive_int, default=10,
-                   help="early stopping: epochs without a better validation top-1")
+    q.add_argument("--patience", type=positive_int, default=None,
+                   help="early stopping: epochs without a better validation top-1 (default 10; --general 6)")
     q.add_argument("--seed", type=int, default=0, help="seed of the weights and the batch order (default 0)")
     q.add_argument("--max-steps", type=positive_int, default=None, help="stop after this many optimiser steps")
     q.add_argument("--time-limit", type=positive_float, default=None,
