@@ -98,3 +98,15 @@ def test_evaluate_refuses_to_resume_with_other_settings(trained):
     train(trained / "d" / "data.parquet", other, max_steps=3, lr=3e-3, seed=7, progress=False)
     with pytest.raises(MustpassError, match=r"model_sha256"):
         evaluate(G, other, out, time_limit=1.0, **kw)
+
+
+def test_evaluate_with_the_shipped_general_model(tmp_path):
+    """``model="general"``: the package's model, recorded by name and digest; no training ids to leave out."""
+    G = scenario("exploration")
+    path = evaluate(G, "general", tmp_path / "ev", per_cardinality=1, cardinalities=(3,), time_limit=2.0,
+                    progress=False)
+    rows = _rows(path)
+    assert sorted(r["config"] for r in rows) == ["auto", "probing", "reference"]
+    assert len({r["cost"] for r in rows if r["status"] == "optimal"}) == 1
+    meta = json.loads((tmp_path / "ev" / "instances.json").read_text())
+    assert meta["model"] == "general" and len(meta["model_sha256"]) == 64

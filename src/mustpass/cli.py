@@ -414,7 +414,8 @@ def _parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("evaluate", help="reference vs network probing on fresh instances (paper section 6)")
     graph_args(q, json_flag=False)
-    q.add_argument("--model", required=True, help="model directory from `mustpass train`")
+    q.add_argument("--model", required=True,
+                   help="model directory from `mustpass train`, or general: the general model shipped with the package")
     q.add_argument("--out", required=True, help="output directory (resumable)")
     q.add_argument("--per-cardinality", type=positive_int, default=None,
                    help="instances per |M| in 3,5,7,9 (default: the paper's 252 / 552)")

@@ -48,8 +48,14 @@ _FIELDS = ["id", "cardinality", "config", "status", "cost", "time_s", "backtrack
 
 
 def _training_ids(model_dir: Path) -> set[str]:
-    """Ids of the instances behind the model's dataset (roots; never evaluated)."""
+    """Ids of the instances behind the model's dataset (roots; never evaluated).
+
+    None for a general model: it was trained on generated graphs, never on this one."""
+    from mustpass.learn.general import SCOPE
+
     cfg = json.loads((model_dir / "config.json").read_text())
+    if cfg.get("scope") == SCOPE:
+        return set()
     data = Path(cfg.get("dataset", {}).get("path", ""))
     if not data.is_absolute():  # recorded relative to the model directory
         data = model_dir / data
@@ -101,8 +107,10 @@ def evaluate(
     """
     from mustpass.data.generate import generate_instances, kept_pairs
     from mustpass.learn import load_model
+    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME
 
-    model_dir, out = Path(model_dir), Path(out_dir)
+    asked = str(model_dir)
+    model_dir, out = GENERAL_DIR if asked == GENERAL_NAME else Path(model_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load_model(model_dir, graph)  # refuse a foreign graph before any work
     seen = _training_ids(model_dir)
@@ -113,7 +121,7 @@ def evaluate(
     todo = []
     for c in cardinalities:
         todo += [r for r in pool if r.cardinality == c][:per_cardinality]
-    settings = {"graph": graph.graph.get("name", ""), "model": str(model_dir),
+    settings = {"graph": graph.graph.get("name", ""), "model": asked,
                 "model_sha256": _model_digest(model_dir), "time_limit": time_limit,
                 "seed": seed, "per_cardinality": per_cardinality, "cardinalities": list(cardinalities),
                 "probe_path": probe_path, "count": len(todo)}
