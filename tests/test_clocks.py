@@ -242,10 +242,10 @@ def test_kernels_loaded_at_import_are_the_ones_the_engines_call(terrain, monkeyp
     """Importing a solver module loads its numba kernels with the argument types the
     engine passes: solves afterwards (the time-out paths included) compile nothing new."""
     from mustpass.search import bounds, heuristics
-    from mustpass.solvers import bnb, dp
+    from mustpass.solvers import bnb, dp_kernel
     from mustpass.solvers.ilp import separation
 
-    kernels = [heuristics._nn, heuristics._local_search, dp._sweep, bnb._dfs, bnb._open_bound,
+    kernels = [heuristics._nn, heuristics._local_search, dp_kernel.sweep, bnb._dfs, bnb._open_bound,
                bounds.held_karp_multipliers, separation.stoer_wagner_cuts]
     before = [len(f.signatures) for f in kernels]
     assert all(before), "every kernel is loaded at import"

@@ -220,3 +220,29 @@ def test_every_cli_flag_has_help():
     empty = [f"{name} {max(a.option_strings, key=len)}" for name, q in sub.choices.items()
              for a in q._actions if a.option_strings and not a.help]
     assert empty == []
+
+
+def test_builtin_traits_match_the_solver_modules():
+    """auto ranks built-in solvers by registry.BUILTIN_TRAITS without importing them:
+    the traits must be what each module's SPEC declares."""
+    from mustpass.solvers import registry
+
+    assert set(registry.BUILTIN_TRAITS) == set(registry.BUILTIN)
+    for name, traits in registry.BUILTIN_TRAITS.items():
+        spec = registry.get_solver(name)
+        if traits is None:
+            assert spec.estimate is None, name
+        else:
+            assert spec.estimate is not None and (spec.exact, spec.anytime, spec.max_k) == traits, name
+
+
+def test_a_small_auto_solve_in_a_fresh_process_imports_no_numba_and_no_backend():
+    """The cold path: auto on 3 mandatory nodes takes dp, which costs every order with
+    numpy; nothing else is imported (a cold `mustpass solve` pays no numba start-up)."""
+    code = ("import sys, mustpass; G = mustpass.scenario('exploration'); "
+            "sol = mustpass.solve(G, '0', '21', ['3', '5', '9']); "
+            "print(sol.solver, sol.status.value, [m for m in ('numba', 'highspy', 'ortools', 'torch') if m in sys.modules], "
+            "sorted(m.rsplit('.', 1)[1] for m in sys.modules if m.startswith('mustpass.solvers.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(" ", 3)
+    assert out[:3] == ["auto:dp", "optimal", "[]"], out
+    assert "bnb" not in out[3] and "cpsat" not in out[3] and "ilp" not in out[3], out

@@ -283,3 +283,25 @@ def test_verify_names_each_fault():
         mustpass.verify(G, 0, 0, [2], [0])
     with pytest.raises(mustpass.InvalidPathError, match="claimed"):
         mustpass.verify(G, 0, 2, [1], [0, 1, 2], cost=4)
+
+
+def test_dp_small_k_enumeration_equals_the_sweep(monkeypatch):
+    """Up to dp.SMALL_K mandatory nodes dp costs every order with numpy; forced onto
+    the numba sweep (SMALL_K = 0) it must return the same status and cost, and every
+    walk passes the validator (ties, zero weights, directed dead ends included)."""
+    from mustpass.solvers import dp
+
+    cases = [random_case(seed) for seed in range(400)]
+    cases = [c for c in cases if 1 <= len(set(c[3]) - {c[1], c[2]}) <= dp.SMALL_K]
+    assert len(cases) >= 150
+    small = [mustpass.solve(G, s, d, M, solver="dp") for G, s, d, M in cases]
+    monkeypatch.setattr(dp, "SMALL_K", 0)
+    swept = [mustpass.solve(G, s, d, M, solver="dp") for G, s, d, M in cases]
+    for (G, s, d, M), a, b in zip(cases, small, swept):
+        _check(G, s, d, M, a)
+        assert a.status == b.status
+        if a.status is Status.OPTIMAL:
+            assert math.isclose(a.cost, b.cost, rel_tol=1e-12, abs_tol=1e-12)
+    assert {a.status for a in small} >= {Status.OPTIMAL, Status.INFEASIBLE}
+    # the enumeration reports the orders it costed, the sweep its states
+    assert any(a.stats.nodes != b.stats.nodes for a, b in zip(small, swept))

@@ -8,6 +8,7 @@ which), 2 for bad usage or bad input (one line on stderr, no traceback).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
@@ -21,6 +22,7 @@ from mustpass.errors import MustpassError, UnknownNodeError
 from mustpass.info import graph_info
 from mustpass.scenarios import resolve_graph, scenario_names
 from mustpass.search.ordering import ORDERING_NAMES
+from mustpass.solvers.dp import SMALL_K
 from mustpass.solvers.registry import get_solver, solver_specs
 
 __all__ = ["main"]
@@ -146,8 +148,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         _check_png(args.plot, "--plot")
     options = _solve_options(args, G)
-    if args.solver == "auto":
-        solver_specs()  # import every solver module (auto chooses among them) before the clock starts
+    if len(M) > SMALL_K and args.solver in ("auto", "dp"):
+        # numba's kernels will be needed (dp's sweep; auto may choose any solver): load them before the clock
+        # starts. Fewer mandatory nodes: auto takes dp, which then costs every order with numpy, no numba.
+        if args.solver == "auto":
+            solver_specs()
+        importlib.import_module("mustpass.solvers.dp_kernel")
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
                          weight=args.weight or "weight", **options)
     if args.json:

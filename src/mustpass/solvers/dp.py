@@ -16,75 +16,58 @@ increasing mask order (every predecessor mask is numerically smaller), so the
 sweep can stop between chunks of masks to honour a time limit. Time is
 ``O(2^k k^2)``, memory ``9 * 2^k * k`` bytes: the memory guard refuses instances
 beyond ``memory_limit`` (2 GiB by default, ``k = 23``) with a clear message.
-The kernel is compiled with numba (cached on disk after the first call) and
-loaded when this module is imported (:mod:`mustpass.solvers.warmup`).
+The kernel (:mod:`mustpass.solvers.dp_kernel`) is compiled with numba (cached on
+disk after the first call) and loaded the first time an instance needs it: up to
+:data:`SMALL_K` mandatory nodes every order is costed at once with numpy instead,
+so a fresh process answering a small query never imports numba.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 import time
 from typing import Any
 
-import numba
 import numpy as np
 
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
-from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.calibration import dp_memory_bytes, estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
+from mustpass.solvers.warmup import REPORT_MARGIN, walk_result
 
-__all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT"]
+__all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT", "SMALL_K"]
 
 DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 _MAX_K = 60  # int64 masks; the memory guard bites long before
 
+#: Up to this many mandatory nodes every order is costed at once with numpy (720
+#: orders at 6, tens of microseconds) instead of the sweep: numba (a third of a
+#: second to import and load in a fresh process) is then not needed at all.
+SMALL_K = 6
 
-@numba.njit(cache=True, nogil=True)
-def _sweep(DT: np.ndarray, cost: np.ndarray, parent: np.ndarray, lo: int, hi: int) -> None:
-    """Fill ``cost[mask]`` for ``lo <= mask < hi``.
 
-    ``DT[j, i]`` is the closure distance from mandatory ``i`` to mandatory ``j``
-    (transposed so the inner loop reads contiguous memory), ``inf`` on the
-    diagonal so that the unset entry ``cost[prev, j]`` never wins; ``DT[j, k]`` is
-    the distance from the start to ``j``.
-    """
-    k = cost.shape[1]
-    bits = np.empty(k, dtype=np.int64)
-    for mask in range(lo, hi):
-        p = 0
-        m = mask
-        while m:
-            low = m & -m
-            j = 0
-            while low > 1:
-                low >>= 1
-                j += 1
-            bits[p] = j
-            p += 1
-            m &= m - 1
-        if p == 1:
-            j = bits[0]
-            cost[mask, j] = DT[j, k]
-            parent[mask, j] = -1
-            continue
-        for a in range(p):
-            j = bits[a]
-            row = cost[mask ^ (1 << j)]
-            drow = DT[j]
-            best = np.inf
-            arg = -1
-            for b in range(p):
-                i = bits[b]
-                c = row[i] + drow[i]
-                if c < best:
-                    best = c
-                    arg = i
-            cost[mask, j] = best
-            parent[mask, j] = arg
+@functools.lru_cache(maxsize=None)
+def _orders(k: int) -> np.ndarray:
+    """``(k!, k)``: every order of the mandatory terminals ``1..k``, lexicographic."""
+    return np.array(list(itertools.permutations(range(1, k + 1))), dtype=np.intp).reshape(-1, k)
+
+
+def _enumerate(D: np.ndarray, k: int) -> tuple[float, list[int]]:
+    """Every order at once (``k <= SMALL_K``): the cheapest walk, the first in
+    lexicographic order among equals; ``(inf, [])`` when none can be walked."""
+    P = _orders(k)
+    c = D[0, P[:, 0]] + D[P[:, -1], k + 1]
+    for i in range(k - 1):
+        c += D[P[:, i], P[:, i + 1]]
+    j = int(np.argmin(c))
+    best = float(c[j])
+    if not math.isfinite(best):
+        return math.inf, []
+    return best, [0, *map(int, P[j]), k + 1]
 
 
 def _trace(cost: np.ndarray, parent: np.ndarray, D: np.ndarray) -> tuple[float, list[int]]:
@@ -137,6 +120,10 @@ def solve_dp(
     stop = None if deadline is None else deadline - REPORT_MARGIN
     if stop is not None and time.perf_counter() >= stop:
         return _heuristic_walk(inst, stop, 0, size)
+    if k <= SMALL_K:
+        best, order = _enumerate(D, k)
+        return _result(best, order, len(_orders(k)))
+    from mustpass.solvers.dp_kernel import sweep  # numba, loaded on first use
     DT = np.empty((k, k + 1))
     DT[:, :k] = D[1 : k + 1, 1 : k + 1].T
     DT[:, k] = D[0, 1 : k + 1]
@@ -146,35 +133,32 @@ def solve_dp(
     lo = 1
     while lo < size:
         hi = min(size, lo + chunk)
-        _sweep(DT, cost, parent, lo, hi)
+        sweep(DT, cost, parent, lo, hi)
         lo = hi
         if stop is not None and lo < size and time.perf_counter() >= stop:
             return _heuristic_walk(inst, stop, lo, size)
     best, order = _trace(cost, parent, D)
+    return _result(best, order, size * k)
+
+
+def _result(best: float, order: list[int], nodes: int) -> SolverResult:
     if not order:
         return SolverResult(
             Status.INFEASIBLE,
             lower_bound=math.inf,
-            nodes=size,
+            nodes=nodes,
             message="no order of the mandatory nodes can be walked (directed graph)",
         )
-    return SolverResult(Status.OPTIMAL, order=order, cost=best, lower_bound=best, nodes=size * k)
+    return SolverResult(Status.OPTIMAL, order=order, cost=best, lower_bound=best, nodes=nodes)
 
 
 def _heuristic_walk(inst: Instance, stop: float, masks: int, size: int) -> SolverResult:
     """The heuristic walk (its local search cut at ``stop``) after ``masks`` of ``size`` DP masks."""
+    from mustpass.search.heuristics import heuristic_order  # numba: only when a deadline cuts the sweep
+
     order = heuristic_order(inst.closure.dist, deadline=stop)
     return walk_result(inst, order, f"time limit reached after {masks} of {size} DP masks; heuristic walk",
                        nodes=masks)
-
-
-def _warm() -> None:
-    """One sweep of a 2-mandatory-node table, with the engine's argument types."""
-    DT = np.zeros((2, 3))
-    _sweep(DT, np.empty((4, 2), dtype=np.float64), np.empty((4, 2), dtype=np.int8), 1, 4)
-
-
-load_kernels("dp", _warm)
 
 
 SPEC = SolverSpec(
@@ -184,5 +168,5 @@ SPEC = SolverSpec(
     anytime=False,
     max_k=23,
     estimate=estimator("dp"),
-    description="Held–Karp DP over the metric closure (numba); exact, up to ~23 mandatory nodes",
+    description="Held–Karp DP over the metric closure (numba; every order at once up to 6); exact, up to ~23 mandatory nodes",
 )

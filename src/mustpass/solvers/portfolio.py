@@ -26,14 +26,16 @@ from dataclasses import dataclass
 
 from mustpass.problem import Instance
 from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
-from mustpass.solvers.registry import SolverSpec, solver_specs
+from mustpass.solvers.registry import BUILTIN_TRAITS, SolverSpec, get_solver, loaded_spec, solver_names
 
 __all__ = ["choose_solver"]
 
 
 @dataclass(frozen=True)
 class _Candidate:
-    spec: SolverSpec
+    name: str
+    exact: bool
+    anytime: bool
     seconds: float
     calibrated: bool
 
@@ -46,20 +48,36 @@ def _is_builtin(spec: SolverSpec, cal: Calibration) -> bool:
 
 
 def _candidates(inst: Instance, cal: Calibration) -> list[_Candidate]:
+    """Every solver ``auto`` may choose for ``inst``: registered ones by their spec; a
+    built-in one not yet imported by :data:`BUILTIN_TRAITS` and the calibration (its
+    module is imported only if it is picked, or when the calibration has no model
+    for it)."""
     out = []
-    for spec in solver_specs():
+    for name in solver_names()[1:]:
+        spec = loaded_spec(name)
+        if spec is None and name in BUILTIN_TRAITS:
+            traits = BUILTIN_TRAITS[name]
+            if traits is None:  # never auto's choice
+                continue
+            if name in cal.time:
+                exact, anytime, max_k = traits
+                if max_k is None or inst.k <= max_k:
+                    out.append(_Candidate(name, exact, anytime, estimate_time(name, inst, calibration=cal), True))
+                continue
+        if spec is None:
+            spec = get_solver(name)
         if spec.estimate is None or (spec.max_k is not None and inst.k > spec.max_k):
             continue
         if _is_builtin(spec, cal):
-            out.append(_Candidate(spec, estimate_time(spec.name, inst, calibration=cal), True))
+            out.append(_Candidate(name, spec.exact, spec.anytime, estimate_time(name, inst, calibration=cal), True))
         else:
-            out.append(_Candidate(spec, float(spec.estimate(inst)), False))
+            out.append(_Candidate(name, spec.exact, spec.anytime, float(spec.estimate(inst)), False))
     return out
 
 
 def _gap(c: _Candidate, inst: Instance, time_limit: float, cal: Calibration) -> float:
     if c.calibrated:
-        return expected_gap(c.spec.name, inst, time_limit, calibration=cal)
+        return expected_gap(c.name, inst, time_limit, calibration=cal)
     return 0.0 if c.seconds <= time_limit else 1.0
 
 
@@ -73,21 +91,21 @@ def choose_solver(
     """
     cal = calibration or load_calibration()
     cands = _candidates(inst, cal)
-    exact = sorted((c for c in cands if c.spec.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
+    exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
         raise RuntimeError("no registered solver can take this instance")
     best = exact[0]
-    ranking = " < ".join(f"{c.spec.name} {c.seconds:.2g} s" for c in exact)
+    ranking = " < ".join(f"{c.name} {c.seconds:.2g} s" for c in exact)
     head = f"{inst.k} mandatory nodes"
     if time_limit is None or math.isinf(time_limit) or best.seconds <= time_limit:
         within = "" if time_limit is None or math.isinf(time_limit) else f", within the {time_limit:g} s limit"
-        return best.spec, f"{head}: {best.spec.name} is the fastest prover{within} (est. {ranking})"
-    anytime = [c for c in cands if c.spec.anytime]
-    over = f"{head}: proof by {best.spec.name} est. {best.seconds:.2g} s exceeds the {time_limit:g} s limit"
+        return get_solver(best.name), f"{head}: {best.name} is the fastest prover{within} (est. {ranking})"
+    anytime = [c for c in cands if c.anytime]
+    over = f"{head}: proof by {best.name} est. {best.seconds:.2g} s exceeds the {time_limit:g} s limit"
     if not anytime:
-        return best.spec, f"{over}; no anytime solver, so the fastest prover runs"
+        return get_solver(best.name), f"{over}; no anytime solver, so the fastest prover runs"
     scored = sorted(((_gap(c, inst, time_limit, cal), c.seconds, c) for c in anytime), key=lambda x: x[:2])
     gap, _, pick = scored[0]
-    gaps = ", ".join(f"{c.spec.name} {100 * g:.3g} %" for g, _, c in scored)
+    gaps = ", ".join(f"{c.name} {100 * g:.3g} %" for g, _, c in scored)
     also = ", also the fastest prover" if pick is best else ""
-    return pick.spec, f"{over}; {pick.spec.name} has the smallest expected gap at that limit{also} ({gaps})"
+    return get_solver(pick.name), f"{over}; {pick.name} has the smallest expected gap at that limit{also} ({gaps})"

@@ -6,7 +6,8 @@ time its name is asked for, so ``import mustpass`` loads neither numba, HiGHS no
 OR-Tools. :func:`register` adds a solver of the caller's. The ``auto`` portfolio
 chooses among every registered solver by its declared reach and its estimate of
 the time to prove optimality, so a solver added later is used by ``auto``
-without any change to callers.
+without any change to callers; it reads the built-in solvers' reach from
+:data:`BUILTIN_TRAITS`, so that only the solver it picks is imported.
 """
 
 from __future__ import annotations
@@ -16,11 +17,27 @@ import importlib
 from mustpass.errors import SolverError
 from mustpass.solvers.spec import SolverFn, SolverSpec
 
-__all__ = ["SolverSpec", "SolverFn", "register", "get_solver", "solver_names", "solver_specs", "BUILTIN"]
+__all__ = ["SolverSpec", "SolverFn", "register", "get_solver", "loaded_spec", "solver_names", "solver_specs", "BUILTIN",
+           "BUILTIN_TRAITS"]
 
 #: Built-in solver names and the module that defines each one's ``SPEC``.
 BUILTIN: dict[str, str] = {
     name: f"mustpass.solvers.{name}" for name in ("bnb", "brute", "cpsat", "dp", "ilp", "paper")
+}
+
+#: What each built-in solver's ``SPEC`` declares for ``auto``: ``(exact, anytime,
+#: max_k)``, or ``None`` for those ``auto`` never chooses (no ``estimate``: the
+#: ``brute`` oracle, the ``paper`` baseline). ``auto`` ranks the built-in solvers by
+#: these and the calibration without importing their modules (numba, HiGHS,
+#: OR-Tools), and imports only the one it picks; a test checks them against the
+#: modules' ``SPEC``.
+BUILTIN_TRAITS: dict[str, tuple[bool, bool, int | None] | None] = {
+    "bnb": (True, True, None),
+    "brute": None,
+    "cpsat": (True, True, None),
+    "dp": (True, False, 23),
+    "ilp": (True, True, None),
+    "paper": None,
 }
 
 _REGISTRY: dict[str, SolverSpec] = {}
@@ -56,6 +73,12 @@ def solver_specs() -> list[SolverSpec]:
     for name in BUILTIN:
         _load(name)
     return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+
+
+def loaded_spec(name: str) -> SolverSpec | None:
+    """The solver registered as ``name`` if its module is loaded (or it is a caller's);
+    ``None`` otherwise. Imports nothing."""
+    return _REGISTRY.get(name)
 
 
 def solver_names() -> list[str]:

@@ -189,7 +189,7 @@ def warm_up(*solvers: str) -> dict[str, float]:
     """Pay the one-off costs of ``solvers`` now (default: every built-in solver).
 
     For each solver: its module is imported (numba kernels included), then it
-    solves a 6-node instance once without a time limit, which imports its backend
+    solves a 10-node instance (seven mandatory nodes) once without a time limit, which imports its backend
     and makes a first model. Returns the seconds each solver took; a second call
     costs next to nothing.
 
@@ -205,13 +205,14 @@ def warm_up(*solvers: str) -> dict[str, float]:
     import mustpass
     from mustpass.solvers.registry import BUILTIN, get_solver
 
-    G = nx.cycle_graph(6)
+    G = nx.cycle_graph(10)
     nx.set_edge_attributes(G, 1, "weight")
-    G.add_edge(0, 3, weight=2)
+    G.add_edge(0, 5, weight=2)
     out: dict[str, float] = {}
     for name in solvers or tuple(BUILTIN):
         t = time.perf_counter()
         get_solver(name)
-        mustpass.solve(G, 0, 5, [1, 2, 4], solver=name, time_limit=math.inf)
+        # seven mandatory nodes: beyond dp.SMALL_K, so dp's sweep kernel is loaded too
+        mustpass.solve(G, 0, 9, [1, 2, 3, 4, 6, 7, 8], solver=name, time_limit=math.inf)
         out[name] = time.perf_counter() - t
     return out
