@@ -482,3 +482,46 @@ def test_batched_probabilities_and_every_node_priorities(trained) -> None:
     assert p0[hops[best]] == pytest.approx(max(p0[h] for h in hops.values()))
     with pytest.raises(mustpass.SolverError, match="needs an ordering with priorities"):
         mustpass.solve(G, "0", "7", ["3"], solver="bnb", ordering="nearest", inner="ordering")
+
+
+def test_mandatory_column_features_equal_a_plain_loop() -> None:
+    """The features read only the mandatory columns of the distance matrix: on random
+    directed distances with ties and infinities, the near / mean / far columns and the
+    nearest-neighbour walk costs equal a per-node Python loop over all nodes."""
+    from mustpass.learn.features import CLIP, nearest_neighbour_tours, node_features
+
+    rng = np.random.default_rng(3)
+    for trial in range(30):
+        n = int(rng.integers(2, 12))
+        D = torch.tensor(rng.integers(0, 4, size=(n, n)).astype(float))
+        D[torch.tensor(rng.random((n, n)) < 0.15)] = torch.inf
+        D.fill_diagonal_(0.0)
+        B = 3
+        start = torch.tensor(rng.integers(0, n, B))
+        end = torch.tensor(rng.integers(0, n, B))
+        mand = torch.tensor(rng.random((B, n)) < rng.random())
+        mand[torch.arange(B), start] = False
+        mand[torch.arange(B), end] = False
+        x = node_features(D, start, end, mand, torch.zeros(B, n, dtype=torch.bool))
+        T = nearest_neighbour_tours(D.clamp(max=CLIP), end, mand)
+        Dc = D.clamp(max=CLIP)
+        for b in range(B):
+            M = [m for m in range(n) if mand[b, m]]
+            e = int(end[b])
+            for u in range(n):
+                rest = sorted(float(Dc[u, m]) for m in M if m != u)
+                dd = float(Dc[u, e])
+                near = [v if np.isfinite(v) else dd for v in (rest + [np.inf, np.inf])[:2]]
+                mean, far = (sum(rest) / len(rest), max(rest)) if rest else (dd, dd)
+                want = [*near, mean, far]
+                got = x[b, u, 6:10].tolist()
+                assert np.allclose(np.clip(want, -CLIP, CLIP), got, atol=1e-5), (trial, b, u, want, got)
+                # nearest-neighbour walk from u: ties to the lowest index
+                cur, left, cost = u, [m for m in M if m != u], 0.0
+                while left:
+                    m = min(left, key=lambda v: (float(Dc[cur, v]), v))
+                    cost += float(Dc[cur, m])
+                    cur = m
+                    left.remove(m)
+                cost += float(Dc[cur, e])
+                assert float(T[b, u]) == pytest.approx(cost, abs=1e-9), (trial, b, u)

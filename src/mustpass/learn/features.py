@@ -244,26 +244,44 @@ def probe_graph(G: nx.Graph | CompiledGraph, weight: str | None = "weight") -> P
     return ProbeGraph(cg.n, arcs, csr.indptr.astype(np.int64), attr, dist, scale)
 
 
+def _mandatory_columns(mand: torch.Tensor, least: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(B, K)`` node indices of each row's mandatory nodes in increasing order, padded
+    with 0, and ``(B, K)`` bool, which are real; ``K`` = the most in a row (at least
+    ``least``). What lets the features work on ``K`` columns instead of all ``n``."""
+    B, n = mand.shape
+    K = max(least, int(mand.sum(1).max()) if B else 0)
+    # stable sort of "not mandatory": the mandatory nodes first, each row in index order
+    order = (~mand).to(torch.int8).argsort(dim=1, stable=True)[:, :K] if n else torch.zeros(B, 0, dtype=torch.int64)
+    if order.shape[1] < K:
+        order = torch.cat([order, torch.zeros(B, K - order.shape[1], dtype=order.dtype, device=order.device)], 1)
+    valid = torch.gather(mand, 1, order) if n else torch.zeros(B, K, dtype=torch.bool, device=mand.device)
+    return torch.where(valid, order, torch.zeros((), dtype=order.dtype, device=order.device)), valid
+
+
 def nearest_neighbour_tours(D: torch.Tensor, end: torch.Tensor, mand: torch.Tensor) -> torch.Tensor:
     """``(B, n)``: cost of the nearest-neighbour walk from every node ``u`` through the
     remaining mandatory nodes (``mand``, ``(B, n)`` bool; ``u`` itself counts as visited)
     to the end, on the distance matrix ``D`` ``(n, n)``; ties to the lowest index.
 
-    ``O(k B n^2)`` for ``k`` the largest number of remaining mandatory nodes.
+    ``O(k^2 B n)`` for ``k`` the largest number of remaining mandatory nodes: only the
+    mandatory columns of ``D`` are read.
     """
     B, n = mand.shape
     inf = torch.full((), torch.inf, device=D.device)
-    left = mand[:, None, :].expand(B, n, n).clone()  # [b, u, m]: m still to visit from u
-    left[:, torch.arange(n), torch.arange(n)] = False
-    cur = torch.arange(n, device=D.device).expand(B, n).clone()
+    idx, valid = _mandatory_columns(mand)
+    K = idx.shape[1]
+    nodes = torch.arange(n, device=D.device)
+    left = valid[:, None, :] & (idx[:, None, :] != nodes[None, :, None])  # [b, u, j]: idx[b, j] still to visit
+    cur = nodes.expand(B, n).clone()
     cost = torch.zeros(B, n, device=D.device)
+    cols = idx[:, None, :].expand(B, n, K)
     for _ in range(int(mand.sum(1).max()) if B else 0):
-        d = torch.where(left, D[cur], inf)  # (B, n, n): cur -> m
-        best, nxt = d.min(-1)
+        d = torch.where(left, D[cur[..., None], cols], inf)  # (B, n, K): cur -> idx[b, j]
+        best, j = d.min(-1)  # idx ascending: ties to the lowest node index
         go = left.any(-1)
         cost = cost + torch.where(go, best, torch.zeros((), device=D.device))
-        cur = torch.where(go, nxt, cur)
-        left.scatter_(2, cur[..., None], False)
+        cur = torch.where(go, torch.gather(idx, 1, j), cur)
+        left.scatter_(2, j[..., None], left.gather(2, j[..., None]) & ~go[..., None])
     return cost + D[cur, end[:, None].expand(B, n)]
 
 
@@ -365,7 +383,8 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
     arc_weight:
         ``(B, n)`` scaled ``w(s, u)`` (``inf`` off the out-neighbours); needed with ``tour``.
 
-    Computed in torch on ``dist``'s device, ``O(B n^2)`` (``O(k B n^2)`` with ``tour``).
+    Computed in torch on ``dist``'s device, ``O(k B n)`` (``O(k^2 B n)`` with ``tour``) for ``k`` the
+    most remaining mandatory nodes of a row: only the mandatory columns of ``dist`` are read.
     """
     B, n = mandatory.shape
     D = dist.clamp(max=CLIP)
@@ -375,17 +394,18 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
     mand[rows, end] = False
     Ds = D[start]  # (B, n): s -> u
     Dd = D[:, end].T  # (B, n): u -> d
-    # u -> m over the remaining mandatory m other than u
-    other = mand[:, None, :] & ~torch.eye(n, dtype=torch.bool, device=D.device)[None]
-    Dm = torch.where(other, D[None], torch.full((), torch.inf, device=D.device))  # (B, n, n)
+    # u -> m over the remaining mandatory m other than u, on the K mandatory columns only
+    idx, valid = _mandatory_columns(mand, least=2)
+    nodes = torch.arange(n, device=D.device)
+    other = valid[:, None, :] & (idx[:, None, :] != nodes[None, :, None])  # (B, n, K)
+    Duk = D[nodes[None, :, None], idx[:, None, :]]  # (B, n, K): u -> idx[b, j]
+    Dm = torch.where(other, Duk, torch.full((), torch.inf, device=D.device))
     cnt = other.sum(-1)
-    near = Dm.topk(min(2, n), dim=-1, largest=False).values
-    if near.shape[-1] < 2:
-        near = torch.cat([near, torch.full_like(near, torch.inf)], -1)[..., :2]
+    near = Dm.topk(2, dim=-1, largest=False).values
     near = torch.where(torch.isfinite(near), near, Dd[..., None])
-    finite = torch.where(other, D[None], torch.zeros((), device=D.device))
+    finite = torch.where(other, Duk, torch.zeros((), device=D.device))
     mean = torch.where(cnt > 0, finite.sum(-1) / cnt.clamp(min=1), Dd)
-    far = torch.where(cnt > 0, torch.where(other, D[None], torch.zeros((), device=D.device)).amax(-1), Dd)
+    far = torch.where(cnt > 0, finite.amax(-1), Dd)
     # terminals of s: the remaining mandatory nodes by distance from s, then the end
     key = torch.where(mand, Ds, torch.full((), torch.inf, device=D.device))
     order = key.argsort(dim=1)[:, :J_SLACK]
