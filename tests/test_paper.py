@@ -168,3 +168,19 @@ def test_backtracks_positive_and_monotone_in_time_limit(monkeypatch):
         counts.append(res.backtracks)
     assert counts[0] > 0
     assert counts[0] < counts[1] < counts[2]
+
+
+def test_paper_reports_the_backtracks_spent_before_its_best_walk():
+    """extra['backtracks_to_best']: the backtracks when the returned walk was found, at
+    most all of them; the remainder is the proof."""
+    import mustpass
+
+    G = mustpass.scenario("exploration")
+    seen_proof = False
+    for M in (["3", "7", "11", "15"], ["2", "5", "9", "13", "17", "19"], ["1", "4", "8", "12", "16", "18", "20"]):
+        sol = mustpass.solve(G, "0", "21", M, solver="paper", time_limit=60)
+        assert sol.status.value == "optimal"
+        found = sol.stats.extra["backtracks_to_best"]
+        assert 0 <= found <= sol.stats.backtracks
+        seen_proof |= found < sol.stats.backtracks
+    assert seen_proof  # some search goes on after the best walk, to prove it

@@ -384,27 +384,30 @@ def _decision_builder() -> type:
 
 
 def _search(solver: Any, x: list[Any], objective: Any, labeling: _Labeling, w: np.ndarray,
-            deadline: float | None, t_start: float) -> tuple[np.ndarray | None, float, list[tuple[float, float]]]:
+            deadline: float | None, t_start: float) -> tuple[np.ndarray | None, float, list[tuple[float, float]], int]:
     """Branch and bound to the end or the deadline: the best flow (``None``: none
-    found), its cost and the ``(seconds, cost)`` of each improvement."""
+    found), its cost, the ``(seconds, cost)`` of each improvement and the backtracks
+    when the last one was found (the rest of the search only proves it)."""
     monitors = [objective]
     if deadline is not None:  # a safety net only: the labeling stops the search on time
         monitors.append(solver.TimeLimit(int(max(0.0, deadline - time.perf_counter()) * 1000) + 1000))
     best_flow = None
     best_cost = math.inf
     incumbents: list[tuple[float, float]] = []
+    found_at = 0
     solver.NewSearch(labeling, monitors)
     while solver.NextSolution():
         best_flow = np.array([v.Value() for v in x], dtype=np.int64)
         best_cost = float(np.dot(best_flow, w))
         incumbents.append((time.perf_counter() - t_start, best_cost))
+        found_at = int(solver.Failures())
     solver.EndSearch()
-    return best_flow, best_cost, incumbents
+    return best_flow, best_cost, incumbents, found_at
 
 
 def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: int, scale: float,
             best_flow: np.ndarray | None, best_cost: float, incumbents: list[tuple[float, float]],
-            deadline: float | None) -> SolverResult:
+            found_at: int, deadline: float | None) -> SolverResult:
     """The result of the search: status, walk (an Euler walk of the best flow), counters."""
     timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
     extra = {
@@ -415,6 +418,7 @@ def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: in
         "visit_bound": N,
         "cost_scale": scale,
         "timed_out": bool(timed_out),
+        "backtracks_to_best": found_at,  # backtracks when the returned walk was found
     }
     nodes_, backtracks = int(solver.Branches()), int(solver.Failures())
     if best_flow is None:
@@ -487,8 +491,8 @@ def solve_paper(
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
     x, objective = model
     labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), stop)
-    best_flow, best_cost, incumbents = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
-    return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, deadline)
+    best_flow, best_cost, incumbents, found_at = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
+    return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, found_at, deadline)
 
 
 SPEC = SolverSpec(
