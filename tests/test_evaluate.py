@@ -110,3 +110,20 @@ def test_evaluate_with_the_shipped_general_model(tmp_path):
     assert len({r["cost"] for r in rows if r["status"] == "optimal"}) == 1
     meta = json.loads((tmp_path / "ev" / "instances.json").read_text())
     assert meta["model"] == "general" and len(meta["model_sha256"]) == 64
+
+
+def test_evaluation_instances_top_up_what_the_training_set_covers(monkeypatch):
+    """A training set that holds most of the first draw: the evaluation still gets its
+    instances per cardinality, none of them training instances, the first draw's
+    remaining ones first."""
+    import mustpass.evaluate as ev
+
+    G = scenario("maneuver")
+    first = ev.evaluation_instances(G, "general", 30, cardinalities=(3, 5))
+    taken = {r.id for r in first[::3]} | {r.id for r in first[1::3]}  # two thirds "trained on"
+    monkeypatch.setattr(ev, "_training_ids", lambda model_dir: taken)
+    todo = ev.evaluation_instances(G, "general", 30, cardinalities=(3, 5))
+    assert [sum(r.cardinality == c for r in todo) for c in (3, 5)] == [30, 30]
+    assert not taken & {r.id for r in todo} and len({r.id for r in todo}) == 60
+    kept = [r.id for r in first if r.id not in taken]
+    assert [r.id for r in todo if r.id in set(kept)] == kept  # in their order, before the top-up

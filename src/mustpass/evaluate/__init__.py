@@ -40,7 +40,7 @@ from mustpass._parallel import bounded_map
 from mustpass._tables import markdown_table, ratio_geometric_mean
 from mustpass.errors import MustpassError
 
-__all__ = ["evaluate", "write_tables", "CONFIGS", "PAPER_SIZES"]
+__all__ = ["evaluate", "evaluation_instances", "write_tables", "CONFIGS", "PAPER_SIZES"]
 
 CONFIGS = ("reference", "probing", "auto")
 PAPER_SIZES = {"maneuver": 252, "exploration": 552}  # instances per cardinality in the paper
@@ -105,7 +105,6 @@ def evaluate(
         ``out_dir`` holds a run with other settings, the model included (resuming
         would mix them).
     """
-    from mustpass.data.generate import generate_instances, kept_pairs
     from mustpass.learn import load_model
     from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME
 
@@ -113,14 +112,7 @@ def evaluate(
     model_dir, out = GENERAL_DIR if asked == GENERAL_NAME else Path(model_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load_model(model_dir, graph)  # refuse a foreign graph before any work
-    seen = _training_ids(model_dir)
-    pairs = max(1, len(kept_pairs(graph, 0.9)))
-    per_pair = max(1, math.ceil(per_cardinality / pairs)) + 1
-    pool = [r for r in generate_instances(graph, cardinalities=cardinalities, per_pair=per_pair, seed=seed)
-            if r.id not in seen]
-    todo = []
-    for c in cardinalities:
-        todo += [r for r in pool if r.cardinality == c][:per_cardinality]
+    todo = evaluation_instances(graph, model_dir, per_cardinality, cardinalities, seed)
     settings = {"graph": graph.graph.get("name", ""), "model": asked,
                 "model_sha256": _model_digest(model_dir), "time_limit": time_limit,
                 "seed": seed, "per_cardinality": per_cardinality, "cardinalities": list(cardinalities),
@@ -160,6 +152,40 @@ def evaluate(
             f.flush()
             bar.update()
     return path
+
+
+def evaluation_instances(graph: nx.Graph, model_dir: str | os.PathLike[str], per_cardinality: int,
+                         cardinalities: Sequence[int] = (3, 5, 7, 9), seed: int = 1) -> list[Any]:
+    """The instances :func:`evaluate` solves, in its order: ``per_cardinality`` of each
+    cardinality from :func:`mustpass.data.generate_instances` (seed ``seed``), leaving
+    out those of the model's training dataset. When the training dataset holds so much
+    of the instance space that a cardinality falls short, further draws (seeds
+    ``seed + 1000 t``) top it up, after the first draw's instances, until it is full or
+    20 draws found nothing new. Rows with ``id``, ``cardinality``, ``start``, ``end``,
+    ``mandatory``."""
+    from mustpass.data.generate import generate_instances, kept_pairs
+    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME
+
+    model_dir = GENERAL_DIR if str(model_dir) == GENERAL_NAME else Path(model_dir)
+    seen = _training_ids(model_dir)
+    pairs = max(1, len(kept_pairs(graph, 0.9)))
+    per_pair = max(1, math.ceil(per_cardinality / pairs)) + 1
+    picked: dict[int, list[Any]] = {c: [] for c in cardinalities}
+    ids: set[str] = set()
+    dry = 0
+    for t in range(10_000):
+        short = [c for c in cardinalities if len(picked[c]) < per_cardinality]
+        if not short or dry >= 20:
+            break
+        added = 0
+        for r in generate_instances(graph, cardinalities=short if t else cardinalities, per_pair=per_pair,
+                                    seed=seed + 1000 * t):
+            if r.id not in seen and r.id not in ids and len(picked[r.cardinality]) < per_cardinality:
+                picked[r.cardinality].append(r)
+                ids.add(r.id)
+                added += 1
+        dry = 0 if added else dry + 1
+    return [r for c in cardinalities for r in picked[c]]
 
 
 _WORKER: dict[str, Any] = {}
