@@ -27,9 +27,9 @@ rule the network's score starts from, so what the learning adds is the differenc
 
     .venv/bin/python benchmarks/zero_shot.py            # full run, writes benchmarks/results/zero_shot.{md,json,png}
     .venv/bin/python benchmarks/zero_shot.py --quick    # a few graphs per bucket
-    .venv/bin/python benchmarks/zero_shot.py --tables maneuver,exploration --per-cardinality 20
-        # Tables 2 and 3 (mustpass.evaluate) with the general model beside the per-graph one,
-        # on the same instances; writes benchmarks/results/zero_shot_tables.md
+
+Probing with the general model (Tables 2 and 3 beside the per-graph model) is
+``benchmarks/probing_general.py``.
 """
 
 from __future__ import annotations
@@ -289,49 +289,6 @@ def plot(res: dict[str, Any], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def tables(names: Sequence[str], per_cardinality: int, workers: int, out: Path, argv: Sequence[str]) -> str:
-    """Tables 2 and 3 of :func:`mustpass.evaluate.evaluate` on each scenario, probing with
-    the general model and with the per-graph model, on the same instances.
-
-    The instances of an evaluation leave out those of the model's training dataset;
-    the general model's copy under ``out`` names the per-graph model's dataset, so both
-    runs draw the very same instances (the general model never saw the graph at all).
-    """
-    import os
-    import shutil
-
-    from mustpass.evaluate import evaluate, write_tables
-    from mustpass.scenarios import scenario
-
-    text = ["# Probing with the general model (zero-shot) beside the per-graph model", "",
-            f"Command: `.venv/bin/python benchmarks/zero_shot.py {' '.join(argv)}` ({machine()}); "
-            f"`mustpass.evaluate` with {per_cardinality} instances per cardinality, 3 s time-out, {workers} worker "
-            "processes on the shared machine (the `paper` solver's limit is wall-clock, so proved counts vary a "
-            "little with load). Both runs use the same instances; `reference` is the same configuration in both "
-            "(solved again).", ""]
-    for name in names:
-        G = scenario(name)
-        per_graph = ROOT / "results" / "models" / name
-        pcfg = json.loads((per_graph / "config.json").read_text())
-        data = (per_graph / pcfg["dataset"]["path"]).resolve()
-        gdir = out / name / "general-model"
-        gdir.mkdir(parents=True, exist_ok=True)
-        shutil.copy(Path(GENERAL_DIR) / "model.safetensors", gdir / "model.safetensors")
-        gcfg = json.loads((Path(GENERAL_DIR) / "config.json").read_text())
-        gcfg["dataset"]["path"] = os.path.relpath(data, gdir)
-        (gdir / "config.json").write_text(json.dumps(gcfg, indent=1) + "\n")
-        for label, mdir in (("general", gdir), ("per-graph", per_graph)):
-            run_dir = out / name / label
-            evaluate(G, mdir, run_dir, per_cardinality=per_cardinality, workers=workers, progress=False)
-            summary = write_tables(run_dir, command=f"mustpass evaluate {name} --model {mdir.relative_to(ROOT)} "
-                                                    f"--per-cardinality {per_cardinality} --workers {workers}")
-            text += [f"## {name}, probing with the {label} model", "", summary]
-            print(f"{name} / {label}:\n{summary}", flush=True)
-    md = out.with_suffix(".md")
-    md.write_text("\n".join(text) + "\n")
-    return str(md)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--model", default=str(GENERAL_DIR), help="a general model directory (default: the shipped one)")
@@ -339,16 +296,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--per-graph", type=int, default=50, help="fresh instances per graph")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", default=str(OUT), help="output path without suffix (.md, .json, .png)")
-    p.add_argument("--tables", default=None, help="scenarios (comma-separated): Tables 2 and 3 instead")
-    p.add_argument("--per-cardinality", type=int, default=20, help="with --tables: instances per |M|")
-    p.add_argument("--workers", type=int, default=2, help="with --tables: solver processes")
     args = p.parse_args(argv)
     argv = list(sys.argv[1:] if argv is None else argv)
-    if args.tables:
-        torch.set_num_threads(1)
-        out = ROOT / "benchmarks" / "results" / "zero_shot_tables"
-        print(f"written {tables(args.tables.split(','), args.per_cardinality, args.workers, out, argv)}")
-        return 0
     res = run(args)
     write(res, Path(args.out), argv)
     print(f"written {args.out}.md / .json / .png")
