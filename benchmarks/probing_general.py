@@ -20,8 +20,13 @@ at best remove the backtracks spent *finding* the optimum, so
 reference / probing ratio that guidance which finds the optimum at once could reach
 (if the proof that follows stayed the same).
 
-    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --workers 2
+    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --terrain 12
         # writes benchmarks/results/probing_general.{md,csv}
+
+``--terrain G`` adds G ``terrain`` graphs of 40-100 nodes (``mustpass.families``, a suite
+no model saw) with |M| = 5, 10, 15 on the paper's pairs (``--per-cardinality / 4`` a
+graph and cardinality): reference and general probing, and for the walks not proved
+their gap to the optimum of the exact core.
 """
 
 from __future__ import annotations
@@ -44,36 +49,64 @@ from mustpass.scenarios import scenario  # noqa: E402
 
 CONFIGS = ("reference", "probing (per-graph)", "probing (general)")
 CARDS = (3, 5, 7, 9)
+TERRAIN_CARDS = (5, 10, 15)
 OUT = ROOT / "benchmarks" / "results" / "probing_general"
 _W: dict[str, Any] = {}
 
 
-def _init(name: str) -> None:
-    import torch
+def _graph(key: str) -> Any:
+    """A scenario name, or ``terrain:N:SEED`` (:func:`mustpass.families.family_graph`)."""
+    if key.startswith("terrain:"):
+        from mustpass.families import family_graph
 
-    import mustpass
-    from mustpass.learn import GCNRootOrdering, load_model
+        _, n, seed = key.split(":")
+        return family_graph("terrain", int(n), int(seed))
+    return scenario(key)
 
-    torch.set_num_threads(1)
-    G = scenario(name)
-    _W["cg"] = mustpass.compile_graph(G)
-    _W["setups"] = {
-        "reference": dict(ordering="dijkstra"),
-        "probing (per-graph)": dict(ordering=GCNRootOrdering(load_model(ROOT / "results" / "models" / name, G))),
-        "probing (general)": dict(ordering=GCNRootOrdering(load_model("general", G))),
-    }
+
+def _setups(key: str) -> dict[str, Any]:
+    """Per process and graph: the compiled graph and the configurations (models loaded once)."""
+    if key not in _W:
+        import torch
+
+        import mustpass
+        from mustpass.learn import GCNRootOrdering, load_model
+
+        torch.set_num_threads(1)
+        G = _graph(key)
+        setups: dict[str, Any] = {"reference": dict(ordering="dijkstra"),
+                                  "probing (general)": dict(ordering=GCNRootOrdering(load_model("general", G)))}
+        if not key.startswith("terrain:"):
+            setups["probing (per-graph)"] = dict(ordering=GCNRootOrdering(load_model(ROOT / "results" / "models" / key, G)))
+        _W[key] = (mustpass.compile_graph(G), setups)
+    return _W[key]
 
 
 def _solve(job: tuple, time_limit: float) -> dict[str, Any]:
     import mustpass
 
-    iid, card, s, d, M, config = job
+    key, iid, card, s, d, M, config = job
+    cg, setups = _setups(key)
     t = time.perf_counter()
-    sol = mustpass.solve(_W["cg"], s, d, list(M), solver="paper", time_limit=time_limit, probe_path="follow",
-                         **_W["setups"][config])
-    return {"id": iid, "cardinality": card, "config": config, "status": sol.status.value, "cost": sol.cost,
-            "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
+    if config == "optimum":
+        sol = mustpass.solve(cg, s, d, list(M), solver="auto")
+    else:
+        sol = mustpass.solve(cg, s, d, list(M), solver="paper", time_limit=time_limit, probe_path="follow",
+                             **setups[config])
+    return {"graph": key, "id": iid, "cardinality": card, "config": config, "status": sol.status.value,
+            "cost": sol.cost, "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
             "backtracks_to_best": sol.stats.extra.get("backtracks_to_best", 0)}
+
+
+def _solve_all(jobs: list[tuple], workers: int, time_limit: float, desc: str) -> list[dict[str, Any]]:
+    from tqdm import tqdm
+
+    rows = []
+    with tqdm(total=len(jobs), desc=desc, unit="solve") as bar:
+        for row in bounded_map(_solve, jobs, workers, args=(time_limit,), window=4 * max(1, workers)):
+            rows.append(row)
+            bar.update()
+    return rows
 
 
 def run(name: str, per_cardinality: int, workers: int, time_limit: float) -> list[dict[str, Any]]:
@@ -84,16 +117,61 @@ def run(name: str, per_cardinality: int, workers: int, time_limit: float) -> lis
     if meta.is_file() and json.loads(meta.read_text()).get("count") != len(todo):
         raise SystemExit(f"{meta}: another instance list than evaluation_instances gives now")
     picked = [r for c in CARDS for r in [x for x in todo if x.cardinality == c][:per_cardinality]]
-    jobs = [(r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked for c in CONFIGS]
-    rows = []
-    from tqdm import tqdm
+    jobs = [(name, r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked for c in CONFIGS]
+    return [{"scenario": name, **row} for row in _solve_all(jobs, workers, time_limit, name)]
 
-    with tqdm(total=len(jobs), desc=name, unit="solve") as bar:
-        for row in bounded_map(_solve, jobs, workers, args=(time_limit,), initializer=_init, initargs=(name,),
-                               window=4 * max(1, workers)):
-            rows.append({"scenario": name, **row})
-            bar.update()
-    return rows
+
+def run_terrain(graphs: int, per_cardinality: int, workers: int, time_limit: float) -> list[dict[str, Any]]:
+    """Harder graphs no model saw: ``terrain`` graphs of 40-100 nodes (suite seed 202),
+    |M| = 5, 10, 15 on the paper's pairs; reference and general probing, and the
+    optimum from the exact core (for the gap of the walks not proved)."""
+    from mustpass.data.oracle import fresh_instances
+    from mustpass.families import family_graph
+
+    jobs = []
+    for g in range(graphs):
+        n = 40 + (60 * g) // max(1, graphs - 1)
+        key = f"terrain:{n}:{202 + g}"
+        G = family_graph("terrain", n, 202 + g)
+        for k in TERRAIN_CARDS:
+            for x in fresh_instances(G, per_cardinality, "longest", (k, k), seed=g):
+                iid = f"{key}/{x.start}-{x.end}-{','.join(map(str, x.mandatory))}"
+                jobs += [(key, iid, k, x.start, x.end, tuple(x.mandatory), c)
+                         for c in ("reference", "probing (general)", "optimum")]
+    return [{"scenario": "terrain", **row} for row in _solve_all(jobs, workers, time_limit, "terrain")]
+
+
+def summarise_terrain(rows: list[dict[str, Any]]) -> list[str]:
+    rows = [r for r in rows if r["scenario"] == "terrain"]
+    by = {(r["id"], r["config"]): r for r in rows}
+    ids = sorted({r["id"] for r in rows})
+    card = {r["id"]: int(r["cardinality"]) for r in rows}
+    configs = ("reference", "probing (general)")
+    proved = {c: {i for i in ids if by[(i, c)]["status"] == "optimal"} for c in configs}
+    n_graphs = len({r["graph"] for r in rows})
+    lines = [f"## terrain graphs of 40-100 nodes no model saw: {n_graphs} graphs, {len(ids)} instances", ""]
+    body = [["instances", *(sum(card[i] == k for i in ids) for k in TERRAIN_CARDS), len(ids)]]
+    body += [[c, *(sum(card[i] == k for i in proved[c]) for k in TERRAIN_CARDS), len(proved[c])] for c in configs]
+    lines += [markdown_table(["configuration", *map(str, TERRAIN_CARDS), "proved"], body), ""]
+    both = sorted(proved["reference"] & proved["probing (general)"])
+    if both:
+        bt = ratio_geometric_mean(((float(by[(i, "reference")]["backtracks"]), float(by[(i, "probing (general)")]["backtracks"]))
+                                   for i in both), floor=1)
+        tm = ratio_geometric_mean(((float(by[(i, "reference")]["time_s"]), float(by[(i, "probing (general)")]["time_s"]))
+                                   for i in both))
+        lines += [f"On the {len(both)} instances both proved: reference / general probing backtracks "
+                  f"**{bt:.3f}**, time **{tm:.3f}** (geometric means; above 1: probing is better).", ""]
+    body = []
+    for c in configs:
+        rest = [i for i in ids if i not in proved[c]]
+        gaps = [(float(by[(i, c)]["cost"]) - float(by[(i, "optimum")]["cost"])) / float(by[(i, "optimum")]["cost"])
+                for i in rest if by[(i, c)]["status"] == "feasible" and float(by[(i, "optimum")]["cost"]) > 0]
+        none = sum(by[(i, c)]["status"] == "unknown" for i in rest)
+        mean = f"{100 * sum(gaps) / len(gaps):.1f}" if gaps else "-"
+        body.append([c, len(rest), len(gaps), mean, none])
+    lines += [markdown_table(["configuration", "not proved", "with a walk", "mean gap of that walk to the optimum (%)",
+                              "no walk"], body), ""]
+    return lines
 
 
 def summarise(name: str, rows: list[dict[str, Any]]) -> list[str]:
@@ -131,7 +209,9 @@ def summarise(name: str, rows: list[dict[str, Any]]) -> list[str]:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("scenarios", nargs="+", choices=sorted(PAPER_SIZES))
+    p.add_argument("scenarios", nargs="*", choices=sorted(PAPER_SIZES))
+    p.add_argument("--terrain", type=int, default=0, metavar="GRAPHS",
+                   help="also this many terrain graphs of 40-100 nodes (|M| = 5, 10, 15), general model only")
     p.add_argument("--per-cardinality", type=int, default=60)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--time-limit", type=float, default=3.0)
@@ -143,6 +223,8 @@ def main() -> int:
     t0 = time.perf_counter()
     for name in args.scenarios:
         rows += run(name, args.per_cardinality, args.workers, args.time_limit)
+    if args.terrain:
+        rows += run_terrain(args.terrain, max(1, args.per_cardinality // 4), args.workers, args.time_limit)
     with open(out.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -155,6 +237,8 @@ def main() -> int:
              "evaluation `results/evaluation/<scenario>-mpnn`.", ""]
     for name in args.scenarios:
         lines += summarise(name, rows)
+    if args.terrain:
+        lines += summarise_terrain(rows)
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
