@@ -153,3 +153,12 @@ def test_solve_probe_path_option(capsys):
         assert got["status"] == "optimal" and got["cost"] == ref, path
     assert main([*argv, "--solver", "bnb", "--probe-path", "follow"]) == 2
     assert "--probe-path is not an option of solver 'bnb'" in capsys.readouterr().err
+
+
+def test_walk_bound_flag_is_the_paper_solvers(capsys):
+    argv = ["solve", "exploration", "--start", "0", "--end", "21", "--mandatory", "3,7,11,15", "--json"]
+    assert main([*argv, "--solver", "paper", "--walk-bound", "--time-limit", "60"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "optimal" and out["stats"]["extra"]["walk_bound"] >= out["cost"]
+    assert main([*argv, "--solver", "dp", "--walk-bound"]) == 2
+    assert "--walk-bound is not an option of solver 'dp'" in capsys.readouterr().err

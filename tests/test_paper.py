@@ -86,7 +86,7 @@ def test_orderings_give_the_same_optimum(terrain, probe_path):
 def test_probes_agree_with_dp_on_directed_and_cut_node_cases():
     for seed, G, s, d, M in list(_small_cases(40))[::2]:
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        for probe_path in ("follow", "dijkstra"):
+        for probe_path in ("follow", "walk", "dijkstra"):
             sol = mustpass.solve(G, s, d, M, solver="paper", ordering="reversed", probe_path=probe_path, time_limit=30)
             assert sol.status == ref.status, (seed, probe_path)
             if ref.status is Status.OPTIMAL:
@@ -95,7 +95,7 @@ def test_probes_agree_with_dp_on_directed_and_cut_node_cases():
 
 def test_unknown_probe_path_named(terrain):
     s, d, M = random_instance(terrain, 2, seed=0)
-    with pytest.raises(mustpass.SolverError, match="unknown probe_path 'astar'; known: follow, dijkstra, none"):
+    with pytest.raises(mustpass.SolverError, match="unknown probe_path 'astar'; known: follow, walk, dijkstra, none"):
         mustpass.solve(terrain, s, d, M, solver="paper", probe_path="astar")
 
 
@@ -184,3 +184,49 @@ def test_paper_reports_the_backtracks_spent_before_its_best_walk():
         assert 0 <= found <= sol.stats.backtracks
         seen_proof |= found < sol.stats.backtracks
     assert seen_proof  # some search goes on after the best walk, to prove it
+
+
+def test_walk_probe_keeps_the_optimum_and_finds_a_good_walk_first():
+    """probe_path='walk': the first walk found follows the heuristic walk on from the
+    chosen first node, so it is near-optimal from the start; every walk is valid and a
+    proof ends at the optimum (against dp), on undirected and directed graphs."""
+    first = {"follow": [], "walk": []}
+    proved = 0
+    for seed in range(12):
+        G = random_geometric(14, seed=seed, directed=seed % 3 == 0, one_way=0.2 if seed % 3 == 0 else 0.0)
+        s, d, M = random_instance(G, 4, seed=seed)
+        want = mustpass.solve(G, s, d, M, solver="dp")
+        for probe in ("follow", "walk"):
+            sol = mustpass.solve(G, s, d, M, solver="paper", probe_path=probe, time_limit=5)
+            assert sol.cost >= want.cost - 1e-9
+            if sol.status is Status.OPTIMAL:
+                assert sol.cost == pytest.approx(want.cost)
+                proved += probe == "walk"
+            first[probe].append(sol.incumbents[0][1] / want.cost)
+    assert proved >= 9
+    mean = {k: sum(v) / len(v) for k, v in first.items()}
+    assert mean["walk"] < 1.3 < mean["follow"], mean
+
+
+def test_walk_bound_keeps_the_optimum_and_is_a_real_walk_cost():
+    """walk_bound=True posts the heuristic walk's cost before the search: the proof
+    still ends at dp's optimum, the bound is never below it, on small random graphs
+    (directed, zero weights, ties) and float-weighted geometric ones."""
+    cases = [(G, s, d, M) for _, G, s, d, M in _small_cases(40)]
+    for seed in range(5):  # seed 5: a case the paper's planner does not close in 30 s with or without
+        G = random_geometric(14, seed=seed, directed=seed % 2 == 1, one_way=0.2 if seed % 2 else 0.0)
+        for u, v, data in G.edges(data=True):
+            data["weight"] = data["weight"] / 7.0  # float weights: the scaled integer model
+        cases.append((G, *random_instance(G, 4, seed=seed)))
+    posted = 0
+    for G, s, d, M in cases:
+        ref = mustpass.solve(G, s, d, M, solver="dp")
+        sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=30)
+        assert sol.status == ref.status
+        if ref.status is Status.OPTIMAL:
+            assert math.isclose(sol.cost, ref.cost, rel_tol=1e-9, abs_tol=1e-9)
+            b = sol.stats.extra.get("walk_bound")
+            if b is not None:
+                posted += 1
+                assert b >= ref.cost - 1e-6
+    assert posted >= len(cases) // 2

@@ -102,7 +102,7 @@ def _summary(sol) -> str:  # noqa: ANN001
 
 #: Solver options the ``solve`` flags set, and the flag that sets each (for messages).
 _OPTION_FLAGS = {"workers": "--workers", "ordering": "--ordering", "hint": "--ordering gcn",
-                 "probe_path": "--probe-path", "inner": "--every-node"}
+                 "probe_path": "--probe-path", "inner": "--every-node", "walk_bound": "--walk-bound"}
 
 
 def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
@@ -128,6 +128,8 @@ def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
         wanted["probe_path"] = lambda: args.probe_path
     if args.every_node:
         wanted["inner"] = lambda: "ordering"
+    if args.walk_bound:
+        wanted["walk_bound"] = lambda: True
     if args.solver != "auto":
         spec = get_solver(args.solver)
         for name in wanted:
@@ -376,9 +378,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="order of the search's children: paper (the start's neighbours), bnb (the first "
                         "mandatory node); gcn: the network (also cpsat's hint). --probe is a deprecated alias")
     q.add_argument("--model", help="model directory for --ordering gcn (from `mustpass train`)")
-    q.add_argument("--probe-path", choices=("follow", "dijkstra", "none"), default=None,
+    q.add_argument("--probe-path", choices=("follow", "walk", "dijkstra", "none"), default=None,
                    help="paper: the probe labelled after the root decision: the shortest path on from the chosen "
-                        "first node (follow, default), the static start-to-end path (dijkstra), or none")
+                        "first node (follow, default), a heuristic walk on from it through the other mandatory "
+                        "nodes (walk), the static start-to-end path (dijkstra), or none")
+    q.add_argument("--walk-bound", action="store_true",
+                   help="paper: bound the cost from the start by the heuristic walk's (branch and bound prunes "
+                        "with it before the first walk is found)")
     q.add_argument("--every-node", action="store_true",
                    help="bnb with --ordering gcn: the network orders the children of every search node "
                         "(one batched pass before the search), not only the root's")
@@ -429,9 +435,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="seconds per solve (paper: 3)")
     q.add_argument("--seed", type=int, default=1, help="seed of the instance draw")
     q.add_argument("--workers", type=positive_int, default=1, help="solver processes (each loads the model)")
-    q.add_argument("--probe-path", choices=("follow", "dijkstra"), default="follow",
+    q.add_argument("--probe-path", choices=("follow", "walk", "dijkstra"), default="follow",
                    help="the paper solver's probe after the root decision: the shortest path on from the chosen "
-                        "first node (follow, default) or the static start-to-end path (dijkstra)")
+                        "first node (follow, default), a heuristic walk on from it through the other mandatory "
+                        "nodes (walk) or the static start-to-end path (dijkstra)")
     q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_evaluate)
 

@@ -162,10 +162,11 @@ def _useful_arcs(inst: Instance, keep: np.ndarray) -> _Arcs:
 
 
 def _flow_model(
-    solver: Any, inst: Instance, arcs: _Arcs, nodes: np.ndarray, N: int, W: np.ndarray
+    solver: Any, inst: Instance, arcs: _Arcs, nodes: np.ndarray, N: int, W: np.ndarray, bound: int | None = None
 ) -> tuple[list[Any], Any] | None:
     """The paper's flow model (eqs. 1-4) on ``solver``: the flow variables and the
-    objective; ``None`` when a terminal has no arc (no walk exists)."""
+    objective; ``None`` when a terminal has no arc (no walk exists). ``bound``: the
+    cost may not exceed it (the integer cost of a walk the model holds)."""
     s, d = inst.start, inst.end
     upper = 1 if not inst.graph.directed else N
     x = [solver.IntVar(0, upper, f"phi{a}") for a in range(arcs.n)]
@@ -190,7 +191,34 @@ def _flow_model(
         solver.Add(solver.Sum([x[a] for a in out_arcs.get(s, [])]) >= 1)
         solver.Add(solver.Sum([x[a] for a in in_arcs.get(d, [])]) >= 1)
     cost = solver.ScalProd(x, [int(c) for c in W]).Var()
+    if bound is not None:
+        solver.Add(cost <= int(bound))
     return x, solver.Minimize(cost, 1)
+
+
+def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> int | None:
+    """The integer cost of the heuristic walk (nearest neighbour and local search on
+    the closure) when the flow model holds it (every arc in the model, within the
+    arc and visit bounds): a bound on the optimum from the start. ``None`` otherwise."""
+    from mustpass.search.heuristics import heuristic_order
+
+    order = heuristic_order(inst.closure.dist)
+    if not math.isfinite(inst.closure.order_cost(order)):
+        return None
+    walk = inst.closure.expand(order)
+    used: dict[int, int] = {}
+    for u, v in zip(walk, walk[1:]):
+        a = arcs.arc_of.get((u, v))
+        if a is None:
+            return None
+        used[a] = used.get(a, 0) + 1
+    upper = 1 if not inst.graph.directed else N
+    out: dict[int, int] = {}
+    for a, c in used.items():
+        out[arcs.tl[a]] = out.get(arcs.tl[a], 0) + c
+    if any(c > upper for c in used.values()) or any(c > N for c in out.values()):
+        return None
+    return int(sum(int(W[a]) * c for a, c in used.items()))
 
 
 @dataclass(frozen=True)
@@ -210,8 +238,9 @@ class _Plan:
     probe_arcs:
         The static probe (``probe_path="dijkstra"``): Dijkstra's shortest path ``s -> d``.
     follow:
-        The following probe (``probe_path="follow"``): per root arc, that arc and the
-        shortest path on from its head to ``d``.
+        The following probe, per root arc: that arc and the shortest path on from its
+        head to ``d`` (``probe_path="follow"``), or a good walk on from its head through
+        the other mandatory nodes to ``d`` (``probe_path="walk"``).
     out_ranked, in_ranked:
         A node's out- and in-arcs in the static value order (arc weight plus its
         head's distance to ``d``).
@@ -258,6 +287,9 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe_path: str) -> 
                 path.append(arc_of[(v, int(toward[v]))])
                 v = int(toward[v])
             follow[a] = path
+    elif probe_path == "walk":
+        for a in root_arcs:
+            follow[a] = [a, *_walk_arcs(inst, int(hl[a]), arc_of)]
     # static value order: an arc ranks by its weight plus its head's distance to d
     arc_rank = np.lexsort((np.arange(arcs.n), arcs.w + to_end[arcs.heads])).tolist()  # ties: by arc
     out_ranked: dict[int, list[int]] = {v: [] for v in arcs.out_arcs}
@@ -269,6 +301,29 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe_path: str) -> 
     balance[d] = balance.get(d, 0) - 1
     return _Plan(s, tuple(inst.mandatory), [d, *inst.mandatory], balance, root_arcs, probe_arcs, follow,
                  out_ranked, in_ranked)
+
+
+def _walk_arcs(inst: Instance, v: int, arc_of: dict[tuple[int, int], int]) -> list[int]:
+    """Arcs of a good walk from ``v`` through the mandatory nodes other than ``v`` to
+    the end: the heuristic order (nearest neighbour, then local search) on their own
+    closure, expanded along shortest paths; cut at the first arc the model lacks,
+    empty when the walk cannot be completed (directed graphs)."""
+    from mustpass.closure import Closure
+    from mustpass.search.heuristics import heuristic_order
+
+    rest = [m for m in inst.mandatory if m != v]
+    closure = Closure.build(inst.graph, [v, *rest, inst.end])
+    order = heuristic_order(closure.dist)
+    if not np.isfinite(closure.order_cost(order)):
+        return []
+    walk = closure.expand(order)
+    out = []
+    for u, w in zip(walk, walk[1:]):
+        a = arc_of.get((u, w))
+        if a is None:
+            break
+        out.append(a)
+    return out
 
 
 class _Labeling:
@@ -435,7 +490,7 @@ def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: in
 
 
 #: The probe paths ``probe_path`` takes.
-PROBE_PATHS = ("follow", "dijkstra", "none")
+PROBE_PATHS = ("follow", "walk", "dijkstra", "none")
 
 
 def solve_paper(
@@ -445,6 +500,7 @@ def solve_paper(
     ordering: Ordering | str | None = None,
     visit_bound: int | None = None,
     probe_path: str = "follow",
+    walk_bound: bool = False,
     **_: Any,
 ) -> SolverResult:
     """The paper's CP planner: flow model, probe, first-fail, branch and bound.
@@ -462,9 +518,17 @@ def solve_paper(
         The probe's path, labelled flow-first after the root decision: ``follow``
         (default: the root arc chosen, then the shortest path on from its
         head to ``d``: the probe continues the root decision instead of contradicting
-        it when the ordering picks another first node), ``dijkstra`` (the paper's
+        it when the ordering picks another first node), ``walk`` (the root arc chosen,
+        then the heuristic walk on from its head through the other mandatory nodes to
+        ``d``: nearest neighbour and local search on the closure, so the first walk
+        found is near-optimal and bounds the search from the start), ``dijkstra`` (the paper's
         static shortest path ``s -> d``, labelled flow-first after the root decision)
         or ``none`` (first-fail from the start).
+    walk_bound:
+        Bound the cost from the start by the heuristic walk's (nearest neighbour and
+        local search on the closure; when the flow model holds that walk): branch and
+        bound prunes with a near-optimal bound before its first walk, and the labeling
+        stays as it is. ``extra["walk_bound"]`` is that cost (``None``: not posted).
     """
     t_start = time.perf_counter()
     stop = None if deadline is None else deadline - REPORT_MARGIN
@@ -486,13 +550,17 @@ def solve_paper(
                             message=f"time limit reached before the search could start{loading}")
     W, scale = integer_costs(arcs.w, max(arcs.n, 1) * N)
     solver = pywrapcp.Solver("mustpass-paper")
-    model = _flow_model(solver, inst, arcs, np.flatnonzero(keep), N, W)
+    bound = _walk_bound(inst, arcs, W, N) if walk_bound else None
+    model = _flow_model(solver, inst, arcs, np.flatnonzero(keep), N, W, bound)
     if model is None:
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
     x, objective = model
     labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), stop)
     best_flow, best_cost, incumbents, found_at = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
-    return _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, found_at, deadline)
+    res = _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, found_at, deadline)
+    if walk_bound:
+        res.extra["walk_bound"] = None if bound is None else float(bound) / scale
+    return res
 
 
 SPEC = SolverSpec(
