@@ -4,11 +4,16 @@ On the first ``--per-cardinality`` instances of each cardinality of a full-size
 evaluation (``mustpass evaluate``: the very instances of
 ``results/evaluation/<scenario>-mpnn``, none in the per-graph model's training set; the
 general model never saw the graph at all), the ``paper`` planner runs three ways
-under the same 3 s limit, in one run:
+under the same 3 s limit, in one run, six ways:
 
 * ``reference``: the Dijkstra probe;
 * ``probing (per-graph)``: the per-graph model ``results/models/<scenario>`` orders the root;
-* ``probing (general)``: the shipped general model orders the root.
+* ``probing (general)``: the shipped general model orders the root;
+
+and each of them ``+ bound``: with ``walk_bound=True``, the cost of the heuristic walk
+(nearest neighbour and local search on the closure) posted as the objective's bound
+before the search (the walk the network's own features are built on), the labeling
+unchanged.
 
 Reported per configuration: instances proved per cardinality; on instances both it and
 the reference proved, the geometric mean of reference / configuration backtracks and
@@ -20,13 +25,15 @@ at best remove the backtracks spent *finding* the optimum, so
 reference / probing ratio that guidance which finds the optimum at once could reach
 (if the proof that follows stayed the same).
 
-    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --terrain 12
+    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --terrain 6
         # writes benchmarks/results/probing_general.{md,csv}
 
 ``--terrain G`` adds G ``terrain`` graphs of 40-100 nodes (``mustpass.families``, a suite
-no model saw) with |M| = 5, 10, 15 on the paper's pairs (``--per-cardinality / 4`` a
-graph and cardinality): reference and general probing, and for the walks not proved
-their gap to the optimum of the exact core.
+no model saw) with |M| = 5, 10, 15 on the paper's pairs (``--terrain-per`` a
+graph and cardinality): reference and general probing, with and without the bound,
+and general probing with the walk probe (``probe_path="walk"``: the heuristic walk on
+from the chosen first node labelled first), and for the walks not proved their gap to
+the optimum of the exact core.
 """
 
 from __future__ import annotations
@@ -47,7 +54,13 @@ from mustpass._tables import geometric_mean, ratio_geometric_mean  # noqa: E402
 from mustpass.evaluate import PAPER_SIZES, evaluation_instances  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
 
-CONFIGS = ("reference", "probing (per-graph)", "probing (general)")
+BASES = ("reference", "probing (per-graph)", "probing (general)")
+BOUND, WALK = " + bound", " + walk probe"
+#: on the scenarios: each base as the paper has it, and with the heuristic walk's bound
+CONFIGS = (*BASES, *(b + BOUND for b in BASES))
+#: on the terrain graphs (no per-graph model): also the walk probe, for the walk it returns
+TERRAIN_CONFIGS = ("reference", "probing (general)", "reference" + BOUND, "probing (general)" + BOUND,
+                   "probing (general)" + WALK)
 CARDS = (3, 5, 7, 9)
 TERRAIN_CARDS = (5, 10, 15)
 OUT = ROOT / "benchmarks" / "results" / "probing_general"
@@ -91,8 +104,10 @@ def _solve(job: tuple, time_limit: float) -> dict[str, Any]:
     if config == "optimum":
         sol = mustpass.solve(cg, s, d, list(M), solver="auto")
     else:
-        sol = mustpass.solve(cg, s, d, list(M), solver="paper", time_limit=time_limit, probe_path="follow",
-                             **setups[config])
+        base = config.removesuffix(BOUND).removesuffix(WALK)
+        sol = mustpass.solve(cg, s, d, list(M), solver="paper", time_limit=time_limit,
+                             probe_path="walk" if config.endswith(WALK) else "follow",
+                             walk_bound=config.endswith(BOUND), **setups[base])
     return {"graph": key, "id": iid, "cardinality": card, "config": config, "status": sol.status.value,
             "cost": sol.cost, "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
             "backtracks_to_best": sol.stats.extra.get("backtracks_to_best", 0)}
@@ -117,7 +132,8 @@ def run(name: str, per_cardinality: int, workers: int, time_limit: float) -> lis
     if meta.is_file() and json.loads(meta.read_text()).get("count") != len(todo):
         raise SystemExit(f"{meta}: another instance list than evaluation_instances gives now")
     picked = [r for c in CARDS for r in [x for x in todo if x.cardinality == c][:per_cardinality]]
-    jobs = [(name, r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked for c in CONFIGS]
+    jobs = [(name, r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked
+            for c in (*CONFIGS, "optimum")]
     return [{"scenario": name, **row} for row in _solve_all(jobs, workers, time_limit, name)]
 
 
@@ -137,73 +153,51 @@ def run_terrain(graphs: int, per_cardinality: int, workers: int, time_limit: flo
             for x in fresh_instances(G, per_cardinality, "longest", (k, k), seed=g):
                 iid = f"{key}/{x.start}-{x.end}-{','.join(map(str, x.mandatory))}"
                 jobs += [(key, iid, k, x.start, x.end, tuple(x.mandatory), c)
-                         for c in ("reference", "probing (general)", "optimum")]
+                         for c in (*TERRAIN_CONFIGS, "optimum")]
     return [{"scenario": "terrain", **row} for row in _solve_all(jobs, workers, time_limit, "terrain")]
 
 
-def summarise_terrain(rows: list[dict[str, Any]]) -> list[str]:
-    rows = [r for r in rows if r["scenario"] == "terrain"]
+def summarise(title: str, rows: list[dict[str, Any]], cards: tuple[int, ...]) -> list[str]:
+    """Proved per cardinality; against the reference on instances both proved, the
+    geometric means of backtracks and time; the share of each search after its best
+    walk; the gap of the walks not proved to the exact optimum; the estimate of what
+    finding the optimum at once could gain."""
     by = {(r["id"], r["config"]): r for r in rows}
     ids = sorted({r["id"] for r in rows})
     card = {r["id"]: int(r["cardinality"]) for r in rows}
-    configs = ("reference", "probing (general)")
+    configs = [c for c in dict.fromkeys(r["config"] for r in rows) if c != "optimum"]
     proved = {c: {i for i in ids if by[(i, c)]["status"] == "optimal"} for c in configs}
-    n_graphs = len({r["graph"] for r in rows})
-    lines = [f"## terrain graphs of 40-100 nodes no model saw: {n_graphs} graphs, {len(ids)} instances", ""]
-    body = [["instances", *(sum(card[i] == k for i in ids) for k in TERRAIN_CARDS), len(ids)]]
-    body += [[c, *(sum(card[i] == k for i in proved[c]) for k in TERRAIN_CARDS), len(proved[c])] for c in configs]
-    lines += [markdown_table(["configuration", *map(str, TERRAIN_CARDS), "proved"], body), ""]
-    both = sorted(proved["reference"] & proved["probing (general)"])
-    if both:
-        bt = ratio_geometric_mean(((float(by[(i, "reference")]["backtracks"]), float(by[(i, "probing (general)")]["backtracks"]))
-                                   for i in both), floor=1)
-        tm = ratio_geometric_mean(((float(by[(i, "reference")]["time_s"]), float(by[(i, "probing (general)")]["time_s"]))
-                                   for i in both))
-        lines += [f"On the {len(both)} instances both proved: reference / general probing backtracks "
-                  f"**{bt:.3f}**, time **{tm:.3f}** (geometric means; above 1: probing is better).", ""]
-    body = []
-    for c in configs:
-        rest = [i for i in ids if i not in proved[c]]
-        gaps = [(float(by[(i, c)]["cost"]) - float(by[(i, "optimum")]["cost"])) / float(by[(i, "optimum")]["cost"])
-                for i in rest if by[(i, c)]["status"] == "feasible" and float(by[(i, "optimum")]["cost"]) > 0]
-        none = sum(by[(i, c)]["status"] == "unknown" for i in rest)
-        mean = f"{100 * sum(gaps) / len(gaps):.1f}" if gaps else "-"
-        body.append([c, len(rest), len(gaps), mean, none])
-    lines += [markdown_table(["configuration", "not proved", "with a walk", "mean gap of that walk to the optimum (%)",
-                              "no walk"], body), ""]
-    return lines
-
-
-def summarise(name: str, rows: list[dict[str, Any]]) -> list[str]:
-    by = {(r["id"], r["config"]): r for r in rows if r["scenario"] == name}
-    ids = sorted({r["id"] for r in rows if r["scenario"] == name})
-    card = {r["id"]: int(r["cardinality"]) for r in rows if r["scenario"] == name}
-    proved = {c: {i for i in ids if by[(i, c)]["status"] == "optimal"} for c in CONFIGS}
-    lines = [f"## {name}: {len(ids)} instances ({len(ids) // len(CARDS)} per cardinality)", ""]
-    body = [[c, *(sum(card[i] == k for i in proved[c]) for k in CARDS), len(proved[c])] for c in CONFIGS]
-    lines += [markdown_table(["configuration", *map(str, CARDS), "proved"], [["instances", *(sum(card[i] == k for i in ids) for k in CARDS), len(ids)], *body]), ""]
+    lines = [f"## {title}: {len(ids)} instances", ""]
+    body = [["instances", *(sum(card[i] == k for i in ids) for k in cards), len(ids)]]
+    body += [[c, *(sum(card[i] == k for i in proved[c]) for k in cards), len(proved[c])] for c in configs]
+    lines += [markdown_table(["configuration", *map(str, cards), "proved"], body), ""]
     body = []
     ref = proved["reference"]
-    for c in CONFIGS:
+    for c in configs:
         both = sorted(ref & proved[c])
         bt = ratio_geometric_mean(((float(by[(i, "reference")]["backtracks"]), float(by[(i, c)]["backtracks"]))
                                    for i in both), floor=1) if both else float("nan")
         tm = ratio_geometric_mean(((float(by[(i, "reference")]["time_s"]), float(by[(i, c)]["time_s"]))
                                    for i in both)) if both else float("nan")
-        mine = sorted(proved[c])
-        proof = [1 - float(by[(i, c)]["backtracks_to_best"]) / max(1.0, float(by[(i, c)]["backtracks"])) for i in mine]
-        share = sum(proof) / len(proof) if proof else float("nan")
-        body.append([c, len(both), f"{bt:.3f}", f"{tm:.3f}", f"{100 * share:.1f}"])
+        proof = [1 - float(by[(i, c)]["backtracks_to_best"]) / max(1.0, float(by[(i, c)]["backtracks"]))
+                 for i in proved[c]]
+        share = f"{100 * sum(proof) / len(proof):.1f}" if proof else "-"
+        rest = [i for i in ids if i not in proved[c]]
+        gaps = [(float(by[(i, c)]["cost"]) - float(by[(i, "optimum")]["cost"])) / float(by[(i, "optimum")]["cost"])
+                for i in rest if by[(i, c)]["status"] == "feasible" and float(by[(i, "optimum")]["cost"]) > 0]
+        gap = f"{100 * sum(gaps) / len(gaps):.1f} ({len(gaps)})" if gaps else "-"
+        body.append([c, len(both), f"{bt:.3f}", f"{tm:.3f}", share, gap])
     lines += [markdown_table(["configuration", "both proved", "reference / it, backtracks", "reference / it, time",
-                              "share of its backtracks after its best walk (%)"], body), ""]
-    both = sorted(ref)
-    bound = geometric_mean(max(1.0, float(by[(i, "reference")]["backtracks"]))
-                           / max(1.0, float(by[(i, "reference")]["backtracks"]) - float(by[(i, "reference")]["backtracks_to_best"]))
-                           for i in both) if both else float("nan")
-    lines += [f"On the {len(both)} instances the reference proved, removing every backtrack it spent before "
-              f"finding its optimum would give reference / probing backtracks of about **{bound:.3f}** "
-              "(geometric mean, if the proof that follows stayed as it is): an estimate of the most that a "
-              "root ordering which finds the optimum at once could gain; the rest of the search is proof.", ""]
+                              "its backtracks after its best walk (%)", "mean gap of unproved walks (%) (walks)"],
+                             body), ""]
+    if ref:
+        bound = geometric_mean(max(1.0, float(by[(i, "reference")]["backtracks"]))
+                               / max(1.0, float(by[(i, "reference")]["backtracks"])
+                                     - float(by[(i, "reference")]["backtracks_to_best"])) for i in sorted(ref))
+        lines += [f"On the {len(ref)} instances the reference proved, removing every backtrack it spent before "
+                  f"finding its optimum would give reference / probing backtracks of about **{bound:.3f}** "
+                  "(geometric mean, if the proof that follows stayed as it is): an estimate of the most that "
+                  "guidance which finds the optimum at once could gain; the rest of the search is proof.", ""]
     return lines
 
 
@@ -212,6 +206,7 @@ def main() -> int:
     p.add_argument("scenarios", nargs="*", choices=sorted(PAPER_SIZES))
     p.add_argument("--terrain", type=int, default=0, metavar="GRAPHS",
                    help="also this many terrain graphs of 40-100 nodes (|M| = 5, 10, 15), general model only")
+    p.add_argument("--terrain-per", type=int, default=5, help="instances per terrain graph and cardinality")
     p.add_argument("--per-cardinality", type=int, default=60)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--time-limit", type=float, default=3.0)
@@ -224,7 +219,7 @@ def main() -> int:
     for name in args.scenarios:
         rows += run(name, args.per_cardinality, args.workers, args.time_limit)
     if args.terrain:
-        rows += run_terrain(args.terrain, max(1, args.per_cardinality // 4), args.workers, args.time_limit)
+        rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)
     with open(out.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -236,9 +231,13 @@ def main() -> int:
              f"{args.time_limit:g} s wall-clock limit; the first instances of each cardinality of the full-size "
              "evaluation `results/evaluation/<scenario>-mpnn`.", ""]
     for name in args.scenarios:
-        lines += summarise(name, rows)
+        mine = [r for r in rows if r["scenario"] == name]
+        lines += summarise(f"{name} ({len(mine) // (len(CONFIGS) + 1) // len(CARDS)} instances per cardinality)", mine,
+                           CARDS)
     if args.terrain:
-        lines += summarise_terrain(rows)
+        mine = [r for r in rows if r["scenario"] == "terrain"]
+        lines += summarise(f"terrain graphs of 40-100 nodes no model saw ({len({r['graph'] for r in mine})} graphs)",
+                           mine, TERRAIN_CARDS)
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

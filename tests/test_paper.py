@@ -230,3 +230,18 @@ def test_walk_bound_keeps_the_optimum_and_is_a_real_walk_cost():
                 posted += 1
                 assert b >= ref.cost - 1e-6
     assert posted >= len(cases) // 2
+
+
+def test_walk_bound_returns_its_walk_when_time_runs_out_first():
+    """Out of time before any walk under the bound: the bounding walk itself comes
+    back (feasible, a valid walk through every mandatory node), never nothing."""
+    from _instances import check_solution
+
+    G = random_geometric(60, seed=5)
+    s, d, M = random_instance(G, 12, seed=5)
+    sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=0.3)
+    assert sol.status is Status.FEASIBLE and "bounding heuristic walk" in sol.message
+    check_solution(G, s, d, M, sol)
+    assert sol.cost == pytest.approx(sol.stats.extra["walk_bound"])
+    plain = mustpass.solve(G, s, d, M, solver="paper", time_limit=0.3)
+    assert plain.cost > sol.cost  # the paper's first walks are far worse here

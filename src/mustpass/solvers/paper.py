@@ -196,10 +196,11 @@ def _flow_model(
     return x, solver.Minimize(cost, 1)
 
 
-def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> int | None:
+def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> tuple[int, list[int]] | None:
     """The integer cost of the heuristic walk (nearest neighbour and local search on
-    the closure) when the flow model holds it (every arc in the model, within the
-    arc and visit bounds): a bound on the optimum from the start. ``None`` otherwise."""
+    the closure) and the walk, when the flow model holds it (every arc in the model,
+    within the arc and visit bounds): a bound on the optimum from the start. ``None``
+    otherwise."""
     from mustpass.search.heuristics import heuristic_order
 
     order = heuristic_order(inst.closure.dist)
@@ -218,7 +219,7 @@ def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> int | Non
         out[arcs.tl[a]] = out.get(arcs.tl[a], 0) + c
     if any(c > upper for c in used.values()) or any(c > N for c in out.values()):
         return None
-    return int(sum(int(W[a]) * c for a, c in used.items()))
+    return int(sum(int(W[a]) * c for a, c in used.items())), walk
 
 
 @dataclass(frozen=True)
@@ -550,7 +551,8 @@ def solve_paper(
                             message=f"time limit reached before the search could start{loading}")
     W, scale = integer_costs(arcs.w, max(arcs.n, 1) * N)
     solver = pywrapcp.Solver("mustpass-paper")
-    bound = _walk_bound(inst, arcs, W, N) if walk_bound else None
+    bound_walk = _walk_bound(inst, arcs, W, N) if walk_bound else None
+    bound = None if bound_walk is None else bound_walk[0]
     model = _flow_model(solver, inst, arcs, np.flatnonzero(keep), N, W, bound)
     if model is None:
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
@@ -560,6 +562,11 @@ def solve_paper(
     res = _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, found_at, deadline)
     if walk_bound:
         res.extra["walk_bound"] = None if bound is None else float(bound) / scale
+        if bound_walk is not None and res.status is Status.UNKNOWN:  # out of time before a walk below it
+            walk = bound_walk[1]
+            cost = float(sum(arcs.w[arcs.arc_of[(u, v)]] for u, v in zip(walk, walk[1:])))
+            return SolverResult(Status.FEASIBLE, path=walk, cost=cost, nodes=res.nodes, backtracks=res.backtracks,
+                                extra=res.extra, message="time limit reached; the bounding heuristic walk")
     return res
 
 
