@@ -120,39 +120,35 @@ def cold(runs: int) -> dict:
         walls.append(time.perf_counter() - t0)
         times.append(json.loads(out)["stats"]["time_s"])
     probe = r"""
-import json, time
+import json, sys, time
 t0 = time.perf_counter()
 import mustpass
 t1 = time.perf_counter()
 G = mustpass.scenario("exploration")
-from mustpass.solvers.registry import solver_specs
 t2 = time.perf_counter()
-solver_specs()                      # auto's candidates: imports every solver module (numba, HiGHS, OR-Tools)
+s1 = mustpass.solve(G, "0", "21", ["3", "5", "9"])   # auto -> dp, every order costed with numpy
 t3 = time.perf_counter()
-import numba, numpy as np
-@numba.njit
-def one(x):
-    return x + 1
-one(np.int64(1))                    # numba's one-off target initialisation (and a tiny compile)
-t4 = time.perf_counter()
-s1 = mustpass.solve(G, "0", "21", ["3", "5", "9"])
-t5 = time.perf_counter()
+numba_first = "numba" in sys.modules
 s2 = mustpass.solve(G, "0", "21", ["3", "5", "9"])
-import sys
 import mustpass.cli
-t6 = time.perf_counter()
+t4 = time.perf_counter()
 mustpass.cli._parser()              # the CLI's parser, built for every command
-t7 = time.perf_counter()
-print(json.dumps({"import_mustpass": t1 - t0, "solver_modules": t3 - t2, "numba_init": t4 - t3,
-                  "first_solve_after": t5 - t4, "second_solve": s2.stats.time_s, "parser": t7 - t6,
-                  "parser_imports_torch": "torch" in sys.modules}))
+t5 = time.perf_counter()
+from mustpass.solvers.registry import solver_specs
+solver_specs()                      # what a query of more than 6 mandatory nodes adds: every solver module
+import mustpass.solvers.dp_kernel   # and dp's numba sweep (numba's start-up included)
+t6 = time.perf_counter()
+print(json.dumps({"import_mustpass": t1 - t0, "scenario": t2 - t1, "first_solve": t3 - t2,
+                  "second_solve": s2.stats.time_s, "parser": t5 - t4, "large_query_extra": t6 - t5,
+                  "numba_in_first_solve": numba_first, "parser_imports_torch": "torch" in sys.modules}))
 """
     parts = [json.loads(subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                                        check=True).stdout) for _ in range(3)]
     return {"wall": statistics.median(walls), "time_s": statistics.median(times), "runs": runs,
             "walls": walls, "times": times,
             "parts": {key: statistics.median(p[key] for p in parts) for key in parts[0]},
-            "torch": any(p["parser_imports_torch"] for p in parts)}
+            "torch": any(p["parser_imports_torch"] for p in parts),
+            "numba": any(p["numba_in_first_solve"] for p in parts)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -196,15 +192,14 @@ def main(argv: list[str] | None = None) -> int:
                  "Where it goes (fresh processes, median of 3):", "",
                  markdown_table(["step", "s"], [
                      ["`import mustpass` (numpy, scipy.sparse.csgraph, networkx)", f"{p['import_mustpass']:.3f}"],
-                     ["`auto` lists its candidates: imports every solver module (numba, HiGHS, OR-Tools)",
-                      f"{p['solver_modules']:.3f}"],
-                     ["numba's one-off CPU target initialisation (first jitted call of the process)",
-                      f"{p['numba_init']:.3f}"],
-                     ["first solve after both (the DP kernel loaded from numba's cache)",
-                      f"{p['first_solve_after']:.3f}"],
+                     ["`mustpass.scenario('exploration')`", f"{p['scenario']:.3f}"],
+                     ["first solve: `auto` takes `dp`, which costs every order with numpy (numba "
+                      + ("imported" if c["numba"] else "not imported") + ")", f"{p['first_solve']:.3f}"],
                      ["a second solve", f"{p['second_solve']:.4f}"],
                      ["the CLI builds its parser" + (" (imports torch, for `train`'s choices)" if c["torch"] else ""),
                       f"{p['parser']:.3f}"],
+                     ["not paid here: what a query of more than 6 mandatory nodes adds before its clock (every "
+                      "solver module, numba and dp's sweep kernel)", f"{p['large_query_extra']:.3f}"],
                  ]), ""]
         print("\n".join(lines))
         text += lines
