@@ -2,17 +2,19 @@
 
 A process's first solve pays costs that later solves do not:
 
-* **numba's kernels** (``dp``, ``bnb``, the heuristics, ``ilp``'s separation). Loading
-  them from numba's on-disk cache costs 0.3-0.6 s for the first kernel of a process
-  and 20-50 ms for each further one (a first compilation, without a cache, takes
-  seconds). Each solver module loads its own kernels when it is imported
+* **numba's kernels** (``dp``'s sweep, ``bnb``, the heuristics, ``ilp``'s separation).
+  Loading them from numba's on-disk cache costs 0.3-0.6 s for the first kernel of a
+  process and 20-50 ms for each further one (a first compilation, without a cache,
+  takes seconds). Each module loads its own kernels when it is imported
   (:func:`load_kernels`): ``mustpass solve --solver NAME`` imports the solver before
   the clock starts, and :func:`warm_up` reports what each module paid
-  (:data:`KERNEL_LOAD_S`).
+  (:data:`KERNEL_LOAD_S`). ``dp`` needs no kernel up to 6 mandatory nodes (every
+  order costed with numpy) and imports :mod:`mustpass.solvers.dp_kernel` beyond;
+  ``auto`` imports only the solver it picks.
 * **the backends**: OR-Tools CP-SAT (about 2 s to import on the 2-core reference
   machine), OR-Tools' original CP solver (about 0.3 s) and HiGHS (about 0.5 s). They
-  are too slow to import with the solver modules (``auto`` imports every solver module
-  to choose one), so an engine gets its backend from :func:`backend`, which imports it
+  are too slow to import with the solver modules (a service imports them all), so an
+  engine gets its backend from :func:`backend`, which imports it
   in a background thread and waits at most for the time the engine can spare: a
   backend not loaded by then is not entered, the engine returns its heuristic walk,
   and the import completes in the background for the next call (under a limit too
