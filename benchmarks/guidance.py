@@ -50,7 +50,9 @@ CONFIGS = [
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", choices=["maneuver", "exploration"])
-    ap.add_argument("--model", default=None, help="model directory (default results/models/SCENARIO)")
+    ap.add_argument("--model", default=None,
+                    help="model directory (default results/models/SCENARIO), or general: the shipped general model "
+                         "(writes guidance_SCENARIO_general.*)")
     ap.add_argument("--ks", type=int, nargs="+", default=[5, 9, 13])
     ap.add_argument("--per-k", type=int, default=30)
     ap.add_argument("--time-limit", type=float, default=60.0)
@@ -59,7 +61,10 @@ def main() -> None:
     args = ap.parse_args()
 
     G = scenario(args.scenario)
-    model_dir = Path(args.model or ROOT / "results" / "models" / args.scenario)
+    from mustpass.learn.general import GENERAL_DIR
+
+    general = args.model == "general"
+    model_dir = GENERAL_DIR if general else Path(args.model or ROOT / "results" / "models" / args.scenario)
     gcn = GCNRolloutOrdering(load_model(model_dir, G))
     cg = mustpass.compile_graph(G)
     seen = _training_ids(model_dir)
@@ -89,7 +94,7 @@ def main() -> None:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"guidance_{args.scenario}"
+    stem = out / f"guidance_{args.scenario}{'_general' if general else ''}"
     with open(stem.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
