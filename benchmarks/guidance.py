@@ -61,10 +61,10 @@ def main() -> None:
     args = ap.parse_args()
 
     G = scenario(args.scenario)
-    from mustpass.learn.general import GENERAL_DIR
+    from mustpass.learn.general import GENERAL_NAME, model_path
 
-    general = args.model == "general"
-    model_dir = GENERAL_DIR if general else Path(args.model or ROOT / "results" / "models" / args.scenario)
+    general = args.model == GENERAL_NAME
+    model_dir = model_path(args.model or ROOT / "results" / "models" / args.scenario)
     gcn = GCNRolloutOrdering(load_model(model_dir, G))
     cg = mustpass.compile_graph(G)
     seen = _training_ids(model_dir)

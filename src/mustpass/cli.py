@@ -223,7 +223,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def _train_general(args: argparse.Namespace) -> int:
     """``mustpass train --general``: :func:`mustpass.learn.general.train_general` on a general dataset."""
-    from mustpass.learn.general import train_general
+    from mustpass.learn.general import train_general, training_report
 
     if args.arch != "mpnn" or args.loss != "set":
         raise _UsageError("--general trains the mpnn with the tie-aware loss: --arch paper and --loss label are "
@@ -235,14 +235,7 @@ def _train_general(args: argparse.Namespace) -> int:
     model = train_general(args.dataset, args.out, epochs=args.epochs or 50, patience=args.patience or 6,
                           seed=args.seed, max_steps=args.max_steps, lr_decay=args.lr_decay, time_limit=args.time_limit,
                           device=args.device, progress=not args.no_progress, **kwargs)
-    m, t = model.meta["metrics"], model.meta["training"]
-    print(f"general model written to {args.out} ({t['steps']} steps, best epoch {t['best_epoch']} of "
-          f"{t['epochs_run']}, {t['seconds']:.0f} s)")
-    for side in ("val", "test"):
-        r = m[f"{side}_roots"]
-        rules = ", ".join(f"{name} {r[name]['top1']:.4f}" for name in r if name != "model")
-        print(f"{side} graphs ({m[side].get('count', 0)} samples): top-1 {m[side]['top1']:.4f}; roots: model "
-              f"{r['model']['top1']:.4f}, {rules}")
+    print("\n".join(training_report(model, args.out)))
     return 0
 
 

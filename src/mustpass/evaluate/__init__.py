@@ -106,10 +106,10 @@ def evaluate(
         would mix them).
     """
     from mustpass.learn import load_model
-    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME
+    from mustpass.learn.general import model_path
 
     asked = str(model_dir)
-    model_dir, out = GENERAL_DIR if asked == GENERAL_NAME else Path(model_dir), Path(out_dir)
+    model_dir, out = model_path(model_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load_model(model_dir, graph)  # refuse a foreign graph before any work
     todo = evaluation_instances(graph, model_dir, per_cardinality, cardinalities, seed)
@@ -164,10 +164,9 @@ def evaluation_instances(graph: nx.Graph, model_dir: str | os.PathLike[str], per
     20 draws found nothing new. Rows with ``id``, ``cardinality``, ``start``, ``end``,
     ``mandatory``."""
     from mustpass.data.generate import generate_instances, kept_pairs
-    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME
+    from mustpass.learn.general import model_path
 
-    model_dir = GENERAL_DIR if str(model_dir) == GENERAL_NAME else Path(model_dir)
-    seen = _training_ids(model_dir)
+    seen = _training_ids(model_path(model_dir))
     pairs = max(1, len(kept_pairs(graph, 0.9)))
     per_pair = max(1, math.ceil(per_cardinality / pairs)) + 1
     picked: dict[int, list[Any]] = {c: [] for c in cardinalities}
@@ -178,8 +177,7 @@ def evaluation_instances(graph: nx.Graph, model_dir: str | os.PathLike[str], per
         if not short or dry >= 20:
             break
         added = 0
-        for r in generate_instances(graph, cardinalities=short if t else cardinalities, per_pair=per_pair,
-                                    seed=seed + 1000 * t):
+        for r in generate_instances(graph, cardinalities=short, per_pair=per_pair, seed=seed + 1000 * t):
             if r.id not in seen and r.id not in ids and len(picked[r.cardinality]) < per_cardinality:
                 picked[r.cardinality].append(r)
                 ids.add(r.id)

@@ -66,8 +66,9 @@ from mustpass.learn.train import (
     set_loss,
 )
 
-__all__ = ["GENERAL_DIR", "GENERAL_NAME", "SCOPE", "GENERAL_CONFIG", "GraphSamples", "GeneralProbeModel",
-           "read_general", "fit_general", "evaluate_general", "train_general", "general_model", "load_general",
+__all__ = ["GENERAL_DIR", "GENERAL_NAME", "SCOPE", "GENERAL_CONFIG", "model_path", "GraphSamples", "GeneralProbeModel",
+           "read_general", "fit_general", "evaluate_general", "train_general", "training_report", "general_model",
+           "load_general",
            "main"]
 
 #: The shipped general model.
@@ -76,6 +77,12 @@ GENERAL_DIR = Path(__file__).resolve().with_name("models") / "general"
 GENERAL_NAME = "general"
 #: ``config.json["scope"]`` of a model that serves any graph.
 SCOPE = "any graph"
+
+
+def model_path(model_dir: str | os.PathLike[str]) -> Path:
+    """The directory a model argument names: :data:`GENERAL_DIR` for ``"general"``
+    (write ``./general`` for a directory of that name), else ``model_dir`` itself."""
+    return GENERAL_DIR if str(model_dir) == GENERAL_NAME else Path(model_dir)
 #: The network of the shipped model.
 GENERAL_CONFIG = MPNNConfig(hidden=48, layers=4, conv="gine", dropout=0.0, attention=1, tour=True)
 
@@ -439,6 +446,21 @@ def load_general(model_dir: str | os.PathLike[str] = GENERAL_DIR,
 # --------------------------------------------------------------------------------------
 
 
+def training_report(model: GeneralProbeModel, out_dir: str | os.PathLike[str]) -> list[str]:
+    """What training prints (``mustpass train --general`` and this module's ``train``):
+    where the model went, its steps and time, and top-1 on the validation and test
+    graphs (all samples; roots beside the hand-made rules)."""
+    m, t = model.meta["metrics"], model.meta["training"]
+    lines = [f"general model written to {out_dir} ({t['steps']} steps, best epoch {t['best_epoch']} of "
+             f"{t['epochs_run']}, {t['seconds']:.0f} s)"]
+    for side in ("val", "test"):
+        r = m[f"{side}_roots"]
+        rules = ", ".join(f"{name} {r[name]['top1']:.4f}" for name in r if name != "model")
+        lines.append(f"{side} graphs ({m[side].get('count', 0)} samples): top-1 {m[side]['top1']:.4f}; roots: model "
+                     f"{r['model']['top1']:.4f}, {rules}")
+    return lines
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m mustpass.learn.general dataset|train ...`` (see the module docstring)."""
     from mustpass.families import TRAIN_FAMILIES, general_dataset
@@ -483,12 +505,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           batch_size=args.batch_size, graphs_per_step=args.graphs_per_step, patience=args.patience,
                           eval_every=args.eval_every, time_limit=args.time_limit, val_cap=args.val_cap, seed=args.seed,
                           device=args.device, progress=not args.no_progress)
-    m, tr = model.meta["metrics"], model.meta["training"]
-    print(f"model written to {args.out}: {tr['steps']} steps, best epoch {tr['best_epoch']}, {tr['seconds']:.0f} s")
-    for side in ("val", "test"):
-        r = m[f"{side}_roots"]
-        print(f"{side} graphs: top-1 {m[side]['top1']:.4f} (all samples); roots: model {r['model']['top1']:.4f}, "
-              f"nearest_mandatory {r['nearest_mandatory']['top1']:.4f}, towards_end {r['towards_end']['top1']:.4f}")
+    print("\n".join(training_report(model, args.out)))
     return 0
 
 

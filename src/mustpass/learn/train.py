@@ -928,10 +928,10 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
         or ``model.safetensors``), or ``graph`` is not the graph a per-graph model was
         trained on (its :func:`mustpass.scenarios.graph_hash` differs).
     """
-    from mustpass.learn.general import GENERAL_DIR, GENERAL_NAME, SCOPE, general_model
+    from mustpass.learn.general import SCOPE, general_model, model_path
     from mustpass.scenarios import graph_hash
 
-    d = GENERAL_DIR if str(model_dir) == GENERAL_NAME else Path(model_dir)
+    d = model_path(model_dir)
     config, wfile = read_model_dir(d)
     if config.get("scope") == SCOPE:
         return general_model(config, wfile, device)

@@ -196,17 +196,24 @@ def _flow_model(
     return x, solver.Minimize(cost, 1)
 
 
-def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> tuple[int, list[int]] | None:
-    """The integer cost of the heuristic walk (nearest neighbour and local search on
-    the closure) and the walk, when the flow model holds it (every arc in the model,
-    within the arc and visit bounds): a bound on the optimum from the start. ``None``
-    otherwise."""
+def _good_walk(closure: Any) -> tuple[list[int], float] | None:
+    """The heuristic walk over ``closure``'s terminals (nearest neighbour, then local
+    search) as graph indices, and its cost; ``None`` when it cannot be walked."""
     from mustpass.search.heuristics import heuristic_order
 
-    order = heuristic_order(inst.closure.dist)
-    if not math.isfinite(inst.closure.order_cost(order)):
+    order = heuristic_order(closure.dist)
+    cost = closure.order_cost(order)
+    return (closure.expand(order), cost) if math.isfinite(cost) else None
+
+
+def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> tuple[int, list[int], float] | None:
+    """The integer cost of the heuristic walk over the instance's terminals, the walk
+    and its cost, when the flow model holds it (every arc in the model, within the
+    arc and visit bounds): a bound on the optimum from the start. ``None`` otherwise."""
+    good = _good_walk(inst.closure)
+    if good is None:
         return None
-    walk = inst.closure.expand(order)
+    walk, cost = good
     used: dict[int, int] = {}
     for u, v in zip(walk, walk[1:]):
         a = arcs.arc_of.get((u, v))
@@ -219,7 +226,7 @@ def _walk_bound(inst: Instance, arcs: _Arcs, W: np.ndarray, N: int) -> tuple[int
         out[arcs.tl[a]] = out.get(arcs.tl[a], 0) + c
     if any(c > upper for c in used.values()) or any(c > N for c in out.values()):
         return None
-    return int(sum(int(W[a]) * c for a, c in used.items())), walk
+    return int(sum(int(W[a]) * c for a, c in used.items())), walk, cost
 
 
 @dataclass(frozen=True)
@@ -306,19 +313,15 @@ def _plan(inst: Instance, arcs: _Arcs, order_obj: Ordering, probe_path: str) -> 
 
 def _walk_arcs(inst: Instance, v: int, arc_of: dict[tuple[int, int], int]) -> list[int]:
     """Arcs of a good walk from ``v`` through the mandatory nodes other than ``v`` to
-    the end: the heuristic order (nearest neighbour, then local search) on their own
-    closure, expanded along shortest paths; cut at the first arc the model lacks,
-    empty when the walk cannot be completed (directed graphs)."""
+    the end (:func:`_good_walk` on their own closure); cut at the first arc the model
+    lacks, empty when the walk cannot be completed (directed graphs)."""
     from mustpass.closure import Closure
-    from mustpass.search.heuristics import heuristic_order
 
-    rest = [m for m in inst.mandatory if m != v]
-    closure = Closure.build(inst.graph, [v, *rest, inst.end])
-    order = heuristic_order(closure.dist)
-    if not np.isfinite(closure.order_cost(order)):
+    good = _good_walk(Closure.build(inst.graph, [v, *(m for m in inst.mandatory if m != v), inst.end]))
+    if good is None:
         return []
-    walk = closure.expand(order)
-    out = []
+    walk = good[0]
+    out: list[int] = []
     for u, w in zip(walk, walk[1:]):
         a = arc_of.get((u, w))
         if a is None:
@@ -563,8 +566,7 @@ def solve_paper(
     if walk_bound:
         res.extra["walk_bound"] = None if bound is None else float(bound) / scale
         if bound_walk is not None and res.status is Status.UNKNOWN:  # out of time before a walk below it
-            walk = bound_walk[1]
-            cost = float(sum(arcs.w[arcs.arc_of[(u, v)]] for u, v in zip(walk, walk[1:])))
+            _, walk, cost = bound_walk
             return SolverResult(Status.FEASIBLE, path=walk, cost=cost, nodes=res.nodes, backtracks=res.backtracks,
                                 extra=res.extra, message="time limit reached; the bounding heuristic walk")
     return res
