@@ -525,3 +525,87 @@ def test_mandatory_column_features_equal_a_plain_loop() -> None:
                     left.remove(m)
                 cost += float(Dc[cur, e])
                 assert float(T[b, u]) == pytest.approx(cost, abs=1e-9), (trial, b, u)
+
+
+def _random_graph(rng: np.random.Generator, directed: bool) -> nx.Graph:
+    """A random graph with small integer weights (many ties), possibly not strongly connected."""
+    n = int(rng.integers(4, 30))
+    G = nx.gnp_random_graph(n, float(rng.uniform(0.1, 0.5)), seed=int(rng.integers(1 << 30)), directed=directed)
+    G.add_nodes_from(range(n))
+    for u, v in G.edges:
+        G.edges[u, v]["weight"] = int(rng.integers(1, 4))
+    return G
+
+
+def _random_batch(rng: np.random.Generator, n: int, B: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    start = torch.tensor(rng.integers(0, n, B))
+    end = torch.tensor(np.where(rng.random(B) < 0.15, start.numpy(), rng.integers(0, n, B)))
+    mand = torch.tensor(rng.random((B, n)) < rng.uniform(0.05, 0.6, (B, 1)))
+    return start, end, mand
+
+
+def test_kernel_features_equal_the_torch_features() -> None:
+    """The numba kernel (inference) computes the torch features (training): on random
+    directed and undirected graphs with tied integer weights and unreachable pairs,
+    batches and single instances, every column but the mean distance and log(1 + k)
+    (summed / rounded in another order) is bit for bit equal, and those agree to 1e-6."""
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        G = _random_graph(rng, directed=trial % 2 == 1)
+        gi = GraphInputs.of(G)
+        for B in (1, int(rng.integers(2, 9))):
+            start, end, mand = _random_batch(rng, gi.n, B)
+            for tour in (True, False):
+                want = gi.features(start, end, mand, tour)
+                got = gi.features(start, end, mand, tour, kernel=True)
+                assert got.shape == want.shape and got.dtype == want.dtype
+                exact = [c for c in range(want.shape[-1]) if c not in (8, 15)]
+                assert torch.equal(got[..., exact], want[..., exact]), (trial, B, tour)
+                assert torch.allclose(got, want, atol=1e-6, rtol=0), (trial, B, tour)
+
+
+@pytest.mark.parametrize("conv,layers,attention,tour", [("gine", 3, 1, True), ("gine", 4, 2, True),
+                                                          ("gatv2", 2, 1, True), ("transformer", 2, 0, False)])
+def test_fast_inference_equals_the_training_forward(conv: str, layers: int, attention: int, tour: bool) -> None:
+    """``GraphInputs.logits`` without autograd (kernel features, ``ProbeMPNN.infer``: plain
+    GINE rounds, cached arc embeddings, the last attention block at the head's rows
+    only) gives the logits of the training path, for every convolution and placement
+    of the attention blocks, on batches and single instances of random graphs."""
+    torch.manual_seed(0)
+    net = ProbeMPNN(hidden=16, layers=layers, conv=conv, attention=attention, tour=tour).eval()
+    rng = np.random.default_rng(5)
+    for trial in range(12):
+        gi = GraphInputs.of(_random_graph(rng, directed=trial % 3 == 0))
+        for B in (1, 5):
+            start, end, mand = _random_batch(rng, gi.n, B)
+            with torch.no_grad():
+                want = gi.logits(net, start, end, mand, reference=True)
+                got = gi.logits(net, start, end, mand)
+            assert torch.equal(torch.isfinite(got), torch.isfinite(want))
+            fin = torch.isfinite(want)
+            assert torch.allclose(got[fin], want[fin], atol=1e-4, rtol=1e-4), (trial, B)
+    with pytest.raises(ModelError, match="eval mode"):
+        net.train().infer(torch.zeros(2, net.in_channels), torch.tensor([[0], [1]]), torch.tensor([0]),
+                          edge_attr=torch.ones(1, 1))
+
+
+def test_cached_arc_embeddings_follow_weight_changes() -> None:
+    """The arc embeddings cached by ``GraphInputs`` are recomputed when a weight changes
+    (an optimiser step, ``load_state_dict``), so inference never reads stale ones."""
+    torch.manual_seed(1)
+    net = ProbeMPNN(hidden=8, layers=2, attention=1).eval()
+    gi = GraphInputs.of(scenario("exploration"))
+    start, end, mand = torch.tensor([0]), torch.tensor([21]), torch.zeros(1, 22, dtype=torch.bool)
+    mand[0, [5, 9, 13]] = True
+    with torch.no_grad():
+        before = gi.logits(net, start, end, mand)
+        net.edge_embed[0].weight.add_(0.5)
+        after = gi.logits(net, start, end, mand)
+        want = gi.logits(net, start, end, mand, reference=True)
+        fin = torch.isfinite(want)
+        assert not torch.allclose(after[fin], before[fin])
+        assert torch.allclose(after[fin], want[fin], atol=1e-5)
+        other = ProbeMPNN(hidden=8, layers=2, attention=1).eval()
+        net.load_state_dict(other.state_dict())
+        assert torch.allclose(gi.logits(net, start, end, mand)[fin],
+                              gi.logits(other, start, end, mand, reference=True)[fin], atol=1e-5)

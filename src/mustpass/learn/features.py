@@ -274,13 +274,18 @@ def nearest_neighbour_tours(D: torch.Tensor, end: torch.Tensor, mand: torch.Tens
     left = valid[:, None, :] & (idx[:, None, :] != nodes[None, :, None])  # [b, u, j]: idx[b, j] still to visit
     cur = nodes.expand(B, n).clone()
     cost = torch.zeros(B, n, device=D.device)
-    cols = idx[:, None, :].expand(B, n, K)
+    # distances to the mandatory columns: from every node, (B, n, K), and between them, (B, K, K)
+    Dk = D.index_select(1, idx.reshape(-1)).view(n, B, K).transpose(0, 1)
+    Dkk = torch.gather(Dk, 1, idx[..., None].expand(B, K, K))
+    at = None  # after the first step, cur = idx[b, at[b, u]]
     for _ in range(int(mand.sum(1).max()) if B else 0):
-        d = torch.where(left, D[cur[..., None], cols], inf)  # (B, n, K): cur -> idx[b, j]
+        rows = Dk if at is None else torch.gather(Dkk, 1, at[..., None].expand(B, n, K))
+        d = torch.where(left, rows, inf)  # (B, n, K): cur -> idx[b, j]
         best, j = d.min(-1)  # idx ascending: ties to the lowest node index
         go = left.any(-1)
         cost = cost + torch.where(go, best, torch.zeros((), device=D.device))
         cur = torch.where(go, torch.gather(idx, 1, j), cur)
+        at = j if at is None else torch.where(go, j, at)
         left.scatter_(2, j[..., None], left.gather(2, j[..., None]) & ~go[..., None])
     return cost + D[cur, end[:, None].expand(B, n)]
 
@@ -306,6 +311,16 @@ def _moves(L: int) -> torch.Tensor:
                     seen[tuple(rest[:j] + piece + rest[j:])] = None
     seen.pop(tuple(base), None)
     return torch.tensor(list(seen), dtype=torch.int64).reshape(-1, L)
+
+
+def _walk_sum(steps: torch.Tensor) -> torch.Tensor:
+    """``steps.sum(-1)`` added position by position, in the walk's order: torch's own
+    reduction order depends on the length, and this one is what the numba kernel
+    (:mod:`mustpass.learn.features_kernel`) does too, so both pick the same moves."""
+    total = steps[..., 0]
+    for q in range(1, steps.shape[-1]):
+        total = total + steps[..., q]
+    return total
 
 
 def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, mand: torch.Tensor,
@@ -338,7 +353,7 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
     walk = torch.stack([*seq, end], 1)  # (S, L)
     L = walk.shape[1]
     flat = D.reshape(-1)
-    cost = flat[walk[:, :-1] * n + walk[:, 1:]].sum(-1)
+    cost = _walk_sum(flat[walk[:, :-1] * n + walk[:, 1:]])
     if L >= 4:
         P = _moves(L).to(D.device)
         steps = (P[:, :-1] * L + P[:, 1:]).reshape(-1)  # consecutive position pairs of every move
@@ -346,7 +361,7 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
         for _ in range(passes):
             w = walk[active]
             Dw = flat[(w[:, :, None] * n + w[:, None, :]).reshape(len(active), -1)]  # (A, L*L) between positions
-            c, i = Dw.index_select(1, steps).view(len(active), len(P), L - 1).sum(-1).min(-1)
+            c, i = _walk_sum(Dw.index_select(1, steps).view(len(active), len(P), L - 1)).min(-1)
             better = c < cost[active] - 1e-6
             if not bool(better.any()):
                 break
@@ -392,13 +407,14 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
     mand = mandatory.clone()
     mand[rows, start] = False
     mand[rows, end] = False
-    Ds = D[start]  # (B, n): s -> u
-    Dd = D[:, end].T  # (B, n): u -> d
+    Ds = D.index_select(0, start)  # (B, n): s -> u
+    Dd = D.index_select(1, end).T  # (B, n): u -> d
     # u -> m over the remaining mandatory m other than u, on the K mandatory columns only
     idx, valid = _mandatory_columns(mand, least=2)
     nodes = torch.arange(n, device=D.device)
     other = valid[:, None, :] & (idx[:, None, :] != nodes[None, :, None])  # (B, n, K)
-    Duk = D[nodes[None, :, None], idx[:, None, :]]  # (B, n, K): u -> idx[b, j]
+    K = idx.shape[1]
+    Duk = D.index_select(1, idx.reshape(-1)).view(n, B, K).transpose(0, 1)  # (B, n, K): u -> idx[b, j]
     Dm = torch.where(other, Duk, torch.full((), torch.inf, device=D.device))
     cnt = other.sum(-1)
     near = Dm.topk(2, dim=-1, largest=False).values
@@ -408,13 +424,13 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
     far = torch.where(cnt > 0, finite.amax(-1), Dd)
     # terminals of s: the remaining mandatory nodes by distance from s, then the end
     key = torch.where(mand, Ds, torch.full((), torch.inf, device=D.device))
-    order = key.argsort(dim=1)[:, :J_SLACK]
+    order = key.argsort(dim=1, stable=True)[:, :J_SLACK]
     have = torch.gather(mand, 1, order) if n else order.bool()
     term = torch.where(have, order, end[:, None])
     if term.shape[1] < J_SLACK:
         term = torch.cat([term, end[:, None].expand(B, J_SLACK - term.shape[1])], 1)
     term = torch.cat([end[:, None], term], 1)  # (B, 1 + J): d, t_1..t_J
-    Dut = D[:, term].permute(1, 0, 2)  # (B, n, 1 + J): u -> t
+    Dut = D.index_select(1, term.reshape(-1)).view(n, B, 1 + J_SLACK).transpose(0, 1)  # (B, n, 1 + J): u -> t
     Dst = torch.gather(Ds, 1, term)  # (B, 1 + J)
     slack = (Ds[..., None] + Dut - Dst[:, None, :]).clamp(0, CLIP)
     k = mand.sum(1, keepdim=True).float()

@@ -293,6 +293,29 @@ class TerminalAttention(nn.Module):
         att = att.masked_fill(~terminal[:, None, None, :], -torch.inf).softmax(-1)
         return self.out((att @ v).transpose(1, 2).reshape(B, n, self.hidden))
 
+    def forward_rows(self, h: torch.Tensor, dist: torch.Tensor, terminal: torch.Tensor,
+                     rows: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` at the flat rows ``rows`` ``(R,)`` (ids ``b * n + u``) only:
+        ``(R, hidden)``, equal to ``forward(h, dist, terminal).reshape(-1, hidden)[rows]``.
+
+        Queries are computed for those rows and keys / values for the terminal
+        columns, so the cost is ``O((R + B T) hidden^2)`` instead of ``O(B n hidden^2)``:
+        what inference pays when only the rows its head reads matter.
+        """
+        B, n, hid = h.shape
+        H, dh = self.heads, hid // self.heads
+        W, b = self.qkv.weight, self.qkv.bias
+        cols = terminal.any(0).nonzero().squeeze(1)  # (T,)
+        T = cols.shape[0]
+        copy, u = torch.div(rows, n, rounding_mode="floor"), rows % n
+        q = nn.functional.linear(h.reshape(B * n, hid)[rows], W[:hid], b[:hid]).view(-1, H, dh)  # (R, H, dh)
+        kv = nn.functional.linear(h[:, cols], W[hid:], b[hid:]).view(B, T, 2, H, dh)[copy]  # (R, T, 2, H, dh)
+        bias = self.bias(torch.stack([dist[u][:, cols], dist[cols][:, u].T], -1))  # (R, T, H)
+        k, v = kv[:, :, 0].permute(0, 2, 3, 1), kv[:, :, 1].transpose(1, 2)  # (R, H, dh, T), (R, H, T, dh)
+        att = (q.unsqueeze(2) @ k).squeeze(2) / math.sqrt(dh) + bias.transpose(1, 2)  # (R, H, T)
+        att = att.masked_fill(~terminal[copy][:, None, cols], -torch.inf).softmax(-1)
+        return self.out((att.unsqueeze(2) @ v).reshape(-1, hid))
+
 
 class ProbeMPNN(nn.Module):
     """Message passing on the real arcs and a per-neighbour head (module docstring).
@@ -373,12 +396,72 @@ class ProbeMPNN(nn.Module):
             for j in (j for j, after in enumerate(self.attn_after) if after == i):
                 hb = h.view(copies, -1, self.hidden)
                 h = (hb + self.drop(self.attns[j](self.attn_norms[j](hb), dist, terminal))).view(-1, self.hidden)
+        return self._score(h, x, e, edge_index, arc, copies)
+
+    def _score(self, h: torch.Tensor, x: torch.Tensor, e: torch.Tensor, edge_index: torch.Tensor,
+               arc: torch.Tensor, copies: int) -> torch.Tensor:
+        """The head: scores ``(A,)`` of the arcs ``arc`` from the final embeddings ``h``."""
         hs, hv = h[edge_index[0, arc]], h[edge_index[1, arc]]
         ea = e[arc % e.shape[0]] if copies > 1 else e[arc]
         score = self.head(torch.cat([hs, hv, hs * hv, ea], -1)).squeeze(-1)
         if self.prior is not None:
             score = score - self.prior * x[edge_index[1, arc], REGRET_COLUMN]
         return score
+
+    def arc_embeddings(self, edge_attr: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """``(e, [P_l e])``: the arc embedding and its projection for every round. They
+        depend on the graph and the weights only, so :meth:`infer` takes them
+        precomputed (:class:`GraphInputs` caches them per network)."""
+        e = self.edge_embed(edge_attr)
+        return e, [lin(e) for lin in self.edge_lins]
+
+    @torch.no_grad()
+    def infer(self, x: torch.Tensor, edge_index: torch.Tensor, arc: torch.Tensor, copies: int = 1,
+              dist: torch.Tensor | None = None, terminal: torch.Tensor | None = None,
+              arcs: tuple[torch.Tensor, list[torch.Tensor]] | None = None,
+              edge_attr: torch.Tensor | None = None) -> torch.Tensor:
+        """:meth:`forward`'s scores in eval mode, without autograd and with less work.
+
+        ``arcs``: :meth:`arc_embeddings` of the ``E / copies`` arcs of one copy
+        (computed from ``edge_attr`` when omitted). The ``gine`` rounds run as plain
+        tensor operations (``nn((1 + eps) h + sum_u ReLU(h_u + e_uv))``, PyTorch
+        Geometric's ``GINEConv`` without its per-call dispatch), other convolutions
+        through their layer; an attention block after the last round is computed only
+        at the rows the head reads (:meth:`TerminalAttention.forward_rows`). Dropout is
+        the identity in eval mode, so it is left out. Equal to :meth:`forward` to float
+        rounding (a test checks it).
+        """
+        if self.training:
+            raise ModelError("ProbeMPNN.infer is for eval mode; call forward to train")
+        if self.attention and (dist is None or terminal is None):
+            raise ModelError("a ProbeMPNN with attention blocks needs dist and terminal")
+        if arcs is None:
+            if edge_attr is None:
+                raise ModelError("ProbeMPNN.infer needs arcs or edge_attr")
+            arcs = self.arc_embeddings(edge_attr)
+        e, projected = arcs
+        src, dst = edge_index[0], edge_index[1]
+        h = self.embed(x)
+        last = self.layers - 1
+        for i, (conv, norm, pe) in enumerate(zip(self.convs, self.norms, projected)):
+            pe = pe.repeat(copies, 1) if copies > 1 else pe
+            hn = norm(h)
+            if self.conv == "gine":
+                agg = torch.zeros_like(hn).index_add_(0, dst, (hn.index_select(0, src) + pe).relu_())
+                out = conv.nn((1 + conv.eps) * hn + agg)
+            else:
+                out = conv(hn, edge_index, pe)
+            h = h + torch.relu(out)
+            for j in (j for j, after in enumerate(self.attn_after) if after == i):
+                attn, an = self.attns[j], self.attn_norms[j]
+                if i == last:  # only the rows the head reads matter
+                    rows = torch.unique(torch.cat([src[arc], dst[arc]]))
+                    hb = an(h.view(copies, -1, self.hidden))
+                    h = h.index_add(0, rows, attn.forward_rows(hb, dist, terminal, rows))
+                else:
+                    hb = h.view(copies, -1, self.hidden)
+                    h = (hb + attn(an(hb), dist, terminal)).view(-1, self.hidden)
+        return self._score(h, x, e, edge_index, arc, copies)
 
 
 class GraphInputs:
@@ -395,6 +478,7 @@ class GraphInputs:
         self.n = pg.n
         self.device = dev
         self.dist = torch.as_tensor(pg.dist / pg.scale, dtype=torch.float32, device=dev)
+        self.clipped = self.dist.clamp(max=CLIP)  # what the attention's distance bias reads
         self.arcs = torch.as_tensor(pg.arcs, device=dev)
         self.arc_ptr = torch.as_tensor(pg.arc_ptr, device=dev)
         self.arc_attr = torch.as_tensor(pg.arc_attr, device=dev)
@@ -403,6 +487,7 @@ class GraphInputs:
         self.weight = torch.full((pg.n, pg.n), torch.inf, device=dev)  # scaled arc weights
         self.weight[self.arcs[0], self.arcs[1]] = self.arc_attr[:, 0]
         self._tiles: dict[int, torch.Tensor] = {}
+        self._arc_emb: weakref.WeakKeyDictionary[ProbeMPNN, tuple[tuple[int, ...], Any]] = weakref.WeakKeyDictionary()
 
     @classmethod
     def of(cls, G: Any, device: str | torch.device = "cpu") -> GraphInputs:
@@ -420,11 +505,45 @@ class GraphInputs:
             self._tiles[B] = t
         return t
 
-    def logits(self, net: ProbeMPNN, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
+    def arc_embeddings(self, net: ProbeMPNN) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """``net.arc_embeddings`` of this graph's arcs, cached per network until a weight
+        changes (tensor versions: an optimiser step or ``load_state_dict`` bumps them)."""
+        key = tuple(p._version for p in net.parameters())
+        hit = self._arc_emb.get(net)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        with torch.no_grad():
+            emb = net.arc_embeddings(self.arc_attr)
+        self._arc_emb[net] = (key, emb)
+        return emb
+
+    def features(self, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor, tour: bool,
+                 kernel: bool = False) -> torch.Tensor:
+        """``(B, n, F)`` :func:`~mustpass.learn.features.node_features` of a batch;
+        ``kernel``: computed by :mod:`mustpass.learn.features_kernel` (on a CPU
+        device; the same numbers, without torch's per-operator cost)."""
+        if kernel and self.device.type == "cpu":
+            from mustpass.learn import features_kernel
+
+            return torch.from_numpy(features_kernel.node_features(
+                self.clipped.numpy(), self.adjacency.numpy(), self.weight.numpy(), start.numpy(), end.numpy(),
+                mandatory.numpy(), tour))
+        return node_features(self.dist, start, end, mandatory, self.adjacency[start], tour=tour,
+                             arc_weight=self.weight[start] if tour else None)
+
+    def logits(self, net: ProbeMPNN, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor,
+               reference: bool = False) -> torch.Tensor:
+        """``(B, n)`` logits (class docstring).
+
+        In eval mode without autograd, the features come from the numba kernel (on a
+        CPU) and the network runs :meth:`ProbeMPNN.infer` on cached arc embeddings;
+        otherwise, or with ``reference``, the torch features and ``forward`` (the
+        training path; the two agree to float rounding).
+        """
         B, n = start.shape[0], self.n
         E = self.arcs.shape[1]
-        x = node_features(self.dist, start, end, mandatory, self.adjacency[start], tour=net.tour,
-                          arc_weight=self.weight[start] if net.tour else None)
+        fast = not (reference or net.training or torch.is_grad_enabled())
+        x = self.features(start, end, mandatory, net.tour, kernel=fast)
         ei = self._tile(B)
         lo, hi = self.arc_ptr[start], self.arc_ptr[start + 1]
         deg = hi - lo
@@ -437,8 +556,13 @@ class GraphInputs:
             rows = torch.arange(B, device=self.device)
             terminal[rows, start] = False
             terminal[rows, end] = True
-        scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B,
-                     dist=self.dist.clamp(max=CLIP), terminal=terminal)
+        clipped = self.clipped
+        if not fast:
+            scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B, dist=clipped,
+                         terminal=terminal)
+        else:
+            scores = net.infer(x.reshape(B * n, -1), ei, arc + batch * E, copies=B, dist=clipped, terminal=terminal,
+                               arcs=self.arc_embeddings(net))
         out = torch.full((B, n), -torch.inf, device=self.device, dtype=scores.dtype)
         out[batch, self.arcs[1, arc]] = scores
         return out
