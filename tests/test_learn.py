@@ -564,13 +564,15 @@ def test_kernel_features_equal_the_torch_features() -> None:
                 assert torch.allclose(got, want, atol=1e-6, rtol=0), (trial, B, tour)
 
 
-@pytest.mark.parametrize("conv,layers,attention,tour", [("gine", 3, 1, True), ("gine", 4, 2, True),
+@pytest.mark.parametrize("conv,layers,attention,tour", [("gine", 3, 1, True), ("gine", 2, 0, False), ("gine", 4, 2, True),
                                                           ("gatv2", 2, 1, True), ("transformer", 2, 0, False)])
 def test_fast_inference_equals_the_training_forward(conv: str, layers: int, attention: int, tour: bool) -> None:
-    """``GraphInputs.logits`` without autograd (kernel features, ``ProbeMPNN.infer``: plain
-    GINE rounds, cached arc embeddings, the last attention block at the head's rows
-    only) gives the logits of the training path, for every convolution and placement
-    of the attention blocks, on batches and single instances of random graphs."""
+    """``GraphInputs.logits`` without autograd (kernel features; the numba network for
+    ``gine`` with at most one attention block after the last round, else
+    ``ProbeMPNN.infer``: plain GINE rounds, cached arc embeddings, the last attention
+    block at the head's rows only) gives the logits of the training path, for every
+    convolution and placement of the attention blocks, on batches and single
+    instances of random graphs."""
     torch.manual_seed(0)
     net = ProbeMPNN(hidden=16, layers=layers, conv=conv, attention=attention, tour=tour).eval()
     rng = np.random.default_rng(5)

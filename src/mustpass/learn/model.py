@@ -419,7 +419,7 @@ class ProbeMPNN(nn.Module):
     def infer(self, x: torch.Tensor, edge_index: torch.Tensor, arc: torch.Tensor, copies: int = 1,
               dist: torch.Tensor | None = None, terminal: torch.Tensor | None = None,
               arcs: tuple[torch.Tensor, list[torch.Tensor]] | None = None,
-              edge_attr: torch.Tensor | None = None) -> torch.Tensor:
+              edge_attr: torch.Tensor | None = None, rows: torch.Tensor | None = None) -> torch.Tensor:
         """:meth:`forward`'s scores in eval mode, without autograd and with less work.
 
         ``arcs``: :meth:`arc_embeddings` of the ``E / copies`` arcs of one copy
@@ -427,10 +427,14 @@ class ProbeMPNN(nn.Module):
         tensor operations (``nn((1 + eps) h + sum_u ReLU(h_u + e_uv))``, PyTorch
         Geometric's ``GINEConv`` without its per-call dispatch), other convolutions
         through their layer; an attention block after the last round is computed only
-        at the rows the head reads (:meth:`TerminalAttention.forward_rows`). Dropout is
-        the identity in eval mode, so it is left out. Equal to :meth:`forward` to float
+        at the rows the head reads, ``rows`` (flat ids of the starts and the heads of
+        ``arc``, without repeats; found when omitted), by
+        :meth:`TerminalAttention.forward_rows`. Dropout is the identity in eval mode,
+        so it is left out; layers are called through their functional form (a module
+        call costs more than a small matrix product). Equal to :meth:`forward` to float
         rounding (a test checks it).
         """
+        F = nn.functional
         if self.training:
             raise ModelError("ProbeMPNN.infer is for eval mode; call forward to train")
         if self.attention and (dist is None or terminal is None):
@@ -441,26 +445,29 @@ class ProbeMPNN(nn.Module):
             arcs = self.arc_embeddings(edge_attr)
         e, projected = arcs
         src, dst = edge_index[0], edge_index[1]
-        h = self.embed(x)
+        hid = (self.hidden,)
+        h = F.linear(x, self.embed.weight, self.embed.bias)
         last = self.layers - 1
         for i, (conv, norm, pe) in enumerate(zip(self.convs, self.norms, projected)):
             pe = pe.repeat(copies, 1) if copies > 1 else pe
-            hn = norm(h)
+            hn = F.layer_norm(h, hid, norm.weight, norm.bias, norm.eps)
             if self.conv == "gine":
                 agg = torch.zeros_like(hn).index_add_(0, dst, (hn.index_select(0, src) + pe).relu_())
-                out = conv.nn((1 + conv.eps) * hn + agg)
+                l1, l2 = conv.nn[0], conv.nn[2]
+                out = F.linear(F.linear(agg.add_(hn, alpha=float(1 + conv.eps)), l1.weight, l1.bias).relu_(),
+                               l2.weight, l2.bias)
             else:
                 out = conv(hn, edge_index, pe)
-            h = h + torch.relu(out)
+            h = h + out.relu_()
             for j in (j for j, after in enumerate(self.attn_after) if after == i):
                 attn, an = self.attns[j], self.attn_norms[j]
+                hb = F.layer_norm(h, hid, an.weight, an.bias, an.eps).view(copies, -1, self.hidden)
                 if i == last:  # only the rows the head reads matter
-                    rows = torch.unique(torch.cat([src[arc], dst[arc]]))
-                    hb = an(h.view(copies, -1, self.hidden))
+                    if rows is None:
+                        rows = torch.unique(torch.cat([src[arc], dst[arc]]))
                     h = h.index_add(0, rows, attn.forward_rows(hb, dist, terminal, rows))
                 else:
-                    hb = h.view(copies, -1, self.hidden)
-                    h = (hb + attn(an(hb), dist, terminal)).view(-1, self.hidden)
+                    h = (h.view(copies, -1, self.hidden) + attn(hb, dist, terminal)).view(-1, self.hidden)
         return self._score(h, x, e, edge_index, arc, copies)
 
 
@@ -488,6 +495,7 @@ class GraphInputs:
         self.weight[self.arcs[0], self.arcs[1]] = self.arc_attr[:, 0]
         self._tiles: dict[int, torch.Tensor] = {}
         self._arc_emb: weakref.WeakKeyDictionary[ProbeMPNN, tuple[tuple[int, ...], Any]] = weakref.WeakKeyDictionary()
+        self._np: tuple[np.ndarray, ...] | None = None
 
     @classmethod
     def of(cls, G: Any, device: str | torch.device = "cpu") -> GraphInputs:
@@ -508,14 +516,35 @@ class GraphInputs:
     def arc_embeddings(self, net: ProbeMPNN) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """``net.arc_embeddings`` of this graph's arcs, cached per network until a weight
         changes (tensor versions: an optimiser step or ``load_state_dict`` bumps them)."""
+        return self._cached(net)[0]
+
+    def _cached(self, net: ProbeMPNN) -> list[Any]:
+        """``[arc embeddings, kernel arguments or None]`` of ``net``, recomputed when a
+        weight's version changes."""
         key = tuple(p._version for p in net.parameters())
         hit = self._arc_emb.get(net)
         if hit is not None and hit[0] == key:
             return hit[1]
         with torch.no_grad():
-            emb = net.arc_embeddings(self.arc_attr)
-        self._arc_emb[net] = (key, emb)
-        return emb
+            entry = [net.arc_embeddings(self.arc_attr), None]
+        self._arc_emb[net] = (key, entry)
+        return entry
+
+    def _kernel_logits(self, net: ProbeMPNN, x: torch.Tensor, start: torch.Tensor,
+                       terminal: torch.Tensor | None) -> torch.Tensor:
+        """:mod:`mustpass.learn.mpnn_kernel`'s logits (a CPU network it supports)."""
+        from mustpass.learn import mpnn_kernel
+
+        entry = self._cached(net)
+        if entry[1] is None:
+            e, projected = entry[0]
+            entry[1] = mpnn_kernel.pack(net, e, projected)
+        if self._np is None:
+            self._np = (self.arc_ptr.numpy(), self.arcs.numpy(), self.clipped.numpy())
+        arc_ptr, arcs, dist = self._np
+        term = terminal.numpy() if terminal is not None else np.zeros((x.shape[0], self.n), dtype=bool)
+        return torch.from_numpy(mpnn_kernel.logits(entry[1], x.numpy(), start.numpy(), term, arc_ptr, arcs, dist,
+                                                   REGRET_COLUMN))
 
     def features(self, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor, tour: bool,
                  kernel: bool = False) -> torch.Tensor:
@@ -544,28 +573,37 @@ class GraphInputs:
         E = self.arcs.shape[1]
         fast = not (reference or net.training or torch.is_grad_enabled())
         x = self.features(start, end, mandatory, net.tour, kernel=fast)
-        ei = self._tile(B)
-        lo, hi = self.arc_ptr[start], self.arc_ptr[start + 1]
-        deg = hi - lo
-        batch = torch.repeat_interleave(torch.arange(B, device=self.device), deg)
-        first = torch.repeat_interleave(lo - torch.cumsum(deg, 0) + deg, deg)
-        arc = first + torch.arange(int(deg.sum()), device=self.device)  # ids in the one graph
         terminal = None
         if net.attention:
             terminal = mandatory.clone()
             rows = torch.arange(B, device=self.device)
             terminal[rows, start] = False
             terminal[rows, end] = True
+        if fast and self.device.type == "cpu" and _kernel_supports(net):
+            return self._kernel_logits(net, x, start, terminal)
+        ei = self._tile(B)
+        lo, hi = self.arc_ptr[start], self.arc_ptr[start + 1]
+        deg = hi - lo
+        batch = torch.repeat_interleave(torch.arange(B, device=self.device), deg)
+        first = torch.repeat_interleave(lo - torch.cumsum(deg, 0) + deg, deg)
+        arc = first + torch.arange(int(deg.sum()), device=self.device)  # ids in the one graph
         clipped = self.clipped
         if not fast:
             scores = net(x.reshape(B * n, -1), ei, self.arc_attr, arc + batch * E, copies=B, dist=clipped,
                          terminal=terminal)
         else:
-            scores = net.infer(x.reshape(B * n, -1), ei, arc + batch * E, copies=B, dist=clipped, terminal=terminal,
-                               arcs=self.arc_embeddings(net))
+            flat = arc + batch * E
+            rows = torch.cat([start + n * torch.arange(B, device=self.device), ei[1, flat]])  # no repeats: no self-loops
+            scores = net.infer(x.reshape(B * n, -1), ei, flat, copies=B, dist=clipped, terminal=terminal,
+                               arcs=self.arc_embeddings(net), rows=rows)
         out = torch.full((B, n), -torch.inf, device=self.device, dtype=scores.dtype)
         out[batch, self.arcs[1, arc]] = scores
         return out
+
+
+def _kernel_supports(net: ProbeMPNN) -> bool:
+    """Whether :mod:`mustpass.learn.mpnn_kernel` computes ``net`` (checked without importing numba)."""
+    return net.conv == "gine" and len(net.attns) <= 1 and all(a == net.layers - 1 for a in net.attn_after)
 
 
 def paper_inputs(start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
