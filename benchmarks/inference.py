@@ -8,10 +8,19 @@ thread:
   :class:`mustpass.learn.model.GraphInputs`; cached per compiled graph, so a
   replanning vehicle pays it once per map);
 * ``batch of one``: :meth:`ProbeModel.probabilities` of one instance (features,
-  network, softmax), median over instances after a warm-up;
-* ``batched``: :meth:`ProbeModel.probabilities_batch` of 64 instances, per instance;
-* the same split into ``features`` (:func:`mustpass.learn.features.node_features`,
-  walk heuristics included) and ``network`` (everything else), batch of one.
+  network, softmax): the inference path (numba features and network,
+  :mod:`mustpass.learn.features_kernel`, :mod:`mustpass.learn.mpnn_kernel`);
+* ``of which features``: the kernel's features alone;
+* ``torch path``: the same logits through the training path in the same run (torch
+  features and ``ProbeMPNN.forward``; ``GraphInputs.logits(..., reference=True)``),
+  the peer the inference path is measured against;
+* ``batched``: :meth:`ProbeModel.probabilities_batch` of 64 instances, per instance.
+
+Timing: every instance is timed ``--repeats`` times, interleaved with the other
+measurements; a row reports the median over instances of each instance's fastest
+time (the machine is shared and its speed moves by tens of per cent within minutes;
+the fastest of a few runs is the stable figure) and, beside it, the median of all
+runs.
 
     .venv/bin/python benchmarks/inference.py           # writes benchmarks/results/inference.md
 """
@@ -34,7 +43,7 @@ from _common import ROOT, machine, markdown_table  # noqa: E402
 from mustpass.data.oracle import draw_instances  # noqa: E402
 from mustpass.families import family_graph  # noqa: E402
 from mustpass.graph import compile_graph  # noqa: E402
-from mustpass.learn.features import instance_tensors, node_features  # noqa: E402
+from mustpass.learn.features import instance_tensors  # noqa: E402
 from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
 from mustpass.learn.model import GraphInputs  # noqa: E402
 from mustpass.problem import make_instance  # noqa: E402
@@ -43,16 +52,21 @@ OUT = ROOT / "benchmarks" / "results" / "inference"
 SIZES = (15, 50, 200, 1000)
 
 
-def _median_time(fn: Any, items: Sequence[Any]) -> float:
-    ts = []
-    for x in items:
-        t = time.perf_counter()
-        fn(x)
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+def _timed(fns: dict[str, Any], count: int, repeats: int) -> dict[str, tuple[float, float]]:
+    """``{name: (median over items of the fastest run, median of all runs)}`` of
+    ``fns[name](i)`` for ``i < count``, the functions interleaved."""
+    runs: dict[str, list[list[float]]] = {k: [[] for _ in range(count)] for k in fns}
+    for _ in range(repeats):
+        for i in range(count):
+            for k, fn in fns.items():
+                t = time.perf_counter()
+                fn(i)
+                runs[k][i].append(time.perf_counter() - t)
+    return {k: (statistics.median(min(r) for r in v), statistics.median(x for r in v for x in r))
+            for k, v in runs.items()}
 
 
-def measure(model: Any, n: int, count: int, batch: int) -> dict[str, Any]:
+def measure(model: Any, n: int, count: int, batch: int, repeats: int) -> dict[str, Any]:
     import itertools
 
     G = family_graph("geometric", n, seed=3)
@@ -63,18 +77,25 @@ def measure(model: Any, n: int, count: int, batch: int) -> dict[str, Any]:
     inputs = GraphInputs.of(cg)
     prep = time.perf_counter() - t
     model.probabilities_batch(insts[:2])  # warm-up (and caches the graph's inputs)
-    one = _median_time(model.probabilities, insts[:count])
-    t_batch = min(_median_time(lambda xs: model.probabilities_batch(xs), [insts[count:count + batch]] * 3), 1e9)
+    net = model.net
+    tensors = [[torch.from_numpy(a) for a in instance_tensors([x])] for x in insts[:count]]
+    group = insts[count:count + batch]
 
-    def feats(inst: Any) -> None:
-        s, d, m = (torch.from_numpy(a) for a in instance_tensors([inst]))
+    def reference(i: int) -> None:
         with torch.no_grad():
-            node_features(inputs.dist, s, d, m, inputs.adjacency[s], tour=model.net.tour,
-                          arc_weight=inputs.weight[s] if model.net.tour else None)
+            torch.softmax(inputs.logits(net, *tensors[i], reference=True), 1).numpy()
 
-    f = _median_time(feats, insts[:count])
-    return {"nodes": cg.n, "arcs": int(cg.csr.nnz), "graph_s": prep, "one_s": one, "batched_s": t_batch / batch,
-            "batch": batch, "features_s": f, "network_s": max(0.0, one - f), "instances": count}
+    def features(i: int) -> None:
+        with torch.no_grad():
+            inputs.features(*tensors[i], net.tour, kernel=True)
+
+    t1 = _timed({"one": lambda i: model.probabilities(insts[i]), "features": features, "reference": reference},
+                count, repeats)
+    tb = _timed({"batched": lambda i: model.probabilities_batch(group)}, 1, repeats)
+    return {"nodes": cg.n, "arcs": int(cg.csr.nnz), "graph_s": prep, "instances": count, "batch": batch,
+            "repeats": repeats, "one_s": t1["one"][0], "one_all_s": t1["one"][1], "features_s": t1["features"][0],
+            "reference_s": t1["reference"][0], "reference_all_s": t1["reference"][1],
+            "batched_s": tb["batched"][0] / batch}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -82,13 +103,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--model", default=str(GENERAL_DIR))
     p.add_argument("--count", type=int, default=30, help="instances timed one by one per size")
     p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--repeats", type=int, default=7, help="timed runs of each instance")
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     model = load_general(args.model)
     rows = []
     for n in SIZES:
-        r = measure(model, n, args.count, args.batch)
+        r = measure(model, n, args.count, args.batch, args.repeats)
         rows.append(r)
         print(json.dumps({k: round(v, 6) if isinstance(v, float) else v for k, v in r.items()}), flush=True)
     out = Path(args.out)
@@ -98,13 +120,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     mc = model.config
     lines = ["# Inference cost of the general probe, one CPU core", "",
              f"Command: `.venv/bin/python benchmarks/inference.py{' ' + ' '.join(argv or sys.argv[1:]) if (argv or sys.argv[1:]) else ''}`; "
-             f"{machine()}; `torch.set_num_threads(1)`; shared machine (load varies), medians.", "",
+             f"{machine()}; `torch.set_num_threads(1)`; shared machine. Each of {args.count} instances timed "
+             f"{args.repeats} times, interleaved; medians over instances of each one's fastest run (in brackets: "
+             "the median of all runs).", "",
              f"Model: hidden {mc.hidden}, {mc.layers} message-passing rounds, {mc.attention} attention blocks, walk "
-             f"features {'on' if mc.tour else 'off'}; graphs of the `geometric` family; |M| uniform 1-10.", "",
+             f"features {'on' if mc.tour else 'off'}; graphs of the `geometric` family; |M| uniform 1-10. "
+             "Inference path: numba features and network; torch path: torch features and `ProbeMPNN.forward` "
+             "(training), same weights, same run.", "",
              markdown_table(["nodes", "arcs", "graph preparation (ms, once)", "batch of one (ms)",
-                             "of which features (ms)", "of which network (ms)", f"batched, per instance (ms, batch {args.batch})"],
-                            [[r["nodes"], r["arcs"], msf(r["graph_s"]), msf(r["one_s"]), msf(r["features_s"]),
-                              msf(r["network_s"]), msf(r["batched_s"])] for r in rows], ["r"] * 7), ""]
+                             "of which features (ms)", "torch path, batch of one (ms)", "torch / inference",
+                             f"batched, per instance (ms, batch {args.batch})"],
+                            [[r["nodes"], r["arcs"], msf(r["graph_s"]), f"{msf(r['one_s'])} ({msf(r['one_all_s'])})",
+                              msf(r["features_s"]), f"{msf(r['reference_s'])} ({msf(r['reference_all_s'])})",
+                              f"{r['reference_s'] / r['one_s']:.1f}", msf(r["batched_s"])] for r in rows], ["r"] * 8), ""]
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(f"written {out}.md / .json")
     return 0

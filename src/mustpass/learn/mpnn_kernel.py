@@ -100,16 +100,11 @@ def _logits(x, start, terminal, arc_ptr, src, dst, dist, regret_col,
         h = x[b] @ emb_wt + emb_b
         for r in range(R):
             _layer_norm(h, ln_w[r], ln_b[r], ln_eps[r], hn)
-            agg[:] = 0.0
+            agg[:] = one_eps[r] * hn
             for a in range(E):
                 u, v = src[a], dst[a]
                 for c in range(H):
-                    t = hn[u, c] + pe[r, a, c]
-                    if t > 0:
-                        agg[v, c] += t
-            for u in range(n):
-                for c in range(H):
-                    agg[u, c] += one_eps[r] * hn[u, c]
+                    agg[v, c] += max(hn[u, c] + pe[r, a, c], np.float32(0.0))
             z = agg @ w1t[r] + b1[r]
             np.maximum(z, 0, z)
             z = z @ w2t[r] + b2[r]
