@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, best_time, machine, markdown_table, median, ms, shared_dir  # noqa: E402
 
 import mustpass  # noqa: E402
+from mustpass.graph import induced_subgraph  # noqa: E402
 from mustpass.problem import make_instance  # noqa: E402
 from mustpass.random_graphs import random_geometric  # noqa: E402
 from mustpass.solvers.cpsat import solve_cpsat  # noqa: E402
@@ -160,7 +161,7 @@ def main(argv=None) -> int:
     if sh is not None and (sh / "data/roads/li_spatial/cal.cnode").exists():
         G = mustpass.read_graph(sh / "data/roads/li_spatial/cal.cnode")
         big = max(nx.connected_components(G), key=len)
-        run_graph("cal", G.subgraph(big).copy(), [10], args.seeds, rows, per)
+        run_graph("cal", induced_subgraph(G, big), [10], args.seeds, rows, per)
     else:
         print("shared data not found: skipping the cal road graph")
     header = ["graph", "|M|", "inst", "ours ms", "solver", "CP-SAT ms", "CP-SAT/ours",

@@ -39,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, machine, markdown_table, shared_dir  # noqa: E402
 
 import mustpass  # noqa: E402
+from mustpass.graph import induced_subgraph  # noqa: E402
 
 
 def graphs(k_scenarios: int, k_cal: int) -> list[tuple[str, nx.Graph, int]]:
@@ -47,7 +48,7 @@ def graphs(k_scenarios: int, k_cal: int) -> list[tuple[str, nx.Graph, int]]:
     path = sh / "data/roads/li_spatial/cal.cnode" if sh is not None else None
     if path is not None and path.exists():
         G = mustpass.read_graph(path)
-        out.append(("cal", G.subgraph(max(nx.connected_components(G), key=len)).copy(), k_cal))
+        out.append(("cal", induced_subgraph(G, max(nx.connected_components(G), key=len)), k_cal))
     else:
         print("shared data not found (MUSTPASS_SHARED): skipping the cal road graph")
     return out

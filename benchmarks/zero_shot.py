@@ -58,6 +58,7 @@ from mustpass.data.oracle import (  # noqa: E402
     score_ordering,
 )
 from mustpass.families import HELD_OUT_FAMILIES, TRAIN_FAMILIES, graph_suite  # noqa: E402
+from mustpass.graph import induced_subgraph  # noqa: E402
 from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
 from mustpass.learn.train import local_search_ranking, model_ranking  # noqa: E402
 
@@ -140,9 +141,9 @@ def road_subgraphs(count: int, n_range: tuple[int, int], seed: int) -> dict[str,
                 ball.append(v)
                 if len(ball) >= want:
                     break
-            H = R.subgraph(ball).copy()
+            H = induced_subgraph(R, ball)  # R's order, whatever PYTHONHASHSEED (G.subgraph(set) is not)
             if H.is_directed():
-                H = H.subgraph(max(nx.strongly_connected_components(H), key=len)).copy()
+                H = induced_subgraph(H, max(nx.strongly_connected_components(H), key=len))
             if H.number_of_nodes() < n_range[0]:
                 continue
             H = nx.relabel_nodes(H, {v: str(v) for v in H.nodes})

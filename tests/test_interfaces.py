@@ -246,3 +246,30 @@ def test_a_small_auto_solve_in_a_fresh_process_imports_no_numba_and_no_backend()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(" ", 3)
     assert out[:3] == ["auto:dp", "optimal", "[]"], out
     assert "bnb" not in out[3] and "cpsat" not in out[3] and "ilp" not in out[3], out
+
+
+def test_induced_subgraph_keeps_the_parent_order_whatever_the_hash_seed():
+    """``induced_subgraph`` lists the nodes in the parent's order (with data); networkx's
+    ``G.subgraph(set)`` follows the set's order, which for string ids changes with
+    ``PYTHONHASHSEED``: checked in two fresh processes."""
+    import os
+
+    from mustpass.graph import induced_subgraph
+
+    code = ("import networkx as nx; from mustpass.graph import induced_subgraph as f; "
+            "G = nx.DiGraph(); G.add_weighted_edges_from((str(i), str((7 * i) % 500), i) for i in range(500)); "
+            "keep = {str(i) for i in range(0, 500, 3)}; "
+            "print(list(f(G, keep).nodes)[:20], list(G.subgraph(keep).copy().nodes)[:20])")
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("1", "2")]
+    ours = [o.split("] [")[0] for o in outs]
+    theirs = [o.split("] [")[1] for o in outs]
+    assert ours[0] == ours[1]
+    assert theirs[0] != theirs[1]  # what the helper is for
+    G = nx.Graph()
+    G.graph["name"] = "g"
+    G.add_node("a", x=1)
+    G.add_weighted_edges_from([("a", "b", 2), ("b", "c", 3), ("c", "d", 4)])
+    H = induced_subgraph(G, ["d", "a", "b"])
+    assert list(H.nodes) == ["a", "b", "d"] and H.nodes["a"] == {"x": 1} and H.graph["name"] == "g"
+    assert sorted(H.edges(data="weight")) == [("a", "b", 2)]

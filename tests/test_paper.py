@@ -245,3 +245,30 @@ def test_walk_bound_returns_its_walk_when_time_runs_out_first():
     assert sol.cost == pytest.approx(sol.stats.extra["walk_bound"])
     plain = mustpass.solve(G, s, d, M, solver="paper", time_limit=0.3)
     assert plain.cost > sol.cost  # the paper's first walks are far worse here
+
+
+def test_backtrack_limit_stops_the_search_reproducibly():
+    """``backtrack_limit``: stopped at (just past: the open nodes fail as it unwinds) the
+    limit with the walk found so far, the same backtracks and walk on every run, more
+    backtracks for a larger limit; an instance proved within it is proved as without;
+    a bad value is refused in one line."""
+    G = random_geometric(22, seed=5, mean_degree=4)
+    s, d, M = random_instance(G, 10, seed=3)
+    opt = mustpass.solve(G, s, d, M, solver="dp").cost
+    runs = [mustpass.solve(G, s, d, M, solver="paper", time_limit=60, backtrack_limit=limit)
+            for limit in (200, 200, 2000)]
+    a, b, c = runs
+    for r, limit in zip(runs, (200, 200, 2000)):
+        assert r.status is Status.FEASIBLE and r.message == "backtrack limit reached"
+        assert limit <= r.stats.backtracks < limit + 200
+        assert r.stats.extra["backtrack_limit_reached"] and not r.stats.extra["timed_out"]
+        assert r.cost >= opt - 1e-9 and (r.lower_bound is None or r.lower_bound <= opt + 1e-9)
+    assert (a.stats.backtracks, a.cost, a.path) == (b.stats.backtracks, b.cost, b.path)
+    assert c.stats.backtracks > a.stats.backtracks and c.cost <= a.cost
+    s2, d2, M2 = random_instance(G, 3, seed=1)
+    free = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=60)
+    capped = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=60, backtrack_limit=free.stats.backtracks + 50)
+    assert free.status is capped.status is Status.OPTIMAL and capped.cost == free.cost
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(mustpass.MustpassError, match="backtrack_limit must be a positive integer"):
+            mustpass.solve(G, s, d, M, solver="paper", backtrack_limit=bad)

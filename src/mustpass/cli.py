@@ -102,7 +102,8 @@ def _summary(sol) -> str:  # noqa: ANN001
 
 #: Solver options the ``solve`` flags set, and the flag that sets each (for messages).
 _OPTION_FLAGS = {"workers": "--workers", "ordering": "--ordering", "hint": "--ordering gcn",
-                 "probe_path": "--probe-path", "inner": "--every-node", "walk_bound": "--walk-bound"}
+                 "probe_path": "--probe-path", "inner": "--every-node", "walk_bound": "--walk-bound",
+                 "backtrack_limit": "--backtrack-limit"}
 
 
 def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
@@ -130,6 +131,8 @@ def _solve_options(args: argparse.Namespace, G: nx.Graph) -> dict[str, object]:
         wanted["inner"] = lambda: "ordering"
     if args.walk_bound:
         wanted["walk_bound"] = lambda: True
+    if args.backtrack_limit is not None:
+        wanted["backtrack_limit"] = lambda: args.backtrack_limit
     if args.solver != "auto":
         spec = get_solver(args.solver)
         for name in wanted:
@@ -378,6 +381,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--walk-bound", action="store_true",
                    help="paper: bound the cost from the start by the heuristic walk's (branch and bound prunes "
                         "with it before the first walk is found)")
+    q.add_argument("--backtrack-limit", type=positive_int, default=None, metavar="N",
+                   help="paper: stop after N backtracks as after the time limit (a limit that does not depend on "
+                        "the machine's speed)")
     q.add_argument("--every-node", action="store_true",
                    help="bnb with --ordering gcn: the network orders the children of every search node "
                         "(one batched pass before the search), not only the root's")

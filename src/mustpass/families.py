@@ -72,6 +72,7 @@ import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
 from mustpass.errors import MustpassError
+from mustpass.graph import induced_subgraph
 
 __all__ = [
     "FAMILIES",
@@ -371,7 +372,7 @@ def grid(n: int, rng: np.random.Generator) -> nx.Graph:
         if v in G:
             G.remove_node(v)
     if not nx.is_connected(G):
-        G = G.subgraph(max(nx.connected_components(G), key=len)).copy()
+        G = induced_subgraph(G, max(nx.connected_components(G), key=len))
     return _finish(G, pts, "")
 
 

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from mustpass.errors import GraphError, UnknownNodeError, WeightError
 
-__all__ = ["CompiledGraph", "compile_graph"]
+__all__ = ["CompiledGraph", "compile_graph", "induced_subgraph"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,3 +221,24 @@ def _min_csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n: int) -> sp
     np.add.at(indptr, rows + 1, 1)
     np.cumsum(indptr, out=indptr)
     return sp.csr_array((vals, cols.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
+
+
+def induced_subgraph(G: nx.Graph, nodes: Any) -> nx.Graph:
+    """A copy of the subgraph of ``G`` on ``nodes``, its nodes in ``G``'s order.
+
+    ``G.subgraph(nodes).copy()`` lists the nodes in the order of ``nodes`` as a set when
+    that is the smaller side, and a set of strings iterates in an order that changes
+    with ``PYTHONHASHSEED``: the compiled node order, hence every instance drawn by
+    node index, would change from one process to the next. This keeps ``G``'s order
+    (node and edge data, and the graph's attributes, are copied).
+
+    >>> G = nx.path_graph(["a", "b", "c", "d"])
+    >>> list(induced_subgraph(G, {"d", "b", "c"}).nodes)
+    ['b', 'c', 'd']
+    """
+    keep = set(nodes)
+    H = G.__class__()
+    H.graph.update(G.graph)
+    H.add_nodes_from((v, G.nodes[v]) for v in G if v in keep)
+    H.add_edges_from((u, v, d) for u, v, d in G.edges(data=True) if u in keep and v in keep)
+    return H

@@ -356,20 +356,29 @@ class _Labeling:
         Root children, probes and value order.
     deadline:
         ``time.perf_counter()`` value at which every open node fails.
+    backtrack_limit:
+        Backtracks (the solver's failures) after which every open node fails
+        (``None``: no limit): a limit that does not depend on the machine's speed.
     """
 
-    def __init__(self, x: list[Any], tl: list[int], hl: list[int], plan: _Plan, deadline: float | None) -> None:
+    def __init__(self, x: list[Any], tl: list[int], hl: list[int], plan: _Plan, deadline: float | None,
+                 backtrack_limit: int | None = None) -> None:
         super().__init__()
         self.x = x
         self.tl = tl
         self.hl = hl
         self.plan = plan
         self.deadline = deadline
+        self.backtrack_limit = backtrack_limit
         self.connectivity_failures = 0
         self.timed_out = False
+        self.limit_reached = False
 
     def Next(self, slv: Any) -> Any:  # noqa: N802 - OR-Tools' name
         x, tl, hl, plan, deadline = self.x, self.tl, self.hl, self.plan, self.deadline
+        if self.limit_reached or (self.backtrack_limit is not None and slv.Failures() >= self.backtrack_limit):
+            self.limit_reached = True  # as out of time, below
+            slv.Fail()
         if self.timed_out or (deadline is not None and time.perf_counter() > deadline):
             # Out of time: fail every open node; depth-first, the search unwinds
             # in as many steps as it has open choice points.
@@ -469,6 +478,8 @@ def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: in
             found_at: int, deadline: float | None) -> SolverResult:
     """The result of the search: status, walk (an Euler walk of the best flow), counters."""
     timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
+    stopped = timed_out or labeling.limit_reached
+    why = "time limit reached" if timed_out else "backtrack limit reached"
     extra = {
         "failures": int(solver.Failures()),
         "branches": int(solver.Branches()),
@@ -477,20 +488,21 @@ def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: in
         "visit_bound": N,
         "cost_scale": scale,
         "timed_out": bool(timed_out),
+        "backtrack_limit_reached": bool(labeling.limit_reached),
         "backtracks_to_best": found_at,  # backtracks when the returned walk was found
     }
     nodes_, backtracks = int(solver.Branches()), int(solver.Failures())
     if best_flow is None:
-        if timed_out:
+        if stopped:
             return SolverResult(Status.UNKNOWN, nodes=nodes_, backtracks=backtracks, extra=extra,
-                                message="time limit reached before a first walk")
+                                message=f"{why} before a first walk")
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, nodes=nodes_, backtracks=backtracks,
                             extra=extra, message="the CP search proved that no walk exists")
     walk = _euler_walk(arcs.n, arcs.tails, arcs.heads, best_flow, inst.start, inst.end)
-    status = Status.FEASIBLE if timed_out else Status.OPTIMAL
-    return SolverResult(status, path=walk, cost=best_cost, lower_bound=best_cost if not timed_out else None,
+    status = Status.FEASIBLE if stopped else Status.OPTIMAL
+    return SolverResult(status, path=walk, cost=best_cost, lower_bound=best_cost if not stopped else None,
                         nodes=nodes_, backtracks=backtracks, extra=extra, incumbents=incumbents,
-                        message="time limit reached" if timed_out else "")
+                        message=why if stopped else "")
 
 
 #: The probe paths ``probe_path`` takes.
@@ -505,6 +517,7 @@ def solve_paper(
     visit_bound: int | None = None,
     probe_path: str = "follow",
     walk_bound: bool = False,
+    backtrack_limit: int | None = None,
     **_: Any,
 ) -> SolverResult:
     """The paper's CP planner: flow model, probe, first-fail, branch and bound.
@@ -533,12 +546,20 @@ def solve_paper(
         local search on the closure; when the flow model holds that walk): branch and
         bound prunes with a near-optimal bound before its first walk, and the labeling
         stays as it is. ``extra["walk_bound"]`` is that cost (``None``: not posted).
+    backtrack_limit:
+        Stop after that many backtracks (the CP solver's failures), as the time limit
+        stops it: the walk found so far comes back ``feasible``. Unlike the time limit
+        it does not depend on the machine's speed or load, so counts of instances
+        proved within it can be reproduced on a shared machine. ``None``: no limit.
     """
     t_start = time.perf_counter()
     stop = None if deadline is None else deadline - REPORT_MARGIN
     order_obj = make_ordering(ordering, "dijkstra")
     if probe_path not in PROBE_PATHS:
         raise SolverError(f"unknown probe_path {probe_path!r}; known: {', '.join(PROBE_PATHS)}")
+    if backtrack_limit is not None and (isinstance(backtrack_limit, bool) or not isinstance(backtrack_limit, int)
+                                        or backtrack_limit < 1):
+        raise SolverError(f"backtrack_limit must be a positive integer, got {backtrack_limit!r}")
     N = int(visit_bound) if visit_bound is not None else inst.k + 1
     if N < 1:
         raise SolverError(f"visit_bound must be >= 1, got {visit_bound!r}")
@@ -560,15 +581,17 @@ def solve_paper(
     if model is None:
         return SolverResult(Status.INFEASIBLE, lower_bound=math.inf, message="isolated terminal")
     x, objective = model
-    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), stop)
+    labeling = _decision_builder()(x, arcs.tl, arcs.hl, _plan(inst, arcs, order_obj, probe_path), stop,
+                                   backtrack_limit)
     best_flow, best_cost, incumbents, found_at = _search(solver, x, objective, labeling, arcs.w, deadline, t_start)
     res = _report(inst, solver, labeling, arcs, N, scale, best_flow, best_cost, incumbents, found_at, deadline)
     if walk_bound:
         res.extra["walk_bound"] = None if bound is None else float(bound) / scale
-        if bound_walk is not None and res.status is Status.UNKNOWN:  # out of time before a walk below it
+        if bound_walk is not None and res.status is Status.UNKNOWN:  # stopped before a walk below it
             _, walk, cost = bound_walk
+            why = "time limit reached" if res.extra.get("timed_out") else "backtrack limit reached"
             return SolverResult(Status.FEASIBLE, path=walk, cost=cost, nodes=res.nodes, backtracks=res.backtracks,
-                                extra=res.extra, message="time limit reached; the bounding heuristic walk")
+                                extra=res.extra, message=f"{why}; the bounding heuristic walk")
     return res
 
 
