@@ -27,6 +27,11 @@ reference / probing ratio that guidance which finds the optimum at once could re
 
     .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --terrain 6
         # writes benchmarks/results/probing_general.{md,csv}
+    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 40 \
+        --configs "reference,probing (per-graph),probing (general)" --time-limit 60 --backtrack-limit 40000 \
+        --out benchmarks/results/probing_general_backtracks
+        # the same comparison under a backtrack limit (about 3 s of this search on the 2-core machine):
+        # proved counts that do not depend on the machine's load
 
 ``--terrain G`` adds G ``terrain`` graphs of 40-100 nodes (``mustpass.families``, a suite
 no model saw) with |M| = 5, 10, 15 on the paper's pairs (``--terrain-per`` a
@@ -95,7 +100,7 @@ def _setups(key: str) -> dict[str, Any]:
     return _W[key]
 
 
-def _solve(job: tuple, time_limit: float) -> dict[str, Any]:
+def _solve(job: tuple, time_limit: float, backtrack_limit: int | None = None) -> dict[str, Any]:
     import mustpass
 
     key, iid, card, s, d, M, config = job
@@ -107,24 +112,27 @@ def _solve(job: tuple, time_limit: float) -> dict[str, Any]:
         base = config.removesuffix(BOUND).removesuffix(WALK)
         sol = mustpass.solve(cg, s, d, list(M), solver="paper", time_limit=time_limit,
                              probe_path="walk" if config.endswith(WALK) else "follow",
-                             walk_bound=config.endswith(BOUND), **setups[base])
+                             walk_bound=config.endswith(BOUND), backtrack_limit=backtrack_limit, **setups[base])
     return {"graph": key, "id": iid, "cardinality": card, "config": config, "status": sol.status.value,
             "cost": sol.cost, "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
             "backtracks_to_best": sol.stats.extra.get("backtracks_to_best", 0)}
 
 
-def _solve_all(jobs: list[tuple], workers: int, time_limit: float, desc: str) -> list[dict[str, Any]]:
+def _solve_all(jobs: list[tuple], workers: int, time_limit: float, desc: str,
+               backtrack_limit: int | None = None) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     rows = []
     with tqdm(total=len(jobs), desc=desc, unit="solve") as bar:
-        for row in bounded_map(_solve, jobs, workers, args=(time_limit,), window=4 * max(1, workers)):
+        for row in bounded_map(_solve, jobs, workers, args=(time_limit, backtrack_limit),
+                               window=4 * max(1, workers)):
             rows.append(row)
             bar.update()
     return rows
 
 
-def run(name: str, per_cardinality: int, workers: int, time_limit: float) -> list[dict[str, Any]]:
+def run(name: str, per_cardinality: int, workers: int, time_limit: float, configs: tuple[str, ...] = CONFIGS,
+        backtrack_limit: int | None = None) -> list[dict[str, Any]]:
     G = scenario(name)
     todo = evaluation_instances(G, ROOT / "results" / "models" / name, PAPER_SIZES[name])
     run_dir = ROOT / "results" / "evaluation" / f"{name}-mpnn"
@@ -133,8 +141,8 @@ def run(name: str, per_cardinality: int, workers: int, time_limit: float) -> lis
         raise SystemExit(f"{meta}: another instance list than evaluation_instances gives now")
     picked = [r for c in CARDS for r in [x for x in todo if x.cardinality == c][:per_cardinality]]
     jobs = [(name, r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked
-            for c in (*CONFIGS, "optimum")]
-    return [{"scenario": name, **row} for row in _solve_all(jobs, workers, time_limit, name)]
+            for c in (*configs, "optimum")]
+    return [{"scenario": name, **row} for row in _solve_all(jobs, workers, time_limit, name, backtrack_limit)]
 
 
 def run_terrain(graphs: int, per_cardinality: int, workers: int, time_limit: float) -> list[dict[str, Any]]:
@@ -210,16 +218,24 @@ def main() -> int:
     p.add_argument("--per-cardinality", type=int, default=60)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--time-limit", type=float, default=3.0)
+    p.add_argument("--backtrack-limit", type=int, default=None, metavar="N",
+                   help="also stop each search after N backtracks (the paper solver's backtrack_limit): proved "
+                        "counts that do not move with the machine's load; give a --time-limit long enough not to bind")
+    p.add_argument("--configs", default=",".join(CONFIGS),
+                   help=f"comma-separated configurations on the scenarios (default all: {', '.join(CONFIGS)})")
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args()
+    configs = tuple(c.strip() for c in args.configs.split(",") if c.strip())
+    if "reference" not in configs or not set(configs) <= set(CONFIGS):
+        p.error(f"--configs: a subset of {', '.join(CONFIGS)} that includes reference")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     for name in args.scenarios:
-        rows += run(name, args.per_cardinality, args.workers, args.time_limit)
+        rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit)
     if args.terrain:
-        rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)
+        rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)  # wall-clock only
     with open(out.with_suffix(".csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -228,11 +244,13 @@ def main() -> int:
              f"Command: `.venv/bin/python benchmarks/probing_general.py {' '.join(sys.argv[1:])}` "
              f"({(time.perf_counter() - t0) / 60:.1f} min; {machine()}; {args.workers} worker processes on the shared "
              "machine). The `paper` planner, probe path `follow`, "
-             f"{args.time_limit:g} s wall-clock limit; the first instances of each cardinality of the full-size "
+             f"{args.time_limit:g} s wall-clock limit"
+             + (f" and a limit of {args.backtrack_limit:,} backtracks" if args.backtrack_limit else "")
+             + "; the first instances of each cardinality of the full-size "
              "evaluation `results/evaluation/<scenario>-mpnn`.", ""]
     for name in args.scenarios:
         mine = [r for r in rows if r["scenario"] == name]
-        lines += summarise(f"{name} ({len(mine) // (len(CONFIGS) + 1) // len(CARDS)} instances per cardinality)", mine,
+        lines += summarise(f"{name} ({len(mine) // (len(configs) + 1) // len(CARDS)} instances per cardinality)", mine,
                            CARDS)
     if args.terrain:
         mine = [r for r in rows if r["scenario"] == "terrain"]

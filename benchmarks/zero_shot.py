@@ -127,7 +127,7 @@ def road_subgraphs(count: int, n_range: tuple[int, int], seed: int) -> dict[str,
         if not path.is_file():
             continue
         R = read_graph(path)
-        U = R.to_undirected(as_view=True) if R.is_directed() else R
+        U = R.to_undirected() if R.is_directed() else R  # a copy: the view lists neighbours in set (hash) order
         nodes = list(R.nodes)
         rng = np.random.default_rng([seed, len(nodes)])
         subs: list[tuple[str, nx.Graph]] = []
