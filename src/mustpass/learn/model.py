@@ -20,6 +20,11 @@ Both answer through :func:`batch_logits`: ``(B, |V|)`` logits of a batch of inst
 on one graph (``-inf`` where a node can never be chosen), so training, metrics and
 :class:`ProbeModel` treat them alike. :class:`ProbeModel` ties a trained network to
 its graph (node ids, hash) and answers per instance.
+
+Inference (eval mode, no autograd) takes a faster path than training with the same
+numbers: on a CPU, features and network compiled with numba
+(:mod:`mustpass.learn.features_kernel`, :mod:`mustpass.learn.mpnn_kernel`), else
+:meth:`ProbeMPNN.infer` (see :meth:`GraphInputs.logits`).
 """
 
 from __future__ import annotations
@@ -564,10 +569,12 @@ class GraphInputs:
                reference: bool = False) -> torch.Tensor:
         """``(B, n)`` logits (class docstring).
 
-        In eval mode without autograd, the features come from the numba kernel (on a
-        CPU) and the network runs :meth:`ProbeMPNN.infer` on cached arc embeddings;
-        otherwise, or with ``reference``, the torch features and ``forward`` (the
-        training path; the two agree to float rounding).
+        In eval mode without autograd (inference): on a CPU the features come from
+        :mod:`~mustpass.learn.features_kernel` and the network runs compiled
+        (:mod:`~mustpass.learn.mpnn_kernel`, for ``gine`` rounds with at most one
+        attention block, after the last round), else :meth:`ProbeMPNN.infer` on cached
+        arc embeddings. Otherwise, or with ``reference``, the torch features and
+        ``forward`` (the training path). The paths agree to float rounding (tests).
         """
         B, n = start.shape[0], self.n
         E = self.arcs.shape[1]
