@@ -249,3 +249,18 @@ def test_cli_train_general_writes_a_model_for_any_graph(tmp_path, capsys) -> Non
     assert main(["train", str(tmp_path / "data" / "data.parquet"), "--general", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "--arch paper" in err and "dataset directory" in err
+
+
+@torch_only
+def test_a_loaded_model_has_its_inference_kernels_loaded() -> None:
+    """``load_model`` warms the model up: in a fresh process, the numba kernels of the
+    inference path are loaded with the model, not inside the first solve's limit."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from mustpass.learn import load_model; from mustpass.scenarios import scenario; "
+            "load_model('general', scenario('maneuver')); "
+            "from mustpass.solvers.warmup import KERNEL_LOAD_S; "
+            "print(sorted(k for k in KERNEL_LOAD_S if k.startswith('learn.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['learn.features_kernel', 'learn.mpnn_kernel']"

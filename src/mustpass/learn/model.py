@@ -685,6 +685,14 @@ class ProbeModel:
         """Where the network's weights live."""
         return next(self.net.parameters()).device
 
+    def warm_up(self) -> None:
+        """Load now what a first inference would otherwise pay inside a solve's time
+        limit: on a CPU, the numba kernels of the ``mpnn`` inference path (from numba's
+        on-disk cache; compiled on a machine's first use). :func:`mustpass.learn.load_model`
+        calls it."""
+        if isinstance(self.net, ProbeMPNN) and self.device.type == "cpu":
+            from mustpass.learn import features_kernel, mpnn_kernel  # noqa: F401 - importing loads them
+
     def rows_for(self, cg: CompiledGraph) -> np.ndarray:
         """``perm`` with ``perm[j]`` = index in ``cg`` of the network's row ``j`` (cached).
 

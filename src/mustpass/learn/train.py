@@ -919,7 +919,8 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     was recorded: ``paper``). ``model_dir="general"`` is the general model shipped
     with the package (:mod:`mustpass.learn.general`; write ``./general`` for a
     directory of that name): it, and any model directory whose config says
-    ``"scope": "any graph"``, serves every graph.
+    ``"scope": "any graph"``, serves every graph. The model comes back ready to answer
+    (:meth:`ProbeModel.warm_up`: its inference kernels loaded).
 
     Raises
     ------
@@ -934,7 +935,9 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     d = model_path(model_dir)
     config, wfile = read_model_dir(d)
     if config.get("scope") == SCOPE:
-        return general_model(config, wfile, device)
+        model = general_model(config, wfile, device)
+        model.warm_up()
+        return model
     cfile = d / CONFIG_FILE
     try:
         g = config["graph"]
@@ -949,4 +952,6 @@ def load_model(model_dir: str | os.PathLike[str], graph: nx.Graph | CompiledGrap
     if got != want:
         raise ModelError(f"{d}: the model was trained on graph {gid!r} (hash {want[:12]}…); "
                          f"the given graph's hash is {got[:12]}…; train a model for this graph")
-    return ProbeModel(load_net(mc, n, wfile, device), node_ids, want, gid, mc, config)
+    model = ProbeModel(load_net(mc, n, wfile, device), node_ids, want, gid, mc, config)
+    model.warm_up()
+    return model
