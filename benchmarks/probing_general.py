@@ -209,6 +209,20 @@ def summarise(title: str, rows: list[dict[str, Any]], cards: tuple[int, ...]) ->
     return lines
 
 
+def within_limits(title: str, rows: list[dict[str, Any]], limit: int, steps: int = 8) -> list[str]:
+    """Instances proved within ``L`` backtracks, for ``L`` up to the run's limit.
+
+    Under a backtrack limit the search is deterministic: an instance proved with ``b``
+    backtracks is proved under every limit of at least ``b``, and one not proved under
+    ``limit`` under none below it, so one run gives the whole curve."""
+    configs = [c for c in dict.fromkeys(r["config"] for r in rows) if c != "optimum"]
+    limits = [round(limit * (j + 1) / steps) for j in range(steps)]
+    body = [[c, *(sum(1 for r in rows if r["config"] == c and r["status"] == "optimal" and int(r["backtracks"]) <= L)
+                  for L in limits)] for c in configs]
+    return [f"### {title}: instances proved within L backtracks", "",
+            markdown_table(["configuration", *(f"{L:,}" for L in limits)], body), ""]
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("scenarios", nargs="*", choices=sorted(PAPER_SIZES))
@@ -224,6 +238,8 @@ def main() -> int:
     p.add_argument("--configs", default=",".join(CONFIGS),
                    help=f"comma-separated configurations on the scenarios (default all: {', '.join(CONFIGS)})")
     p.add_argument("--out", default=str(OUT))
+    p.add_argument("--summarise", metavar="CSV",
+                   help="write the tables of an earlier run's CSV (with the same other arguments) instead of running")
     args = p.parse_args()
     configs = tuple(c.strip() for c in args.configs.split(",") if c.strip())
     if "reference" not in configs or not set(configs) <= set(CONFIGS):
@@ -232,17 +248,31 @@ def main() -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    for name in args.scenarios:
-        rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit)
-    if args.terrain:
-        rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)  # wall-clock only
-    with open(out.with_suffix(".csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    minutes = None
+    if args.summarise:
+        with open(args.summarise, newline="") as f:
+            rows = list(csv.DictReader(f))
+        old_md = Path(args.summarise).with_suffix(".md")
+        if old_md.is_file() and "min;" in old_md.read_text():  # keep the run's own duration
+            minutes = old_md.read_text().split(" min;")[0].rsplit("(", 1)[-1]
+    else:
+        for name in args.scenarios:
+            rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit)
+        if args.terrain:
+            rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)  # wall-clock only
+        with open(out.with_suffix(".csv"), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    argv = sys.argv[1:]
+    if args.summarise:  # the command that made the CSV, not this one
+        at = next(i for i, a in enumerate(argv) if a.startswith("--summarise"))
+        argv = argv[:at] + argv[at + (1 if "=" in argv[at] else 2):]
+    command = " ".join(a if " " not in a else f'"{a}"' for a in argv)
     lines = ["# Probing with the general model beside the per-graph model", "",
-             f"Command: `.venv/bin/python benchmarks/probing_general.py {' '.join(sys.argv[1:])}` "
-             f"({(time.perf_counter() - t0) / 60:.1f} min; {machine()}; {args.workers} worker processes on the shared "
+             f"Command: `.venv/bin/python benchmarks/probing_general.py {command}` "
+             f"({minutes or f'{(time.perf_counter() - t0) / 60:.1f}'} min; {machine()}; {args.workers} worker processes "
+             "on the shared "
              "machine). The `paper` planner, probe path `follow`, "
              f"{args.time_limit:g} s wall-clock limit"
              + (f" and a limit of {args.backtrack_limit:,} backtracks" if args.backtrack_limit else "")
@@ -252,6 +282,8 @@ def main() -> int:
         mine = [r for r in rows if r["scenario"] == name]
         lines += summarise(f"{name} ({len(mine) // (len(configs) + 1) // len(CARDS)} instances per cardinality)", mine,
                            CARDS)
+        if args.backtrack_limit:
+            lines += within_limits(name, mine, args.backtrack_limit)
     if args.terrain:
         mine = [r for r in rows if r["scenario"] == "terrain"]
         lines += summarise(f"terrain graphs of 40-100 nodes no model saw ({len({r['graph'] for r in mine})} graphs)",
