@@ -58,7 +58,13 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads (default 1: the network's passes are small, and several threads per "
+                         "process oversubscribe the cores when other jobs run)")
     args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(args.threads)
 
     G = scenario(args.scenario)
     from mustpass.learn.general import GENERAL_NAME, model_path

@@ -499,7 +499,8 @@ class GraphInputs:
         self.weight = torch.full((pg.n, pg.n), torch.inf, device=dev)  # scaled arc weights
         self.weight[self.arcs[0], self.arcs[1]] = self.arc_attr[:, 0]
         self._tiles: dict[int, torch.Tensor] = {}
-        self._arc_emb: weakref.WeakKeyDictionary[ProbeMPNN, tuple[tuple[int, ...], Any]] = weakref.WeakKeyDictionary()
+        self._arc_emb: weakref.WeakKeyDictionary[ProbeMPNN, tuple[list[Any], tuple[int, ...], list[Any]]] = (
+            weakref.WeakKeyDictionary())
         self._np: tuple[np.ndarray, ...] | None = None
 
     @classmethod
@@ -526,13 +527,14 @@ class GraphInputs:
     def _cached(self, net: ProbeMPNN) -> list[Any]:
         """``[arc embeddings, kernel arguments or None]`` of ``net``, recomputed when a
         weight's version changes."""
-        key = tuple(p._version for p in net.parameters())
         hit = self._arc_emb.get(net)
-        if hit is not None and hit[0] == key:
-            return hit[1]
+        params = hit[0] if hit is not None else list(net.parameters())  # listing them costs more than reading
+        key = tuple(p._version for p in params)
+        if hit is not None and hit[1] == key:
+            return hit[2]
         with torch.no_grad():
             entry = [net.arc_embeddings(self.arc_attr), None]
-        self._arc_emb[net] = (key, entry)
+        self._arc_emb[net] = (params, key, entry)
         return entry
 
     def _kernel_logits(self, net: ProbeMPNN, x: torch.Tensor, start: torch.Tensor,
@@ -571,9 +573,8 @@ class GraphInputs:
 
         In eval mode without autograd (inference): on a CPU the features come from
         :mod:`~mustpass.learn.features_kernel` and the network runs compiled
-        (:mod:`~mustpass.learn.mpnn_kernel`, for ``gine`` rounds with at most one
-        attention block, after the last round), else :meth:`ProbeMPNN.infer` on cached
-        arc embeddings. Otherwise, or with ``reference``, the torch features and
+        (:mod:`~mustpass.learn.mpnn_kernel`, for ``gine`` rounds), else
+        :meth:`ProbeMPNN.infer` on cached arc embeddings. Otherwise, or with ``reference``, the torch features and
         ``forward`` (the training path). The paths agree to float rounding (tests).
         """
         B, n = start.shape[0], self.n
@@ -610,7 +611,7 @@ class GraphInputs:
 
 def _kernel_supports(net: ProbeMPNN) -> bool:
     """Whether :mod:`mustpass.learn.mpnn_kernel` computes ``net`` (checked without importing numba)."""
-    return net.conv == "gine" and len(net.attns) <= 1 and all(a == net.layers - 1 for a in net.attn_after)
+    return net.conv == "gine"
 
 
 def paper_inputs(start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor) -> torch.Tensor:
