@@ -93,11 +93,29 @@ def test_evaluate_refuses_to_resume_with_other_settings(trained):
         evaluate(G, trained / "m", out, time_limit=1.0, probe_path="dijkstra", **kw)
     with pytest.raises(MustpassError, match=r"time_limit 1.0 here, 2.0 asked"):
         evaluate(G, trained / "m", out, time_limit=2.0, **kw)
+    with pytest.raises(MustpassError, match=r"backtrack_limit None here, 500 asked"):
+        evaluate(G, trained / "m", out, time_limit=1.0, backtrack_limit=500, **kw)
     # another model (same graph, other weights) must not add its rows to this run
     other = trained / "m-other"
     train(trained / "d" / "data.parquet", other, max_steps=3, lr=3e-3, seed=7, progress=False)
     with pytest.raises(MustpassError, match=r"model_sha256"):
         evaluate(G, other, out, time_limit=1.0, **kw)
+
+
+def test_evaluate_under_a_backtrack_limit_is_reproducible(trained, tmp_path):
+    """``backtrack_limit``: both paper configurations stop after that many backtracks
+    (just past: the open nodes fail as the search unwinds), recorded in the run's
+    settings; two runs give the same statuses and backtracks, whatever the load."""
+    G = scenario("maneuver")
+    kw = dict(per_cardinality=2, cardinalities=(9,), time_limit=60.0, backtrack_limit=300, progress=False)
+    runs = [_rows(evaluate(G, trained / "m", tmp_path / f"ev{i}", **kw)) for i in range(2)]
+    key = lambda r: (r["id"], r["config"])  # noqa: E731
+    a, b = ({key(r): (r["status"], r["backtracks"]) for r in rows} for rows in runs)
+    assert a == b
+    paper = [v for (_, c), v in a.items() if c != "auto"]
+    assert paper and all(int(bt) < 300 + 200 for _, bt in paper)
+    assert any(status == "feasible" for status, _ in paper)  # the limit binds on |M| = 9
+    assert json.loads((tmp_path / "ev0" / "instances.json").read_text())["backtrack_limit"] == 300
 
 
 def test_evaluate_with_the_shipped_general_model(tmp_path):

@@ -254,9 +254,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     G = _read(args)
     per = args.per_cardinality or PAPER_SIZES.get(str(G.graph.get("name", "")).lower(), 100)
     evaluate(G, args.model, args.out, per_cardinality=per, time_limit=args.time_limit, seed=args.seed,
-             workers=args.workers, probe_path=args.probe_path, progress=not args.no_progress)
+             workers=args.workers, probe_path=args.probe_path, backtrack_limit=args.backtrack_limit,
+             progress=not args.no_progress)
     cmd = (f"mustpass evaluate {args.graph} --model {args.model} --out {args.out} --per-cardinality {per}"
-           + (f" --probe-path {args.probe_path}" if args.probe_path != "follow" else ""))
+           + (f" --probe-path {args.probe_path}" if args.probe_path != "follow" else "")
+           + (f" --time-limit {args.time_limit:g}" if args.time_limit != 3.0 else "")
+           + (f" --backtrack-limit {args.backtrack_limit}" if args.backtrack_limit else ""))
     print(write_tables(args.out, command=cmd))
     print(f"per-instance rows: {Path(args.out) / 'instances.csv'}; plot: {Path(args.out) / 'solved_vs_time.png'}")
     return 0
@@ -438,6 +441,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="the paper solver's probe after the root decision: the shortest path on from the chosen "
                         "first node (follow, default), a heuristic walk on from it through the other mandatory "
                         "nodes (walk) or the static start-to-end path (dijkstra)")
+    q.add_argument("--backtrack-limit", type=positive_int, default=None, metavar="N",
+                   help="also stop each paper search after N backtracks: proved counts that do not move with the "
+                        "machine's load (give a --time-limit long enough not to bind)")
     q.add_argument("--no-progress", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_evaluate)
 

@@ -88,6 +88,7 @@ def evaluate(
     seed: int = 1,
     workers: int = 1,
     probe_path: str = "follow",
+    backtrack_limit: int | None = None,
     progress: bool = True,
 ) -> Path:
     """Solve fresh instances with each configuration; returns the per-instance CSV path.
@@ -97,7 +98,10 @@ def evaluate(
     kept pair to reach ``per_cardinality``; instances of the model's training
     directory are left out. ``workers > 1`` solves in that many spawned processes
     (each loads the model once); rows are written by this process as they complete.
-    ``probe_path`` is the ``paper`` solver's probe path for both paper configurations.
+    ``probe_path`` is the ``paper`` solver's probe path for both paper configurations;
+    ``backtrack_limit`` also stops each of their searches after that many backtracks
+    (``paper``'s ``backtrack_limit``): proved counts that do not move with the
+    machine's load, unlike those of the wall-clock limit.
 
     Raises
     ------
@@ -116,7 +120,7 @@ def evaluate(
     settings = {"graph": graph.graph.get("name", ""), "model": asked,
                 "model_sha256": _model_digest(model_dir), "time_limit": time_limit,
                 "seed": seed, "per_cardinality": per_cardinality, "cardinalities": list(cardinalities),
-                "probe_path": probe_path, "count": len(todo)}
+                "probe_path": probe_path, "backtrack_limit": backtrack_limit, "count": len(todo)}
     path = out / "instances.csv"
     meta = out / "instances.json"
     if path.is_file() and meta.is_file():
@@ -125,6 +129,7 @@ def evaluate(
         except json.JSONDecodeError:
             old = {}
         old.setdefault("probe_path", old.pop("probe", "dijkstra"))  # its name / runs before the option
+        old.setdefault("backtrack_limit", None)  # runs before the option had none
         # every setting the old run recorded; the model by content (by path for runs
         # recorded before digests were kept)
         keys = [k for k in settings if k in old and k != "model"]
@@ -147,7 +152,7 @@ def evaluate(
         w = csv.DictWriter(f, fieldnames=_FIELDS)
         if new:
             w.writeheader()
-        for row in _solve_all(graph, model_dir, jobs, time_limit, workers, probe_path):
+        for row in _solve_all(graph, model_dir, jobs, time_limit, workers, probe_path, backtrack_limit):
             w.writerow(row)
             f.flush()
             bar.update()
@@ -199,15 +204,15 @@ def _model_digest(model_dir: Path) -> str:
     return h.hexdigest()
 
 
-def _init(graph: nx.Graph, model_dir: Path, probe_path: str) -> None:
+def _init(graph: nx.Graph, model_dir: Path, probe_path: str, backtrack_limit: int | None = None) -> None:
     """Per process: the compiled graph and the model, loaded once."""
     import mustpass
     from mustpass.learn import GCNRootOrdering, load_model
 
     _WORKER["cg"] = mustpass.compile_graph(graph)
     gcn = GCNRootOrdering(load_model(model_dir, graph))
-    _WORKER["setups"] = {"reference": dict(solver="paper", ordering="dijkstra", probe_path=probe_path),
-                         "probing": dict(solver="paper", ordering=gcn, probe_path=probe_path),
+    paper = dict(solver="paper", probe_path=probe_path, backtrack_limit=backtrack_limit)
+    _WORKER["setups"] = {"reference": dict(paper, ordering="dijkstra"), "probing": dict(paper, ordering=gcn),
                          "auto": dict(solver="auto")}
 
 
@@ -223,10 +228,10 @@ def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
 
 
 def _solve_all(graph: nx.Graph, model_dir: Path, jobs: list[tuple], time_limit: float, workers: int,
-               probe_path: str) -> Iterator[dict[str, Any]]:
+               probe_path: str, backtrack_limit: int | None = None) -> Iterator[dict[str, Any]]:
     """Rows as they complete: in this process, or over ``workers`` spawned processes."""
     return bounded_map(_solve_one, jobs, workers, args=(time_limit,), initializer=_init,
-                       initargs=(graph, model_dir, probe_path), window=4 * workers)
+                       initargs=(graph, model_dir, probe_path, backtrack_limit), window=4 * workers)
 
 
 def _read(path: Path) -> list[dict[str, Any]]:
