@@ -47,7 +47,7 @@ def pack(net: ProbeMPNN, e: Any, projected: list[Any]) -> tuple:
               np.array([1.0 + float(c.eps) for c in net.convs], dtype=np.float32),
               stack(m.weight.T for m in l1), stack(m.bias for m in l1), stack(m.weight.T for m in l2),
               stack(m.bias for m in l2))
-    A, heads = len(net.attns), (net.attns[0].heads if net.attns else 1)
+    heads = net.attns[0].heads if net.attns else 1
     W = [a.qkv.weight for a in net.attns]
     qkv_b = [a.qkv.bias for a in net.attns]
 
