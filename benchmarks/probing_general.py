@@ -165,6 +165,14 @@ def run_terrain(graphs: int, per_cardinality: int, workers: int, time_limit: flo
     return [{"scenario": "terrain", **row} for row in _solve_all(jobs, workers, time_limit, "terrain")]
 
 
+def _configs_of(rows: list[dict[str, Any]]) -> list[str]:
+    """The configurations of ``rows`` (not the exact optimum), in the order of
+    :data:`CONFIGS` and :data:`TERRAIN_CONFIGS` (rows arrive as workers finish)."""
+    known = list(dict.fromkeys((*CONFIGS, *TERRAIN_CONFIGS)))
+    have = {r["config"] for r in rows} - {"optimum"}
+    return sorted(have, key=lambda c: known.index(c) if c in known else len(known))
+
+
 def summarise(title: str, rows: list[dict[str, Any]], cards: tuple[int, ...]) -> list[str]:
     """Proved per cardinality; against the reference on instances both proved, the
     geometric means of backtracks and time; the share of each search after its best
@@ -173,7 +181,7 @@ def summarise(title: str, rows: list[dict[str, Any]], cards: tuple[int, ...]) ->
     by = {(r["id"], r["config"]): r for r in rows}
     ids = sorted({r["id"] for r in rows})
     card = {r["id"]: int(r["cardinality"]) for r in rows}
-    configs = [c for c in dict.fromkeys(r["config"] for r in rows) if c != "optimum"]
+    configs = _configs_of(rows)
     proved = {c: {i for i in ids if by[(i, c)]["status"] == "optimal"} for c in configs}
     lines = [f"## {title}: {len(ids)} instances", ""]
     body = [["instances", *(sum(card[i] == k for i in ids) for k in cards), len(ids)]]
@@ -215,7 +223,7 @@ def within_limits(title: str, rows: list[dict[str, Any]], limit: int, steps: int
     Under a backtrack limit the search is deterministic: an instance proved with ``b``
     backtracks is proved under every limit of at least ``b``, and one not proved under
     ``limit`` under none below it, so one run gives the whole curve."""
-    configs = [c for c in dict.fromkeys(r["config"] for r in rows) if c != "optimum"]
+    configs = _configs_of(rows)
     limits = [round(limit * (j + 1) / steps) for j in range(steps)]
     body = [[c, *(sum(1 for r in rows if r["config"] == c and r["status"] == "optimal" and int(r["backtracks"]) <= L)
                   for L in limits)] for c in configs]
