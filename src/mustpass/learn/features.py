@@ -72,7 +72,7 @@ from scipy.sparse.csgraph import dijkstra
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
-__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "nearest_neighbour_tours",
+__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "LOCAL_SEARCH_PASSES", "nearest_neighbour_tours",
            "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
            "probe_graph", "node_features", "instance_tensors"]
@@ -175,6 +175,8 @@ N_TOUR_FEATURES = 4
 REGRET_COLUMN = N_NODE_FEATURES + 3
 #: Features per arc: ``w / L``.
 N_ARC_FEATURES = 1
+#: Rounds of best-improvement local search in the walk features (:func:`local_search_tours`).
+LOCAL_SEARCH_PASSES = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -324,7 +326,7 @@ def _walk_sum(steps: torch.Tensor) -> torch.Tensor:
 
 
 def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, mand: torch.Tensor,
-                       passes: int = 4) -> torch.Tensor:
+                       passes: int = LOCAL_SEARCH_PASSES) -> torch.Tensor:
     """``(S,)``: cost of a good walk from ``first`` through ``mand`` to ``end``, per row.
 
     The nearest-neighbour order of the mandatory nodes (``first`` and ``end`` excluded),

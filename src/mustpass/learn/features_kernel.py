@@ -51,7 +51,8 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
     move list of that length (``(P, L)``; unused when ``L < 4``).
     """
     B, n = mand_in.shape
-    F = 16 + (4 if tour else 0)
+    G = 12 + J  # the columns without the walk features (N_NODE_FEATURES); those follow
+    F = G + (4 if tour else 0)
     out = np.zeros((B, n, F), dtype=np.float32)
     inf = np.float32(np.inf)
     C = np.float32(clip)
@@ -112,7 +113,7 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
                 t = term[j]
                 x = np.float32(np.float32(dsu + D[u, t]) - D[s, t])
                 f[10 + j] = min(max(x, np.float32(0.0)), C)
-            f[15] = logk
+            f[11 + J] = logk
         if not tour:
             continue
         # nearest-neighbour walk from every node u (u counts as visited); ties to the lowest index
@@ -135,13 +136,13 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
                 left[bj] = False
             T[u] = np.float32(cost + D[cur, d])
         for u in range(n):
-            out[b, u, 16] = T[u]
-            out[b, u, 17] = np.float32(np.float32(D[s, u] + T[u]) - T[s])
+            out[b, u, G] = T[u]
+            out[b, u, G + 1] = np.float32(np.float32(D[s, u] + T[u]) - T[s])
         # local-search walk from each out-neighbour v of s, and its regret
         lowest = inf
         for v in range(n):
-            out[b, v, 18] = C
-            out[b, v, 19] = C
+            out[b, v, G + 2] = C
+            out[b, v, G + 3] = C
             if not A[s, v]:
                 continue
             for u in range(n):
@@ -178,14 +179,14 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
                         cand[q] = walk[moves[bp, q]]
                     walk[:L] = cand[:L]
                     cost = bc
-            out[b, v, 18] = cost
+            out[b, v, G + 2] = cost
             total = np.float32(W[s, v] + cost)
-            out[b, v, 19] = total
+            out[b, v, G + 3] = total
             if total < lowest:
                 lowest = total
         for v in range(n):
             if A[s, v]:
-                out[b, v, 19] = np.float32(out[b, v, 19] - lowest)
+                out[b, v, G + 3] = np.float32(out[b, v, G + 3] - lowest)
         for u in range(n):
             for c in range(F):
                 x = out[b, u, c]
@@ -201,7 +202,7 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     all ``(n, n)`` (:class:`mustpass.learn.model.GraphInputs` holds them); ``start``,
     ``end`` ``(B,)`` and ``mandatory`` ``(B, n)`` as in the torch version.
     """
-    from mustpass.learn.features import CLIP, J_SLACK, _moves
+    from mustpass.learn.features import CLIP, J_SLACK, LOCAL_SEARCH_PASSES, _moves
 
     B = len(start)
     rows = np.arange(B)
@@ -215,8 +216,8 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     moves = _moves(L).numpy() if L >= 4 else np.zeros((1, max(L, 1)), dtype=np.int64)
     return features(np.ascontiguousarray(D, dtype=np.float32), np.ascontiguousarray(A),
                     np.ascontiguousarray(W, dtype=np.float32), np.asarray(start, dtype=np.int64),
-                    np.asarray(end, dtype=np.int64), np.ascontiguousarray(mandatory), bool(tour), L, moves, 4, J_SLACK,
-                    float(CLIP))
+                    np.asarray(end, dtype=np.int64), np.ascontiguousarray(mandatory), bool(tour), L, moves,
+                    LOCAL_SEARCH_PASSES, J_SLACK, float(CLIP))
 
 
 def _warm() -> None:
