@@ -257,12 +257,16 @@ def main() -> int:
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     minutes = None
+    argv = sys.argv[1:]
     if args.summarise:
         with open(args.summarise, newline="") as f:
             rows = list(csv.DictReader(f))
         old_md = Path(args.summarise).with_suffix(".md")
-        if old_md.is_file() and "min;" in old_md.read_text():  # keep the run's own duration
-            minutes = old_md.read_text().split(" min;")[0].rsplit("(", 1)[-1]
+        text = old_md.read_text() if old_md.is_file() else ""
+        if " min;" in text:  # keep the run's own duration
+            minutes = text.split(" min;")[0].rsplit("(", 1)[-1]
+        at = next(i for i, a in enumerate(argv) if a.startswith("--summarise"))  # the command that made the CSV
+        argv = argv[:at] + argv[at + (1 if "=" in argv[at] else 2):]
     else:
         for name in args.scenarios:
             rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit)
@@ -272,10 +276,6 @@ def main() -> int:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
-    argv = sys.argv[1:]
-    if args.summarise:  # the command that made the CSV, not this one
-        at = next(i for i, a in enumerate(argv) if a.startswith("--summarise"))
-        argv = argv[:at] + argv[at + (1 if "=" in argv[at] else 2):]
     command = " ".join(a if " " not in a else f'"{a}"' for a in argv)
     lines = ["# Probing with the general model beside the per-graph model", "",
              f"Command: `.venv/bin/python benchmarks/probing_general.py {command}` "
