@@ -230,6 +230,8 @@ def test_cli_train_general_writes_a_model_for_any_graph(tmp_path, capsys) -> Non
 
     general_dataset(tmp_path / "data", families=("grid",), count=6, n_range=(8, 12), roots=4,
                     child_share=0.3, seed=0)
+    small = general_dataset(tmp_path / "small", families=("terrain",), count=10, n_range=(6, 9), roots=4,
+                            child_share=0.3, seed=1)
     out = tmp_path / "model"
     assert main(["train", str(tmp_path / "data"), "--general", "--out", str(out), "--max-steps", "3",
                  "--epochs", "1", "--no-progress"]) == 0
@@ -237,6 +239,21 @@ def test_cli_train_general_writes_a_model_for_any_graph(tmp_path, capsys) -> Non
     assert "general model written to" in text and "nearest_mandatory" in text
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["scope"] == "any graph" and cfg["training"]["max_steps"] == 3
+    assert "cards" not in cfg["dataset"]
+    # two datasets are pooled: every graph of both, on the side its own dataset gave it
+    pooled = tmp_path / "pooled"
+    assert main(["train", str(tmp_path / "data"), str(tmp_path / "small"), "--general", "--out", str(pooled),
+                 "--max-steps", "4", "--eval-every", "2", "--epochs", "1", "--no-progress"]) == 0
+    capsys.readouterr()
+    both = json.loads((pooled / "config.json").read_text())
+    first = json.loads((tmp_path / "data" / "card.json").read_text())
+    assert [c["settings"]["seed"] for c in both["dataset"]["cards"]] == [0, 1]
+    assert both["training"]["eval_every"] == 2
+    for side in ("train", "val", "test"):
+        assert both["dataset"]["graphs"][side] == first["graphs"][side] + small["graphs"][side]
+    # several datasets train only the general model
+    assert main(["train", str(tmp_path / "data"), str(tmp_path / "small"), "--out", str(tmp_path / "x")]) == 2
+    assert "pooled only with --general" in capsys.readouterr().err
     G = family_graph("knn", 14, 3)  # a graph of a family it never saw
     x = next(iter(fresh_instances(G, 1, "longest", (2, 3), seed=0)))
     inst = make_instance(G, x.start, x.end, list(x.mandatory))

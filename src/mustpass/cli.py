@@ -203,11 +203,18 @@ def cmd_train(args: argparse.Namespace) -> int:
         from mustpass.learn import train
     except ImportError:
         raise _UsageError("mustpass train needs PyTorch: pip install -e '.[learn]'") from None
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
     if args.general:
         return _train_general(args)
-    model = train(args.dataset, args.out, arch=args.arch, loss=args.loss, epochs=args.epochs or 200, lr=args.lr,
+    if len(args.dataset) > 1:
+        raise _UsageError(f"a per-graph model trains on one dataset, got {len(args.dataset)}; several dataset "
+                          "directories are pooled only with --general")
+    model = train(args.dataset[0], args.out, arch=args.arch, loss=args.loss, epochs=args.epochs or 200, lr=args.lr,
                   batch_size=args.batch_size, patience=args.patience or 10, seed=args.seed, max_steps=args.max_steps,
-                  lr_decay=args.lr_decay, time_limit=args.time_limit, device=args.device,
+                  lr_decay=args.lr_decay, time_limit=args.time_limit, eval_every=args.eval_every, device=args.device,
                   progress=not args.no_progress)
     m, t = model.meta["metrics"], model.meta["training"]
     print(f"model written to {args.out} ({model.config.arch}, best epoch {t['best_epoch']} of {t['epochs_run']}, "
@@ -231,13 +238,14 @@ def _train_general(args: argparse.Namespace) -> int:
     if args.arch != "mpnn" or args.loss != "set":
         raise _UsageError("--general trains the mpnn with the tie-aware loss: --arch paper and --loss label are "
                           "bound to one graph's node list")
-    if not Path(args.dataset).is_dir():
-        raise _UsageError(f"{args.dataset}: --general needs a dataset directory from "
-                          "`python -m mustpass.learn.general dataset` (graphs.parquet, data.parquet, card.json)")
+    for d in args.dataset:
+        if not Path(d).is_dir():
+            raise _UsageError(f"{d}: --general needs a dataset directory from "
+                              "`python -m mustpass.learn.general dataset` (graphs.parquet, data.parquet, card.json)")
     kwargs = {k: v for k, v in (("lr", args.lr), ("batch_size", args.batch_size)) if v is not None}
     model = train_general(args.dataset, args.out, epochs=args.epochs or 50, patience=args.patience or 6,
                           seed=args.seed, max_steps=args.max_steps, lr_decay=args.lr_decay, time_limit=args.time_limit,
-                          device=args.device, progress=not args.no_progress, **kwargs)
+                          eval_every=args.eval_every, device=args.device, progress=not args.no_progress, **kwargs)
     print("\n".join(training_report(model, args.out)))
     return 0
 
@@ -395,8 +403,8 @@ def _parser() -> argparse.ArgumentParser:
     q = sub.add_parser("train", help="train the probe network on a dataset (paper section 5.4)")
     from mustpass._argtypes import positive_float
 
-    q.add_argument("dataset", help="Parquet dataset from `mustpass dataset`; with --general, a directory from "
-                                   "`python -m mustpass.learn.general dataset`")
+    q.add_argument("dataset", nargs="+", help="Parquet dataset from `mustpass dataset`; with --general, a directory "
+                                              "from `python -m mustpass.learn.general dataset` (several are pooled)")
     q.add_argument("--out", required=True, help="model directory to write")
     q.add_argument("--general", action="store_true",
                    help="train the graph-size-free general model (any graph; mpnn, tie-aware loss) on a general "
@@ -419,6 +427,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="early stopping: epochs without a better validation top-1 (default 10; --general 6)")
     q.add_argument("--seed", type=int, default=0, help="seed of the weights and the batch order (default 0)")
     q.add_argument("--max-steps", type=positive_int, default=None, help="stop after this many optimiser steps")
+    q.add_argument("--eval-every", type=positive_int, default=None,
+                   help="also validate every N optimiser steps (default: at the end of each epoch only); patience "
+                        "then counts validations")
+    q.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's)")
     q.add_argument("--time-limit", type=positive_float, default=None,
                    help="seconds of fitting; training stops after the step that passes it (best validated weights kept)")
     q.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),

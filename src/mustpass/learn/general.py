@@ -120,15 +120,43 @@ class GraphSamples:
         return len(self.samples)
 
 
-def read_general(directory: str | os.PathLike[str], device: str | torch.device = "cpu",
+def _dataset_dirs(directory: str | os.PathLike[str] | Sequence[str | os.PathLike[str]]) -> list[Path]:
+    """One dataset directory or several, as a list."""
+    if isinstance(directory, (str, os.PathLike)):
+        return [Path(directory)]
+    dirs = [Path(d) for d in directory]
+    if not dirs:
+        raise ModelError("no general dataset directory given")
+    return dirs
+
+
+def read_general(directory: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], device: str | torch.device = "cpu",
                  sides: Sequence[str] = ("train", "val", "test")) -> dict[str, list[GraphSamples]]:
-    """The samples of a general dataset (:func:`mustpass.families.general_dataset`) by side and graph."""
+    """The samples of a general dataset (:func:`mustpass.families.general_dataset`) by side and graph.
+
+    ``directory`` may list several datasets (for example one of 10-80-node graphs and
+    one of small graphs, drawn with different seeds): their graphs are pooled side by
+    side, each graph keeping the side its own dataset gave it; graph ids get the
+    prefix ``"j:"`` (the directory's position) when there is more than one.
+    """
+    dirs = _dataset_dirs(directory)
+    if len(dirs) > 1:
+        out: dict[str, list[GraphSamples]] = {s: [] for s in sides}
+        for j, d in enumerate(dirs):
+            for s, part in _read_one(d, device, sides).items():
+                for gs in part:
+                    gs.graph_id = f"{j}:{gs.graph_id}"
+                out[s] += part
+        return out
+    return _read_one(dirs[0], device, sides)
+
+
+def _read_one(d: Path, device: str | torch.device, sides: Sequence[str]) -> dict[str, list[GraphSamples]]:
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
     from mustpass.families import GRAPHS_FILE, SAMPLES_FILE, read_graphs
 
-    d = Path(directory)
     if not (d / SAMPLES_FILE).is_file() or not (d / GRAPHS_FILE).is_file():
         raise ModelError(f"{d}: not a general dataset directory (needs {GRAPHS_FILE} and {SAMPLES_FILE})")
     graphs = read_graphs(d)
@@ -343,7 +371,7 @@ def _capped(gs: GraphSamples, cap: int, seed: int) -> GraphSamples:
 
 
 def train_general(
-    dataset_dir: str | os.PathLike[str],
+    dataset_dir: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
     out_dir: str | os.PathLike[str] = GENERAL_DIR,
     *,
     model_config: MPNNConfig | None = None,
@@ -361,15 +389,17 @@ def train_general(
     device: str | torch.device | None = "cpu",
     progress: bool = True,
 ) -> GeneralProbeModel:
-    """Train the general model on a general dataset; write the model directory ``out_dir``.
+    """Train the general model on a general dataset (or several); write the model directory ``out_dir``.
 
     Parameters are those of :func:`mustpass.learn.train` and :func:`fit_general`;
     ``model_config`` defaults to :data:`GENERAL_CONFIG`; ``val_cap``: the validation
     during training reads at most that many samples of each validation graph
     (seeded; ``None``: all), the final metrics read them all. The written ``config.json``
     has ``"scope": "any graph"`` (so :func:`mustpass.learn.load_model` accepts any
-    graph), the dataset card, and metrics on the validation and test graphs (all
-    samples, and roots only beside the hand-made rules).
+    graph), the dataset card (``"card"``: the first dataset's; ``"cards"``: every
+    dataset's, when ``dataset_dir`` lists several, pooled as :func:`read_general`
+    does), and metrics on the validation and test graphs (all samples, and roots only
+    beside the hand-made rules).
     """
     from mustpass.data.generate import _version
     from mustpass.families import CARD_FILE
@@ -392,7 +422,7 @@ def train_general(
         metrics[side] = evaluate_general(net, sides[side])
         metrics[f"{side}_roots"] = {"model": evaluate_general(net, sides[side], roots_only=True),
                                     **_rule_metrics(sides[side])}
-    card = json.loads((Path(dataset_dir) / CARD_FILE).read_text(encoding="utf-8"))
+    cards = [json.loads((d / CARD_FILE).read_text(encoding="utf-8")) for d in _dataset_dirs(dataset_dir)]
     config = {
         "format": MODEL_FORMAT,
         "format_version": MODEL_FORMAT_VERSION,
@@ -405,7 +435,8 @@ def train_general(
                      "torch_threads": torch.get_num_threads(), "optimizer": "Adam",
                      "selection": "best validation top-1 over the validation graphs; test graphs scored once",
                      "parameters": int(sum(p.numel() for p in net.parameters()))},
-        "dataset": {"card": card, "samples": {s: int(sum(len(g) for g in v)) for s, v in sides.items()},
+        "dataset": {"card": cards[0], **({"cards": cards} if len(cards) > 1 else {}),
+                    "samples": {s: int(sum(len(g) for g in v)) for s, v in sides.items()},
                     "graphs": {s: len(v) for s, v in sides.items()}},
         "metrics": metrics,
     }
@@ -476,7 +507,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     q.add_argument("--child-share", type=float, default=1.0, help="share of Lemma 1 children kept")
     q.add_argument("--seed", type=int, default=0)
     t = sub.add_parser("train", help="train the general model on a general dataset")
-    t.add_argument("dataset")
+    t.add_argument("dataset", nargs="+", help="general dataset directories (several are pooled)")
     t.add_argument("--out", default=str(GENERAL_DIR))
     t.add_argument("--epochs", type=int, default=50)
     t.add_argument("--lr", type=float, default=1e-3)
