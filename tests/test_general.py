@@ -194,6 +194,37 @@ def test_short_training_on_two_tiny_families_beats_towards_end_on_held_out_graph
 
 
 @torch_only
+def test_training_keeps_the_untrained_network_when_no_step_beats_it_on_validation(tmp_path) -> None:
+    """The untrained ``mpnn`` *is* the local-search rule (its correction starts at zero),
+    and the fit validates it before the first step: a training run that only makes it
+    worse on the validation roots (here: a learning rate far too large) returns it."""
+    pytest.importorskip("torch")
+    import torch
+
+    torch.set_num_threads(1)
+    from mustpass.learn.general import train_general
+    from mustpass.learn.model import MPNNConfig, build_net
+    from mustpass.learn.train import local_search_ranking, model_ranking
+
+    general_dataset(tmp_path / "data", families=("terrain",), count=10, n_range=(10, 14), roots=8,
+                    child_share=0.3, seed=0)
+    G = family_graph("walls", 16, 4)
+    xs = fresh_instances(G, 30, "longest", (2, 6), seed=2)
+    rule = local_search_ranking(G, xs)
+    torch.manual_seed(0)
+    fresh = build_net(MPNNConfig(hidden=16, layers=2, attention=1), 0)
+    assert all(float(p.detach().abs().sum()) == 0.0 for p in fresh.head[-1].parameters())
+    model = train_general(tmp_path / "data", tmp_path / "model", model_config=MPNNConfig(hidden=16, layers=2, attention=1),
+                          epochs=2, lr=5.0, max_steps=12, eval_every=3, patience=10, progress=False)
+    best = model.meta["training"]["best_val"]
+    assert best["step"] == 0 and model.meta["training"]["steps"] >= 6
+    ranked = model_ranking(model, G, xs)
+    assert [ranked(x)[0] for x in xs] == [rule(x)[0] for x in xs]
+    rows = (tmp_path / "model" / "curves.csv").read_text().splitlines()
+    assert rows[0].endswith("val_roots_accuracy") and rows[1].startswith("0,")
+
+
+@torch_only
 def test_probing_with_the_general_model_never_changes_the_optimum(general) -> None:
     from mustpass.learn import GCNRolloutOrdering, GCNRootOrdering
 

@@ -139,10 +139,21 @@ def test_node_features_on_a_path() -> None:
     np.testing.assert_allclose(x[:, 11] * L, [0, 0, 4, 10], atol=1e-5)
 
 
+def _trained_like(net: ProbeMPNN, seed: int = 0) -> ProbeMPNN:
+    """``net`` with a random last head layer: a fresh network's correction is zero (it
+    starts as the local-search rule), which would hide every part of the network but
+    the prior term from a test that compares two ways of computing its scores."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for q in net.head[-1].parameters():
+            q.copy_(torch.randn(q.shape, generator=g) * 0.5)
+    return net
+
+
 def test_mpnn_is_graph_size_free_and_equivariant() -> None:
     """The same weights score a 4-node and a 15-node graph; renumbering the nodes
     renumbers the scores."""
-    net = ProbeMPNN(hidden=16, layers=3, attention=1, tour=True).eval()
+    net = _trained_like(ProbeMPNN(hidden=16, layers=3, attention=1, tour=True).eval())
     G = scenario("maneuver")
     inst = make_instance(G, "0", "7", ["3", "11"])
     H = nx.relabel_nodes(G, {v: f"n{(int(v) * 7) % 15:02d}" for v in G.nodes})
@@ -200,7 +211,7 @@ def test_the_head_ranks_only_the_start_neighbours() -> None:
     from mustpass.scenarios import graph_hash
 
     cg = inst.graph
-    model = ProbeModel(ProbeMPNN(hidden=16, layers=2), tuple(str(v) for v in cg.nodes), graph_hash(G), "exploration",
+    model = ProbeModel(_trained_like(ProbeMPNN(hidden=16, layers=2)), tuple(str(v) for v in cg.nodes), graph_hash(G), "exploration",
                        MPNNConfig(hidden=16, layers=2))
     p = model.probabilities(inst)
     nbrs = set(cg.csr.indices[cg.csr.indptr[inst.start]:cg.csr.indptr[inst.start + 1]].tolist())
@@ -574,7 +585,7 @@ def test_fast_inference_equals_the_training_forward(conv: str, layers: int, atte
     convolution and placement of the attention blocks, on batches and single
     instances of random graphs."""
     torch.manual_seed(0)
-    net = ProbeMPNN(hidden=16, layers=layers, conv=conv, attention=attention, tour=tour).eval()
+    net = _trained_like(ProbeMPNN(hidden=16, layers=layers, conv=conv, attention=attention, tour=tour).eval())
     rng = np.random.default_rng(5)
     for trial in range(12):
         gi = GraphInputs.of(_random_graph(rng, directed=trial % 3 == 0))
@@ -595,7 +606,7 @@ def test_cached_arc_embeddings_follow_weight_changes() -> None:
     """The arc embeddings cached by ``GraphInputs`` are recomputed when a weight changes
     (an optimiser step, ``load_state_dict``), so inference never reads stale ones."""
     torch.manual_seed(1)
-    net = ProbeMPNN(hidden=8, layers=2, attention=1).eval()
+    net = _trained_like(ProbeMPNN(hidden=8, layers=2, attention=1).eval())
     gi = GraphInputs.of(scenario("exploration"))
     start, end, mand = torch.tensor([0]), torch.tensor([21]), torch.zeros(1, 22, dtype=torch.bool)
     mand[0, [5, 9, 13]] = True
@@ -607,7 +618,7 @@ def test_cached_arc_embeddings_follow_weight_changes() -> None:
         fin = torch.isfinite(want)
         assert not torch.allclose(after[fin], before[fin])
         assert torch.allclose(after[fin], want[fin], atol=1e-5)
-        other = ProbeMPNN(hidden=8, layers=2, attention=1).eval()
+        other = _trained_like(ProbeMPNN(hidden=8, layers=2, attention=1).eval(), seed=1)
         net.load_state_dict(other.state_dict())
         assert torch.allclose(gi.logits(net, start, end, mand)[fin],
                               gi.logits(other, start, end, mand, reference=True)[fin], atol=1e-5)

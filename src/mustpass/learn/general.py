@@ -257,10 +257,14 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
     """Optimise ``net`` on the samples of many graphs; choose the weights on ``val`` graphs only.
 
     Each step averages the loss over ``graphs_per_step`` one-graph chunks (module
-    Notes). Validation (every ``eval_every`` steps, and at the end of each epoch)
-    scores the validation graphs; the weights with the best validation top-1 (ties:
-    lower loss) are kept, training stops after ``tc.patience`` validations without a
-    better one, at ``tc.max_steps`` or after ``tc.time_limit`` seconds.
+    Notes). Validation (before the first step, every ``eval_every`` steps, and at the
+    end of each epoch) scores the validation graphs; the weights with the best
+    validation top-1 on the *roots* (the instances as drawn, which is what a probe is
+    asked; ties: top-1 on all samples, then lower loss) are kept, so the fit is never
+    worse on validation than the untrained network, which is the local-search rule
+    (:class:`~mustpass.learn.model.ProbeMPNN`). Training stops after ``tc.patience``
+    validations without a better one, at ``tc.max_steps`` or after ``tc.time_limit``
+    seconds.
     """
     from tqdm.auto import tqdm
 
@@ -277,13 +281,34 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
     chunk = max(1, tc.batch_size // graphs_per_step)
     rows: list[dict[str, Any]] = []
     best = FitResult(copy.deepcopy(net.state_dict()), 0, {}, 0, 0, False, 0.0, rows)
-    best_key = (-math.inf, -math.inf)
+    best_key = (-math.inf, -math.inf, -math.inf)
     bad = step = epoch = 0
     pending: list[tuple[float, float]] = []
     t0 = time.perf_counter()
     stop = False
+
+    def validate() -> bool:
+        """Score ``val``, keep the weights when they are the best so far; True when they are."""
+        nonlocal best_key
+        m, r = evaluate_general(net, val), evaluate_general(net, val, roots_only=True)
+        row = {"step": step, "epoch": epoch,
+               "train_loss": float(np.mean([x[0] for x in pending])) if pending else math.nan,
+               "train_accuracy": float(np.mean([x[1] for x in pending])) if pending else math.nan,
+               "val_loss": m["loss"], "val_accuracy": m["top1"], "val_top3": m["top3"], "val_roots_accuracy": r["top1"]}
+        pending.clear()
+        rows.append(row)
+        bar.set_postfix(loss=f"{row['train_loss']:.3f}", val_roots=f"{r['top1']:.4f}", epoch=epoch)
+        key = (r["top1"], m["top1"], -m["loss"])
+        if key <= best_key:
+            return False
+        best_key = key
+        best.state, best.best_epoch = copy.deepcopy(net.state_dict()), epoch
+        best.best_val = {"top1": m["top1"], "roots_top1": r["top1"], "loss": m["loss"], "top3": m["top3"], "step": step}
+        return True
+
     bar = tqdm(total=None, desc="train", unit="step", disable=not progress, leave=False)
     try:
+        validate()  # step 0: the untrained network
         for epoch in range(1, tc.epochs + 1):
             net.train()
             chunks = _chunks(train, chunk, gen)
@@ -310,18 +335,8 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
                 last_of_epoch = b + graphs_per_step >= len(chunks)
                 if not (stop or last_of_epoch or (eval_every is not None and step % eval_every == 0)):
                     continue
-                m = evaluate_general(net, val)
-                row = {"step": step, "epoch": epoch, "train_loss": float(np.mean([x[0] for x in pending])),
-                       "train_accuracy": float(np.mean([x[1] for x in pending])), "val_loss": m["loss"],
-                       "val_accuracy": m["top1"], "val_top3": m["top3"]}
-                pending.clear()
-                rows.append(row)
-                bar.set_postfix(loss=f"{row['train_loss']:.3f}", val_acc=f"{m['top1']:.4f}", epoch=epoch)
-                key = (m["top1"], -m["loss"])
-                if key > best_key:
-                    best_key, bad = key, 0
-                    best.state, best.best_epoch = copy.deepcopy(net.state_dict()), epoch
-                    best.best_val = {"top1": m["top1"], "loss": m["loss"], "top3": m["top3"], "step": step}
+                if validate():
+                    bad = 0
                 else:
                     bad += 1
                     if bad >= tc.patience:
@@ -363,10 +378,12 @@ def _rule_metrics(sets: Sequence[GraphSamples]) -> dict[str, Any]:
 
 
 def _capped(gs: GraphSamples, cap: int, seed: int) -> GraphSamples:
-    """``gs`` with at most ``cap`` of its samples (seeded)."""
-    if len(gs) <= cap:
+    """``gs`` with every root and at most ``cap`` of its other samples (seeded)."""
+    roots = np.flatnonzero(gs.depth == 0)
+    rest = np.flatnonzero(gs.depth != 0)
+    if len(rest) <= cap:
         return gs
-    keep = np.sort(np.random.default_rng([seed, len(gs)]).permutation(len(gs))[:cap])
+    keep = np.sort(np.concatenate([roots, rest[np.random.default_rng([seed, len(gs)]).permutation(len(rest))[:cap]]]))
     return GraphSamples(gs.graph_id, gs.family, gs.graph, gs.inputs, gs.samples.take(keep), gs.depth[keep])
 
 
@@ -393,8 +410,8 @@ def train_general(
 
     Parameters are those of :func:`mustpass.learn.train` and :func:`fit_general`;
     ``model_config`` defaults to :data:`GENERAL_CONFIG`; ``val_cap``: the validation
-    during training reads at most that many samples of each validation graph
-    (seeded; ``None``: all), the final metrics read them all. The written ``config.json``
+    during training reads every root of each validation graph and at most that many
+    of its other samples (seeded; ``None``: all), the final metrics read them all. The written ``config.json``
     has ``"scope": "any graph"`` (so :func:`mustpass.learn.load_model` accepts any
     graph), the dataset card (``"card"``: the first dataset's; ``"cards"``: every
     dataset's, when ``dataset_dir`` lists several, pooled as :func:`read_general`
@@ -433,7 +450,8 @@ def train_general(
                      "epochs_run": res.epochs_run, "best_epoch": res.best_epoch, "best_val": res.best_val,
                      "stopped_early": res.stopped_early, "seconds": round(res.seconds, 1),
                      "torch_threads": torch.get_num_threads(), "optimizer": "Adam",
-                     "selection": "best validation top-1 over the validation graphs; test graphs scored once",
+                     "selection": "best validation top-1 on the roots of the validation graphs (ties: top-1 on all their "
+                                  "samples, then loss), the untrained network included; test graphs scored once",
                      "parameters": int(sum(p.numel() for p in net.parameters()))},
         "dataset": {"card": cards[0], **({"cards": cards} if len(cards) > 1 else {}),
                     "samples": {s: int(sum(len(g) for g in v)) for s, v in sides.items()},

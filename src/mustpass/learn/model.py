@@ -380,11 +380,21 @@ class ProbeMPNN(nn.Module):
         # with walk features, the score starts as the local-search rule (minus its regret)
         # and the network learns corrections to it
         self.prior = nn.Parameter(torch.tensor(PRIOR_INIT)) if tour else None
+        self._zero_correction()
+
+    def _zero_correction(self) -> None:
+        """With walk features, the head's last layer starts at zero: the untrained score
+        is exactly the prior term, so the network starts *as* the local-search rule (not
+        as the rule plus a random correction) and training only adds what pays."""
+        if self.prior is not None:
+            nn.init.zeros_(self.head[-1].weight)
+            nn.init.zeros_(self.head[-1].bias)
 
     def reset_parameters(self) -> None:
         for m in self.modules():
             if m is not self and hasattr(m, "reset_parameters"):
                 m.reset_parameters()
+        self._zero_correction()
 
     def forward(self, x: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor,
                 arc: torch.Tensor, copies: int = 1, dist: torch.Tensor | None = None,

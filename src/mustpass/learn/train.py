@@ -11,6 +11,7 @@ the *test* side once with those weights, and writes a *model directory*::
                         baseline on the same samples, the fresh held-out instances)
     curves.csv          train loss/accuracy (means over the steps since the last row; at
                         most 50 rows an epoch), val loss/top-1/top-3 where evaluated
+                        (general models: also val top-1 on the roots, and a row at step 0)
     tb/                 the same curves as TensorBoard events
     loss.png accuracy.png   train and val curves, exponential smoothing 0.8 (paper appendix)
 
@@ -98,7 +99,8 @@ MODEL_FORMAT_VERSION = 2  # 2: "model.arch" (absent in 1: paper), metrics per si
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 CURVES_FILE = "curves.csv"
-CURVE_COLUMNS = ("step", "epoch", "train_loss", "train_accuracy", "val_loss", "val_accuracy", "val_top3")
+CURVE_COLUMNS = ("step", "epoch", "train_loss", "train_accuracy", "val_loss", "val_accuracy", "val_top3",
+                 "val_roots_accuracy")
 #: Loss names (``--loss``).
 LOSSES = ("set", "label")
 #: Per architecture: (learning rate, batch size) when the caller gives none. The
