@@ -291,13 +291,14 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
         """Score ``val``, keep the weights when they are the best so far; True when they are."""
         nonlocal best_key
         m, r = evaluate_general(net, val), evaluate_general(net, val, roots_only=True)
-        row = {"step": step, "epoch": epoch,
-               "train_loss": float(np.mean([x[0] for x in pending])) if pending else math.nan,
-               "train_accuracy": float(np.mean([x[1] for x in pending])) if pending else math.nan,
-               "val_loss": m["loss"], "val_accuracy": m["top1"], "val_top3": m["top3"], "val_roots_accuracy": r["top1"]}
+        row: dict[str, Any] = {"step": step, "epoch": epoch}
+        if pending:  # none before the first step
+            row.update(train_loss=float(np.mean([x[0] for x in pending])),
+                       train_accuracy=float(np.mean([x[1] for x in pending])))
+        row.update(val_loss=m["loss"], val_accuracy=m["top1"], val_top3=m["top3"], val_roots_accuracy=r["top1"])
         pending.clear()
         rows.append(row)
-        bar.set_postfix(loss=f"{row['train_loss']:.3f}", val_roots=f"{r['top1']:.4f}", epoch=epoch)
+        bar.set_postfix(loss=f"{row.get('train_loss', math.nan):.3f}", val_roots=f"{r['top1']:.4f}", epoch=epoch)
         key = (r["top1"], m["top1"], -m["loss"])
         if key <= best_key:
             return False

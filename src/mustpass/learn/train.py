@@ -860,10 +860,11 @@ def plot_curves(rows: Sequence[dict[str, Any]], out_dir: Path, smoothing: float 
     for metric, ylabel, name in (("loss", "average loss", "loss.png"), ("accuracy", "top-1 in the optimal set", "accuracy.png")):
         fig = Figure(figsize=(6, 4))
         ax = fig.add_subplot()
-        for side, color in (("train", "tab:blue"), ("val", "tab:orange")):
+        for side, color in (("train", "tab:blue"), ("val", "tab:orange"), ("val_roots", "tab:green")):
             pts = [(r["step"], r[f"{side}_{metric}"]) for r in rows if f"{side}_{metric}" in r]
             if pts:
-                ax.plot([p[0] for p in pts], smooth([p[1] for p in pts], smoothing), color=color, label=side)
+                ax.plot([p[0] for p in pts], smooth([p[1] for p in pts], smoothing), color=color,
+                        label=side.replace("_", " "))
         ax.set_xlabel("step")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{metric} (smoothing {smoothing})")
