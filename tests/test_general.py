@@ -312,3 +312,20 @@ def test_a_loaded_model_has_its_inference_kernels_loaded() -> None:
             "print(sorted(k for k in KERNEL_LOAD_S if k.startswith('learn.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "['learn.features_kernel', 'learn.mpnn_kernel']"
+
+
+def test_the_module_command_runs_without_a_second_copy_of_itself() -> None:
+    """``python -m mustpass.learn.general`` (the README's dataset command) runs with no
+    runpy warning: ``mustpass.learn`` imports the module only when one of its names is
+    used."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("torch")
+    out = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-m", "mustpass.learn.general", "--help"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and "dataset" in out.stdout, out.stderr
+    assert "RuntimeWarning" not in out.stderr
+    import mustpass.learn as learn
+
+    assert learn.GENERAL_DIR.name == "general" and callable(learn.load_general)

@@ -38,7 +38,6 @@ from mustpass.learn.model import (
     ProbeMPNN,
     batch_logits,
 )
-from mustpass.learn.general import GENERAL_DIR, GeneralProbeModel, load_general, train_general
 from mustpass.learn.policy import GCNOrdering, GCNRolloutOrdering, GCNRootOrdering
 from mustpass.learn.train import (
     TrainConfig,
@@ -91,3 +90,16 @@ __all__ = [
     "train_general",
     "load_general",
 ]
+
+#: Names of :mod:`mustpass.learn.general`, imported on first use: importing that module
+#: here would make ``python -m mustpass.learn.general`` run a second copy of it (and
+#: warn about it on every call).
+_GENERAL_NAMES = ("GENERAL_DIR", "GeneralProbeModel", "load_general", "train_general")
+
+
+def __getattr__(name: str) -> object:
+    if name in _GENERAL_NAMES:
+        from mustpass.learn import general
+
+        return getattr(general, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
