@@ -67,7 +67,8 @@ from mustpass.learn.train import (
 )
 
 __all__ = ["GENERAL_DIR", "GENERAL_NAME", "SCOPE", "GENERAL_CONFIG", "model_path", "GraphSamples", "GeneralProbeModel",
-           "read_general", "fit_general", "evaluate_general", "train_general", "training_report", "general_model",
+           "read_general", "fit_general", "evaluate_general", "evaluate_general_sides", "train_general",
+           "training_report", "general_model",
            "load_general",
            "main"]
 
@@ -218,23 +219,32 @@ def evaluate_general(net: torch.nn.Module, sets: Sequence[GraphSamples], roots_o
     label, top1_by_cardinality``) plus ``loss`` and ``graphs``; ``roots_only``: the
     depth-0 samples only (the instances as drawn).
     """
+    return evaluate_general_sides(net, sets)[1 if roots_only else 0]
+
+
+def evaluate_general_sides(net: torch.nn.Module, sets: Sequence[GraphSamples]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:func:`evaluate_general` on all samples and on the roots only, from one pass of
+    ``net`` over the samples."""
     was = net.training
     net.eval()
-    acc: dict[str, list[np.ndarray]] = {"top1": [], "top3": [], "label": [], "loss": []}
-    card: list[np.ndarray] = []
-    for gs in sets:
-        h = _hits(net, gs)
-        keep = gs.depth == 0 if roots_only else np.ones(len(gs), dtype=bool)
-        for k in acc:
-            acc[k].append(h[k][keep])
-        card.append(gs.samples.cardinality[keep])
+    hits = [_hits(net, gs) for gs in sets]
     net.train(was)
-    cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
-    loss = cat.pop("loss")
-    out = _summary(cat, np.concatenate(card) if card else np.zeros(0, dtype=np.int64))
-    out["loss"] = float(loss.mean()) if loss.size else math.nan
-    out["graphs"] = len(sets)
-    return out
+    out = []
+    for roots_only in (False, True):
+        acc: dict[str, list[np.ndarray]] = {"top1": [], "top3": [], "label": [], "loss": []}
+        card: list[np.ndarray] = []
+        for gs, h in zip(sets, hits):
+            keep = gs.depth == 0 if roots_only else np.ones(len(gs), dtype=bool)
+            for k in acc:
+                acc[k].append(h[k][keep])
+            card.append(gs.samples.cardinality[keep])
+        cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
+        loss = cat.pop("loss")
+        side = _summary(cat, np.concatenate(card) if card else np.zeros(0, dtype=np.int64))
+        side["loss"] = float(loss.mean()) if loss.size else math.nan
+        side["graphs"] = len(sets)
+        out.append(side)
+    return out[0], out[1]
 
 
 # --------------------------------------------------------------------------------------
@@ -290,7 +300,7 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
     def validate() -> bool:
         """Score ``val``, keep the weights when they are the best so far; True when they are."""
         nonlocal best_key
-        m, r = evaluate_general(net, val), evaluate_general(net, val, roots_only=True)
+        m, r = evaluate_general_sides(net, val)
         row: dict[str, Any] = {"step": step, "epoch": epoch}
         if pending:  # none before the first step
             row.update(train_loss=float(np.mean([x[0] for x in pending])),
@@ -437,8 +447,8 @@ def train_general(
     net.eval()
     metrics: dict[str, Any] = {}
     for side in ("val", "test"):
-        metrics[side] = evaluate_general(net, sides[side])
-        metrics[f"{side}_roots"] = {"model": evaluate_general(net, sides[side], roots_only=True),
+        metrics[side], roots = evaluate_general_sides(net, sides[side])
+        metrics[f"{side}_roots"] = {"model": roots,
                                     **_rule_metrics(sides[side])}
     cards = [json.loads((d / CARD_FILE).read_text(encoding="utf-8")) for d in _dataset_dirs(dataset_dir)]
     config = {
