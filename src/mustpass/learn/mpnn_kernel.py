@@ -144,8 +144,9 @@ def _logits(x, start, terminal, arc_ptr, src, dst, dist, regret_col,
             pe, ln_w, ln_b, ln_eps, one_eps, w1t, b1, w2t, b2,
             after, heads, an_w, an_b, an_eps, q_wt, q_b, k_wt, k_b, v_wt, v_b, bw1, bb1, bw2, bb2, out_wt, out_b,
             hn_w, hn_b, hn_eps, h1_wt, h1_b, h2_w, h2_b, prior):  # pragma: no cover - numba
-    B, n, _ = x.shape
+    B, n, F = x.shape
     R, E, H = pe.shape
+    has_regret = regret_col < F  # the walk features (and the prior) are there only with tour=True
     out = np.full((B, n), -np.inf, dtype=np.float32)
     hn = np.empty((n, H), dtype=np.float32)
     agg = np.empty((n, H), dtype=np.float32)
@@ -195,7 +196,7 @@ def _logits(x, start, terminal, arc_ptr, src, dst, dist, regret_col,
             for c in range(H):
                 if y[0, c] > 0:
                     sc += h2_w[c] * y[0, c]
-            out[b, v] = sc - prior * x[b, v, regret_col]
+            out[b, v] = sc - prior * x[b, v, regret_col] if has_regret else sc
     return out
 
 
@@ -205,8 +206,8 @@ def logits(packed: tuple, x: np.ndarray, start: np.ndarray, terminal: np.ndarray
     instances: ``x`` ``(B, n, F)`` their features, ``start`` ``(B,)``, ``terminal``
     ``(B, n)`` bool (the remaining mandatory nodes and the end), the graph's ``arc_ptr``,
     ``arcs`` ``(2, E)`` and clipped ``dist`` (:class:`~mustpass.learn.model.GraphInputs`),
-    ``packed`` from :func:`pack`; ``regret_col``: the regret's feature column (unused
-    without a prior)."""
+    ``packed`` from :func:`pack`; ``regret_col``: the regret's feature column (not read
+    when ``x`` has no such column: a network without walk features has no prior)."""
     return _logits(np.ascontiguousarray(x, dtype=np.float32), np.asarray(start, dtype=np.int64),
                    np.ascontiguousarray(terminal), arc_ptr, arcs[0], arcs[1], dist, int(regret_col), *packed)
 
