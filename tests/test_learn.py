@@ -178,30 +178,80 @@ def test_mpnn_is_graph_size_free_and_equivariant() -> None:
     assert torch.isfinite(z[0]).tolist() == [True, False, True, False]
 
 
-def test_walk_heuristics_cost_real_walks() -> None:
+@pytest.mark.parametrize("name", ["exploration", "maneuver"])
+def test_walk_heuristics_cost_real_walks(name: str) -> None:
     """Nearest-neighbour and local-search walk costs are costs of real walks: never below
-    the optimum (the oracle's DP), local search never above nearest neighbour, and
-    optimal on most small random instances."""
+    the optimum (the oracle's DP), local search never above nearest neighbour, the
+    multi-start walk never above the nearest-neighbour start alone, and optimal on
+    most small random instances (the multi-start walk on more of them)."""
     from mustpass.data.oracle import Oracle
     from mustpass.learn.features import local_search_tours, nearest_neighbour_tours
 
-    cg = mustpass.compile_graph(scenario("exploration"))
+    cg = mustpass.compile_graph(scenario(name))
     pg = probe_graph(cg)
     D = torch.tensor(pg.dist, dtype=torch.float64)
     oracle = Oracle(cg)
     rng = np.random.default_rng(0)
-    n, exact = cg.n, 0
-    for _ in range(40):
-        s, d, *M = rng.choice(n, size=int(rng.integers(3, 9)), replace=False).tolist()
+    n, exact, exact1 = cg.n, 0, 0
+    for _ in range(60):
+        s, d, *M = rng.choice(n, size=int(rng.integers(3, 12)), replace=False).tolist()
         mand = torch.zeros(1, n, dtype=torch.bool)
         mand[0, M] = True
         ctg = oracle.cost_to_go(d, M)
         opt = ctg.value(s, ctg.mask(M))
+        one = float(local_search_tours(D, torch.tensor([s]), torch.tensor([d]), mand, walk="nearest")[0])
         ls = float(local_search_tours(D, torch.tensor([s]), torch.tensor([d]), mand)[0])
         nn_ = float(nearest_neighbour_tours(D, torch.tensor([d]), mand)[0, s])
-        assert opt - 1e-9 <= ls <= nn_ + 1e-9
+        assert opt - 1e-9 <= ls <= one + 1e-9 and one <= nn_ + 1e-9
         exact += abs(ls - opt) < 1e-9
-    assert exact >= 30
+        exact1 += abs(one - opt) < 1e-9
+    assert exact >= 50 and exact >= exact1
+
+
+def test_each_start_walk_visits_every_mandatory_node_once() -> None:
+    """The start walks of the multi-start local search (nearest neighbour, backwards
+    nearest neighbour, farthest-first insertion) are ``first``, each remaining mandatory
+    node exactly once, then the end as padding, on rows with different counts; the
+    insertion walk of a line of points is the line in order."""
+    from mustpass.learn.features import _insertion_walk, _nearest_walk, _reverse_walk
+
+    rng = np.random.default_rng(3)
+    n = 12
+    pts = rng.random((n, 2))
+    D = torch.tensor(np.linalg.norm(pts[:, None] - pts[None], axis=-1), dtype=torch.float32)
+    left = torch.tensor(rng.random((6, n)) < 0.5)
+    first, end = torch.tensor([0, 1, 2, 3, 4, 5]), torch.tensor([11, 10, 9, 8, 7, 6])
+    left[torch.arange(6), first] = False
+    left[torch.arange(6), end] = False
+    left[5] = False  # a row with nothing to visit
+    for f in (_nearest_walk, _reverse_walk, _insertion_walk):
+        walk = f(D, first, end, left)
+        assert walk.shape == (6, 2 + int(left.sum(1).max()))
+        for r in range(6):
+            k = int(left[r].sum())
+            row = walk[r].tolist()
+            assert row[0] == int(first[r]) and set(row[1:1 + k]) == set(torch.nonzero(left[r]).flatten().tolist())
+            assert all(v == int(end[r]) for v in row[1 + k:]), (f.__name__, r, row)
+    line = torch.tensor([[abs(i - j) for j in range(6)] for i in range(6)], dtype=torch.float32)
+    mid = torch.tensor([[False, True, True, True, True, False]])
+    assert _insertion_walk(line, torch.tensor([0]), torch.tensor([5]), mid).tolist() == [[0, 1, 2, 3, 4, 5]]
+    assert _reverse_walk(line, torch.tensor([0]), torch.tensor([5]), mid).tolist() == [[0, 1, 2, 3, 4, 5]]
+
+
+def test_models_saved_before_the_walk_choice_keep_their_walk() -> None:
+    """A config without ``walk`` (every model saved before the multi-start walk) reads
+    the nearest-neighbour walk it was trained with; new configs take the default and
+    round-trip; an unknown walk is refused."""
+    from mustpass.learn.features import DEFAULT_WALK
+
+    old = MPNNConfig(hidden=8, layers=1).to_dict()
+    del old["walk"]
+    assert MPNNConfig.from_dict(old).walk == "nearest"
+    assert MPNNConfig.from_dict(MPNNConfig(hidden=8).to_dict()).walk == DEFAULT_WALK == "multistart"
+    with pytest.raises(ModelError, match="unknown walk heuristic"):
+        MPNNConfig.from_dict({**old, "walk": "greedy"})
+    with pytest.raises(ModelError, match="unknown walk heuristic"):
+        ProbeMPNN(hidden=8, layers=1, walk="greedy")
 
 
 def test_the_head_ranks_only_the_start_neighbours() -> None:
@@ -566,13 +616,13 @@ def test_kernel_features_equal_the_torch_features() -> None:
         gi = GraphInputs.of(G)
         for B in (1, int(rng.integers(2, 9))):
             start, end, mand = _random_batch(rng, gi.n, B)
-            for tour in (True, False):
-                want = gi.features(start, end, mand, tour)
-                got = gi.features(start, end, mand, tour, kernel=True)
+            for tour, walk in ((True, "nearest"), (True, "multistart"), (False, "multistart")):
+                want = gi.features(start, end, mand, tour, walk=walk)
+                got = gi.features(start, end, mand, tour, kernel=True, walk=walk)
                 assert got.shape == want.shape and got.dtype == want.dtype
                 exact = [c for c in range(want.shape[-1]) if c not in (8, 15)]
-                assert torch.equal(got[..., exact], want[..., exact]), (trial, B, tour)
-                assert torch.allclose(got, want, atol=1e-6, rtol=0), (trial, B, tour)
+                assert torch.equal(got[..., exact], want[..., exact]), (trial, B, tour, walk)
+                assert torch.allclose(got, want, atol=1e-6, rtol=0), (trial, B, tour, walk)
 
 
 @pytest.mark.parametrize("conv,layers,attention,tour", [("gine", 3, 1, True), ("gine", 2, 0, False), ("gine", 4, 2, True),

@@ -72,7 +72,8 @@ from scipy.sparse.csgraph import dijkstra
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
-__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "LOCAL_SEARCH_PASSES", "nearest_neighbour_tours",
+__all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "LOCAL_SEARCH_PASSES", "WALKS", "DEFAULT_WALK",
+           "nearest_neighbour_tours",
            "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
            "probe_graph", "node_features", "instance_tensors"]
@@ -325,25 +326,12 @@ def _walk_sum(steps: torch.Tensor) -> torch.Tensor:
     return total
 
 
-def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, mand: torch.Tensor,
-                       passes: int = LOCAL_SEARCH_PASSES) -> torch.Tensor:
-    """``(S,)``: cost of a good walk from ``first`` through ``mand`` to ``end``, per row.
-
-    The nearest-neighbour order of the mandatory nodes (``first`` and ``end`` excluded),
-    then up to ``passes`` rounds of best-improvement local search over every 2-opt
-    reversal, or-opt move (a segment of 1 to 3 nodes moved elsewhere, either way round)
-    and swap of two nodes, all rows at once. Each row's cost is
-    that of a real walk (an upper bound of the optimum); rows with fewer mandatory
-    nodes are padded with ``end``, which costs nothing (``D[end, end] = 0``). Costs are
-    recomputed along the whole sequence, so directed distances are right.
-
-    ``D``: ``(n, n)``; ``first``, ``end``: ``(S,)`` int64; ``mand``: ``(S, n)`` bool.
-    """
-    S, n = mand.shape
+def _nearest_walk(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, left: torch.Tensor) -> torch.Tensor:
+    """``(S, 2 + K)``: ``first``, the nodes of ``left`` in nearest-neighbour order from
+    ``first`` (ties to the lowest index), then ``end`` (padding included)."""
+    S = left.shape[0]
     rows = torch.arange(S, device=D.device)
-    left = mand.clone()
-    left[rows, first] = False
-    left[rows, end] = False
+    left = left.clone()
     inf = torch.full((), torch.inf, device=D.device)
     cur, seq = first, [first]
     for _ in range(int(left.sum(1).max()) if S else 0):
@@ -352,14 +340,81 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
         cur = torch.where(go, nxt, end)
         left[rows, nxt] = left[rows, nxt] & ~go
         seq.append(cur)
-    walk = torch.stack([*seq, end], 1)  # (S, L)
-    L = walk.shape[1]
+    return torch.stack([*seq, end], 1)
+
+
+def _reverse_walk(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, left: torch.Tensor) -> torch.Tensor:
+    """``(S, 2 + K)``: the nearest-neighbour order built backwards from ``end`` (each
+    step the node of ``left`` nearest *to* the last one placed; ties to the lowest
+    index), read forwards from ``first``; padded with ``end`` at the back."""
+    S = left.shape[0]
+    rows = torch.arange(S, device=D.device)
+    k = left.sum(1)
+    K = int(k.max()) if S else 0
+    left = left.clone()
+    inf = torch.full((), torch.inf, device=D.device)
+    cur, seq = end, []
+    for _ in range(K):
+        best, nxt = torch.where(left, D.index_select(1, cur).T, inf).min(-1)
+        go = left.any(-1)
+        cur = torch.where(go, nxt, cur)
+        left[rows, nxt] = left[rows, nxt] & ~go
+        seq.append(nxt)
+    if not K:
+        return torch.stack([first, end], 1)
+    back = torch.stack(seq, 1)  # (S, K): placed last-to-first; the first k of a row are real
+    j = torch.arange(K, device=D.device)[None, :]
+    mid = torch.where(j < k[:, None], torch.gather(back, 1, (k[:, None] - 1 - j).clamp(min=0)), end[:, None])
+    return torch.cat([first[:, None], mid, end[:, None]], 1)
+
+
+def _insertion_walk(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, left: torch.Tensor) -> torch.Tensor:
+    """``(S, 2 + K)``: farthest-first cheapest insertion. Starting from ``first -> end``,
+    the nodes of ``left`` by decreasing ``D[first, u]`` (ties: lowest index first) are
+    each inserted where they lengthen the walk least (ties: the earliest gap); padded
+    with ``end`` at the back."""
+    S, n = left.shape
+    k = left.sum(1)
+    K = int(k.max()) if S else 0
+    key = torch.where(left, -D.index_select(0, first), torch.full((), torch.inf, device=D.device))
+    order = key.argsort(dim=1, stable=True)[:, :K]
+    L = 2 + K
+    walk = end[:, None].repeat(1, L)
+    walk[:, 0] = first
+    pos = torch.arange(L, device=D.device)[None, :]
+    prev = (pos - 1).clamp(min=0).expand(S, L)
+    flat = D.reshape(-1)
+    inf = torch.full((), torch.inf, device=D.device)
+    for t in range(K):
+        u = order[:, t]
+        a, b = walk[:, :-1], walk[:, 1:]  # the gaps (a_q, b_q), q = 0 .. L - 2
+        grow = (flat[a * n + u[:, None]] + flat[u[:, None] * n + b]) - flat[a * n + b]
+        grow = torch.where(pos[:, :-1] < 1 + t, grow, inf)  # a walk of 2 + t nodes has 1 + t gaps
+        q = grow.argmin(1, keepdim=True)  # first of the cheapest
+        shifted = torch.gather(walk, 1, prev)
+        ins = torch.where(pos <= q, walk, torch.where(pos == q + 1, u[:, None], shifted))
+        walk = torch.where((t < k)[:, None], ins, walk)
+    return walk
+
+
+#: Walk heuristics of the ``tour`` features, by name (:func:`local_search_tours`).
+WALKS = {"nearest": (_nearest_walk,), "multistart": (_nearest_walk, _reverse_walk, _insertion_walk)}
+#: The walk heuristic of new models; models saved without a ``walk`` read ``"nearest"``.
+DEFAULT_WALK = "multistart"
+
+
+def _improve(D: torch.Tensor, walk: torch.Tensor, passes: int) -> torch.Tensor:
+    """``(S,)``: the cost of each row of ``walk`` (``(S, L)``, ends fixed) after up to
+    ``passes`` rounds of best-improvement local search (:func:`_moves`), all rows at once."""
+    S, L = walk.shape
+    n = D.shape[0]
+    walk = walk.clone()
     flat = D.reshape(-1)
     cost = _walk_sum(flat[walk[:, :-1] * n + walk[:, 1:]])
     if L >= 4:
         P = _moves(L).to(D.device)
         steps = (P[:, :-1] * L + P[:, 1:]).reshape(-1)  # consecutive position pairs of every move
-        active = rows
+        active = torch.arange(S, device=D.device)
         for _ in range(passes):
             w = walk[active]
             Dw = flat[(w[:, :, None] * n + w[:, None, :]).reshape(len(active), -1)]  # (A, L*L) between positions
@@ -373,8 +428,42 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
     return cost
 
 
+def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, mand: torch.Tensor,
+                       passes: int = LOCAL_SEARCH_PASSES, walk: str = DEFAULT_WALK) -> torch.Tensor:
+    """``(S,)``: cost of a good walk from ``first`` through ``mand`` to ``end``, per row.
+
+    Each start walk of ``WALKS[walk]`` orders the mandatory nodes (``first`` and
+    ``end`` excluded): ``"nearest"`` the nearest-neighbour order from ``first``;
+    ``"multistart"`` also the nearest-neighbour order built backwards from ``end``
+    and farthest-first cheapest insertion. Each is improved by up to ``passes``
+    rounds of best-improvement local search over every 2-opt reversal, or-opt move (a
+    segment of 1 to 3 nodes moved elsewhere, either way round) and swap of two nodes,
+    and a row's cost is the cheapest result. It is that of a real walk (an upper
+    bound of the optimum); rows with fewer mandatory nodes are padded with ``end``,
+    which costs nothing (``D[end, end] = 0``). Costs are recomputed along the whole
+    sequence, so directed distances are right.
+
+    One start can get stuck in a local optimum where another does not, and a walk
+    that is too long from the right first step makes the rule pick a wrong one
+    (the README's zero-shot tables compare the two heuristics).
+
+    ``D``: ``(n, n)``; ``first``, ``end``: ``(S,)`` int64; ``mand``: ``(S, n)`` bool.
+    """
+    if walk not in WALKS:
+        raise ValueError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
+    S, n = mand.shape
+    rows = torch.arange(S, device=D.device)
+    left = mand.clone()
+    left[rows, first] = False
+    left[rows, end] = False
+    starts = WALKS[walk]
+    walks = torch.cat([f(D, first, end, left) for f in starts])
+    return _improve(D, walks, passes).view(len(starts), S).min(0).values
+
+
 def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor,
-                  neighbour: torch.Tensor, tour: bool = False, arc_weight: torch.Tensor | None = None) -> torch.Tensor:
+                  neighbour: torch.Tensor, tour: bool = False, arc_weight: torch.Tensor | None = None,
+                  walk: str = DEFAULT_WALK) -> torch.Tensor:
     """``(B, n, N_NODE_FEATURES)`` features of a batch of instances on one graph (module Notes).
 
     Parameters
@@ -399,6 +488,8 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
         nodes).
     arc_weight:
         ``(B, n)`` scaled ``w(s, u)`` (``inf`` off the out-neighbours); needed with ``tour``.
+    walk:
+        The local-search walk's start heuristics (:data:`WALKS`, :func:`local_search_tours`).
 
     Computed in torch on ``dist``'s device, ``O(k B n)`` (``O(k^2 B n)`` with ``tour``) for ``k`` the
     most remaining mandatory nodes of a row: only the mandatory columns of ``dist`` are read.
@@ -450,7 +541,7 @@ def node_features(dist: torch.Tensor, start: torch.Tensor, end: torch.Tensor, ma
         cols += [T[..., None], (Ds + T - torch.gather(T, 1, start[:, None]))[..., None]]
         b, v = neighbour.nonzero(as_tuple=True)
         ls = torch.full((B, n), torch.inf, device=D.device)
-        ls[b, v] = local_search_tours(D, v, end[b], mand[b])
+        ls[b, v] = local_search_tours(D, v, end[b], mand[b], walk=walk)
         total = arc_weight + ls
         regret = total - total.min(1, keepdim=True).values
         cols += [torch.where(neighbour, ls, CLIP)[..., None], torch.where(neighbour, regret, CLIP)[..., None]]

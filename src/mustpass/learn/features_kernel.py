@@ -39,8 +39,122 @@ def _walk_cost(D: np.ndarray, w: np.ndarray, L: int) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
+def _nearest_walk(D: np.ndarray, v: int, d: int, left: np.ndarray, walk: np.ndarray, L: int) -> None:
+    """``walk[:L]``: ``v``, the nodes of ``left`` in nearest-neighbour order (ties to the
+    lowest index), then ``d``; consumes ``left``."""
+    n = left.shape[0]
+    walk[0] = v
+    cur = v
+    for q in range(1, L - 1):
+        best = np.float32(np.inf)
+        nxt = -1
+        for u in range(n):
+            if left[u] and D[cur, u] < best:
+                best = D[cur, u]
+                nxt = u
+        cur = d if nxt < 0 else nxt
+        if nxt >= 0:
+            left[nxt] = False
+        walk[q] = cur
+    walk[L - 1] = d
+
+
+@numba.njit(cache=True, nogil=True)
+def _reverse_walk(D: np.ndarray, v: int, d: int, left: np.ndarray, walk: np.ndarray, tmp: np.ndarray,
+                  L: int) -> None:
+    """``walk[:L]``: the nearest-neighbour order built backwards from ``d`` (the node of
+    ``left`` nearest *to* the last placed; ties to the lowest index), read forwards
+    from ``v``, padded with ``d``; consumes ``left``."""
+    n = left.shape[0]
+    k = 0
+    cur = d
+    while True:
+        best = np.float32(np.inf)
+        nxt = -1
+        for u in range(n):
+            if left[u] and D[u, cur] < best:
+                best = D[u, cur]
+                nxt = u
+        if nxt < 0:
+            break
+        left[nxt] = False
+        tmp[k] = nxt
+        k += 1
+        cur = nxt
+    walk[0] = v
+    for j in range(k):
+        walk[1 + j] = tmp[k - 1 - j]
+    for q in range(1 + k, L):
+        walk[q] = d
+
+
+@numba.njit(cache=True, nogil=True)
+def _insertion_walk(D: np.ndarray, v: int, d: int, left: np.ndarray, walk: np.ndarray, tmp: np.ndarray,
+                    L: int) -> None:
+    """``walk[:L]``: farthest-first cheapest insertion into ``v -> d`` (the nodes of
+    ``left`` by decreasing ``D[v, u]``, ties lowest index first, each into its
+    cheapest gap, ties the earliest), padded with ``d``."""
+    n = left.shape[0]
+    k = 0
+    for u in range(n):
+        if left[u]:
+            tmp[k] = u
+            k += 1
+    key = np.empty(k, dtype=np.float32)
+    for j in range(k):
+        key[j] = -D[v, tmp[j]]
+    order = np.argsort(key, kind="mergesort")
+    walk[0] = v
+    walk[1] = d
+    size = 2
+    for t in range(k):
+        u = tmp[order[t]]
+        best = np.float32(np.inf)
+        at = 0
+        for q in range(size - 1):
+            a, b = walk[q], walk[q + 1]
+            grow = np.float32(np.float32(D[a, u] + D[u, b]) - D[a, b])
+            if grow < best:
+                best = grow
+                at = q
+        for q in range(size, at + 1, -1):
+            walk[q] = walk[q - 1]
+        walk[at + 1] = u
+        size += 1
+    for q in range(size, L):
+        walk[q] = d
+
+
+@numba.njit(cache=True, nogil=True)
+def _improve(D: np.ndarray, walk: np.ndarray, cand: np.ndarray, L: int, moves: np.ndarray, passes: int) -> np.float32:
+    """Up to ``passes`` rounds of best-improvement local search on ``walk[:L]`` over
+    ``moves`` (the first best move), in place; returns the walk's cost."""
+    eps = np.float32(1e-6)
+    cost = _walk_cost(D, walk, L)
+    if L < 4:
+        return cost
+    for _ in range(passes):
+        bc = np.float32(np.inf)
+        bp = -1
+        for p in range(moves.shape[0]):
+            for q in range(L):
+                cand[q] = walk[moves[p, q]]
+            c = _walk_cost(D, cand, L)
+            if c < bc:
+                bc = c
+                bp = p
+        if not bc < np.float32(cost - eps):
+            break
+        for q in range(L):
+            cand[q] = walk[moves[bp, q]]
+        walk[:L] = cand[:L]
+        cost = bc
+    return cost
+
+
+@numba.njit(cache=True, nogil=True)
 def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end: np.ndarray, mand_in: np.ndarray,
-             tour: bool, L: int, moves: np.ndarray, passes: int, J: int, clip: float) -> np.ndarray:
+             tour: bool, L: int, moves: np.ndarray, passes: int, starts: int, J: int, clip: float) -> np.ndarray:
     """``(B, n, F)`` float32 features of ``B`` instances (the torch version's layout).
 
     ``D``: ``(n, n)`` float32 distances, already divided by the scale and clipped
@@ -48,7 +162,10 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
     weights (``inf`` off the arcs); ``start``, ``end``: ``(B,)`` int64;
     ``mand_in``: ``(B, n)`` bool; ``L``: length of the local-search walks (``2 +`` the
     most mandatory nodes a start's neighbour has left in the batch) and ``moves`` the
-    move list of that length (``(P, L)``; unused when ``L < 4``).
+    move list of that length (``(P, L)``; unused when ``L < 4``); ``starts``: how many
+    of the start walks (nearest neighbour, backwards nearest neighbour, farthest-first
+    insertion) each local search runs from, the cheapest result kept
+    (:data:`mustpass.learn.features.WALKS`).
     """
     B, n = mand_in.shape
     G = 12 + J  # the columns without the walk features (N_NODE_FEATURES); those follow
@@ -56,7 +173,6 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
     out = np.zeros((B, n, F), dtype=np.float32)
     inf = np.float32(np.inf)
     C = np.float32(clip)
-    eps = np.float32(1e-6)
     mand = np.zeros(n, dtype=np.bool_)
     idx = np.zeros(n, dtype=np.int64)
     left = np.zeros(n, dtype=np.bool_)
@@ -145,40 +261,19 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
             out[b, v, G + 3] = C
             if not A[s, v]:
                 continue
-            for u in range(n):
-                left[u] = mand[u] and u != v
-            walk[0] = v
-            cur = v
-            for q in range(1, L - 1):
-                best = inf
-                nxt = -1
+            cost = inf
+            for start_kind in range(starts):
                 for u in range(n):
-                    if left[u] and D[cur, u] < best:
-                        best = D[cur, u]
-                        nxt = u
-                cur = d if nxt < 0 else nxt
-                if nxt >= 0:
-                    left[nxt] = False
-                walk[q] = cur
-            walk[L - 1] = d
-            cost = _walk_cost(D, walk, L)
-            if L >= 4:
-                for _ in range(passes):
-                    bc = inf
-                    bp = -1
-                    for p in range(moves.shape[0]):
-                        for q in range(L):
-                            cand[q] = walk[moves[p, q]]
-                        c = _walk_cost(D, cand, L)
-                        if c < bc:
-                            bc = c
-                            bp = p
-                    if not bc < np.float32(cost - eps):
-                        break
-                    for q in range(L):
-                        cand[q] = walk[moves[bp, q]]
-                    walk[:L] = cand[:L]
-                    cost = bc
+                    left[u] = mand[u] and u != v
+                if start_kind == 0:
+                    _nearest_walk(D, v, d, left, walk, L)
+                elif start_kind == 1:
+                    _reverse_walk(D, v, d, left, walk, cand, L)
+                else:
+                    _insertion_walk(D, v, d, left, walk, cand, L)
+                c = _improve(D, walk, cand, L, moves, passes)
+                if c < cost:
+                    cost = c
             out[b, v, G + 2] = cost
             total = np.float32(W[s, v] + cost)
             out[b, v, G + 3] = total
@@ -195,14 +290,19 @@ def features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end
 
 
 def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray, end: np.ndarray,
-                  mandatory: np.ndarray, tour: bool = False) -> np.ndarray:
+                  mandatory: np.ndarray, tour: bool = False, walk: str | None = None) -> np.ndarray:
     """:func:`mustpass.learn.features.node_features` on numpy arrays: ``(B, n, F)`` float32.
 
     ``D`` the clipped scaled distances, ``A`` the arcs and ``W`` their scaled weights,
     all ``(n, n)`` (:class:`mustpass.learn.model.GraphInputs` holds them); ``start``,
-    ``end`` ``(B,)`` and ``mandatory`` ``(B, n)`` as in the torch version.
+    ``end`` ``(B,)``, ``mandatory`` ``(B, n)`` and ``walk`` (default
+    :data:`~mustpass.learn.features.DEFAULT_WALK`) as in the torch version.
     """
-    from mustpass.learn.features import CLIP, J_SLACK, LOCAL_SEARCH_PASSES, _moves
+    from mustpass.learn.features import CLIP, DEFAULT_WALK, J_SLACK, LOCAL_SEARCH_PASSES, WALKS, _moves
+
+    walk = DEFAULT_WALK if walk is None else walk
+    if walk not in WALKS:
+        raise ValueError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
 
     B = len(start)
     rows = np.arange(B)
@@ -217,7 +317,7 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     return features(np.ascontiguousarray(D, dtype=np.float32), np.ascontiguousarray(A),
                     np.ascontiguousarray(W, dtype=np.float32), np.asarray(start, dtype=np.int64),
                     np.asarray(end, dtype=np.int64), np.ascontiguousarray(mandatory), bool(tour), L, moves,
-                    LOCAL_SEARCH_PASSES, J_SLACK, float(CLIP))
+                    LOCAL_SEARCH_PASSES, len(WALKS[walk]), J_SLACK, float(CLIP))
 
 
 def _warm() -> None:
@@ -225,7 +325,7 @@ def _warm() -> None:
     A = np.ones((4, 4), dtype=np.bool_)
     mand = np.array([[False, True, True, False]])
     one = np.zeros(1, dtype=np.int64)
-    features(D, A, D, one, one + 3, mand, True, 4, np.array([[0, 2, 1, 3]], dtype=np.int64), 4, 4, 8.0)
+    features(D, A, D, one, one + 3, mand, True, 4, np.array([[0, 2, 1, 3]], dtype=np.int64), 4, 3, 4, 8.0)
 
 
 load_kernels("learn.features_kernel", _warm)

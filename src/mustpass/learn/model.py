@@ -42,11 +42,13 @@ from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph
 from mustpass.learn.features import (
     CLIP,
+    DEFAULT_WALK,
     N_ARC_FEATURES,
     N_FEATURES,
     N_NODE_FEATURES,
     N_TOUR_FEATURES,
     REGRET_COLUMN,
+    WALKS,
     ProbeGraph,
     instance_tensors,
     node_features,
@@ -130,6 +132,11 @@ class MPNNConfig:
         Add the walk-heuristic features of :func:`~mustpass.learn.features.node_features`
         (nearest-neighbour walks from every node, local-search walks from the start's
         neighbours).
+    walk:
+        The start heuristics of those local-search walks
+        (:data:`~mustpass.learn.features.WALKS`). New models take
+        :data:`~mustpass.learn.features.DEFAULT_WALK`; a model saved before the
+        choice existed reads ``"nearest"``, the heuristic it was trained with.
     """
 
     hidden: int = 64
@@ -138,6 +145,7 @@ class MPNNConfig:
     dropout: float = 0.0
     attention: int = 2
     tour: bool = True
+    walk: str = DEFAULT_WALK
 
     arch = "mpnn"
 
@@ -146,7 +154,10 @@ class MPNNConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MPNNConfig:
-        known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout", "attention", "tour") if k in d}
+        known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout", "attention", "tour", "walk") if k in d}
+        known.setdefault("walk", "nearest")  # saved before the choice: the one heuristic there was
+        if known["walk"] not in WALKS:
+            raise ModelError(f"unknown walk heuristic {known['walk']!r}; known: {', '.join(WALKS)}")
         return cls(**known)
 
 
@@ -327,7 +338,7 @@ class ProbeMPNN(nn.Module):
 
     Parameters
     ----------
-    hidden, layers, conv, dropout, attention, tour:
+    hidden, layers, conv, dropout, attention, tour, walk:
         See :class:`MPNNConfig`. The input widths are those of
         :func:`mustpass.learn.features.node_features` (``tour`` adds its columns).
 
@@ -353,9 +364,12 @@ class ProbeMPNN(nn.Module):
     """
 
     def __init__(self, hidden: int = 64, layers: int = 6, conv: str = "gine", dropout: float = 0.0,
-                 attention: int = 2, tour: bool = True) -> None:
+                 attention: int = 2, tour: bool = True, walk: str = DEFAULT_WALK) -> None:
         super().__init__()
+        if walk not in WALKS:
+            raise ModelError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
         self.tour = bool(tour)
+        self.walk = walk
         self.in_channels = in_channels = N_NODE_FEATURES + (N_TOUR_FEATURES if tour else 0)
         self.edge_channels = edge_channels = N_ARC_FEATURES
         self.hidden = hidden
@@ -564,18 +578,19 @@ class GraphInputs:
                                                    REGRET_COLUMN))
 
     def features(self, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor, tour: bool,
-                 kernel: bool = False) -> torch.Tensor:
-        """``(B, n, F)`` :func:`~mustpass.learn.features.node_features` of a batch;
-        ``kernel``: computed by :mod:`mustpass.learn.features_kernel` (on a CPU
-        device; the same numbers, without torch's per-operator cost)."""
+                 kernel: bool = False, walk: str = DEFAULT_WALK) -> torch.Tensor:
+        """``(B, n, F)`` :func:`~mustpass.learn.features.node_features` of a batch
+        (``tour``, ``walk`` as there); ``kernel``: computed by
+        :mod:`mustpass.learn.features_kernel` (on a CPU device; the same numbers,
+        without torch's per-operator cost)."""
         if kernel and self.device.type == "cpu":
             from mustpass.learn import features_kernel
 
             return torch.from_numpy(features_kernel.node_features(
                 self.clipped.numpy(), self.adjacency.numpy(), self.weight.numpy(), start.numpy(), end.numpy(),
-                mandatory.numpy(), tour))
+                mandatory.numpy(), tour, walk))
         return node_features(self.dist, start, end, mandatory, self.adjacency[start], tour=tour,
-                             arc_weight=self.weight[start] if tour else None)
+                             arc_weight=self.weight[start] if tour else None, walk=walk)
 
     def logits(self, net: ProbeMPNN, start: torch.Tensor, end: torch.Tensor, mandatory: torch.Tensor,
                reference: bool = False) -> torch.Tensor:
@@ -590,7 +605,7 @@ class GraphInputs:
         B, n = start.shape[0], self.n
         E = self.arcs.shape[1]
         fast = not (reference or net.training or torch.is_grad_enabled())
-        x = self.features(start, end, mandatory, net.tour, kernel=fast)
+        x = self.features(start, end, mandatory, net.tour, kernel=fast, walk=net.walk)
         terminal = None
         if net.attention:
             terminal = mandatory.clone()
@@ -656,7 +671,7 @@ def build_net(config: ModelConfig | MPNNConfig, n_nodes: int, adjacency: torch.T
     zeros when omitted, as before loading weights)."""
     if isinstance(config, MPNNConfig):
         return ProbeMPNN(hidden=config.hidden, layers=config.layers, conv=config.conv, dropout=config.dropout,
-                         attention=config.attention, tour=config.tour)
+                         attention=config.attention, tour=config.tour, walk=config.walk)
     adj = adjacency if adjacency is not None else torch.zeros(n_nodes, n_nodes)
     return ProbeGCN(n_nodes, adj, config.hidden, config.dropout, config.bn_momentum)
 

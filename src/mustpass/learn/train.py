@@ -431,22 +431,25 @@ def model_ranking(model: ProbeModel, G: nx.Graph | CompiledGraph, instances: Seq
 
 
 def local_search_ranking(G: nx.Graph | CompiledGraph, instances: Sequence[Any] = (),
-                         batch: int = 1024) -> Callable[[Any], list[str]]:
+                         batch: int = 1024, walk: str | None = None) -> Callable[[Any], list[str]]:
     """The walk heuristic inside the ``mpnn`` features as a hand-made rule (a RankFn):
     the start's neighbours ``v`` by ``w(s, v)`` plus the cost of the local-search walk
-    from ``v`` (:func:`mustpass.learn.features.local_search_tours`), cheapest first.
+    from ``v`` (:func:`mustpass.learn.features.local_search_tours`; ``walk``: its
+    start heuristics, default :data:`~mustpass.learn.features.DEFAULT_WALK`), cheapest
+    first.
 
     The untrained ``mpnn`` network starts as this rule (its score's prior term), so it
     is the baseline the learning has to beat.
     """
-    from mustpass.learn.features import REGRET_COLUMN, instance_tensors, node_features
+    from mustpass.learn.features import DEFAULT_WALK, REGRET_COLUMN, instance_tensors, node_features
 
     gi = GraphInputs.of(G)
+    walk = DEFAULT_WALK if walk is None else walk
 
     def scores(insts: list[Any]) -> np.ndarray:
         s, e, m = (torch.from_numpy(a) for a in instance_tensors(insts))
         with torch.no_grad():
-            x = node_features(gi.dist, s, e, m, gi.adjacency[s], tour=True, arc_weight=gi.weight[s])
+            x = node_features(gi.dist, s, e, m, gi.adjacency[s], tour=True, arc_weight=gi.weight[s], walk=walk)
         return (-x[..., REGRET_COLUMN]).numpy()
 
     return _ranking(G, instances, batch, scores)
