@@ -6,6 +6,7 @@ import csv
 import json
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import networkx as nx
 import numpy as np
@@ -37,6 +38,7 @@ from mustpass.learn import (  # noqa: E402
     set_loss,
     train,
 )
+from mustpass.learn.features import instance_tensors  # noqa: E402
 from mustpass.problem import make_instance  # noqa: E402
 from mustpass.scenarios import scenario  # noqa: E402
 
@@ -623,6 +625,39 @@ def test_kernel_features_equal_the_torch_features() -> None:
                 exact = [c for c in range(want.shape[-1]) if c not in (8, 15)]
                 assert torch.equal(got[..., exact], want[..., exact]), (trial, B, tour, walk)
                 assert torch.allclose(got, want, atol=1e-6, rtol=0), (trial, B, tour, walk)
+
+
+def test_a_network_that_is_the_rule_is_not_run_at_inference() -> None:
+    """An untrained network (zero correction) is the local-search rule: inference skips
+    the network and gives the training path's logits, and the ranking of
+    ``local_search_ranking``; a network with a correction is run."""
+    from mustpass.learn.train import local_search_ranking
+
+    torch.manual_seed(0)
+    net = ProbeMPNN(hidden=16, layers=2, attention=1).eval()
+    assert net.is_rule() and not _trained_like(ProbeMPNN(hidden=16, layers=2)).is_rule()
+    assert not ProbeMPNN(hidden=16, layers=2, tour=False).is_rule()
+    rng = np.random.default_rng(8)
+    for trial in range(8):
+        G = _random_graph(rng, directed=trial % 2 == 1)
+        gi = GraphInputs.of(G)
+        start, end, mand = _random_batch(rng, gi.n, 6)
+        with torch.no_grad():
+            want = gi.logits(net, start, end, mand, reference=True)
+            got = gi.logits(net, start, end, mand)
+        assert torch.equal(torch.isfinite(got), torch.isfinite(want))
+        fin = torch.isfinite(want)
+        assert torch.allclose(got[fin], want[fin], atol=1e-5, rtol=1e-5), trial
+    cg = mustpass.compile_graph(scenario("maneuver"))
+    gi = GraphInputs.of(cg)
+    rank = local_search_ranking(cg)
+    for _ in range(20):
+        s, d, *M = (cg.nodes[i] for i in rng.choice(cg.n, size=7, replace=False).tolist())
+        start, end, mand = (torch.from_numpy(a) for a in instance_tensors([make_instance(cg, s, d, M)]))
+        with torch.no_grad():
+            p = gi.logits(net, start, end, mand)[0]
+        best = {str(cg.nodes[v]) for v in torch.nonzero(p == p.max()).flatten().tolist()}
+        assert rank(SimpleNamespace(start=s, end=d, mandatory=M))[0] in best
 
 
 @pytest.mark.parametrize("conv,layers,attention,tour", [("gine", 3, 1, True), ("gine", 2, 0, False), ("gine", 4, 2, True),

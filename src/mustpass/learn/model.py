@@ -410,6 +410,13 @@ class ProbeMPNN(nn.Module):
                 m.reset_parameters()
         self._zero_correction()
 
+    def is_rule(self) -> bool:
+        """Whether the score is the prior term alone: walk features on and the head's
+        last layer all zero (an untrained network, or one whose validation kept step 0),
+        so the network ranks exactly as the local-search rule and inference can skip it."""
+        last = self.head[-1]
+        return self.prior is not None and not bool(last.weight.any()) and not bool(last.bias.any())
+
     def forward(self, x: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor,
                 arc: torch.Tensor, copies: int = 1, dist: torch.Tensor | None = None,
                 terminal: torch.Tensor | None = None) -> torch.Tensor:
@@ -599,8 +606,10 @@ class GraphInputs:
         In eval mode without autograd (inference): on a CPU the features come from
         :mod:`~mustpass.learn.features_kernel` and the network runs compiled
         (:mod:`~mustpass.learn.mpnn_kernel`, for ``gine`` rounds), else
-        :meth:`ProbeMPNN.infer` on cached arc embeddings. Otherwise, or with ``reference``, the torch features and
-        ``forward`` (the training path). The paths agree to float rounding (tests).
+        :meth:`ProbeMPNN.infer` on cached arc embeddings; a network that is the rule
+        (:meth:`ProbeMPNN.is_rule`) is not run at all: its score is ``-prior * regret``.
+        Otherwise, or with ``reference``, the torch features and ``forward`` (the
+        training path). The paths agree to float rounding (tests).
         """
         B, n = start.shape[0], self.n
         E = self.arcs.shape[1]
@@ -612,6 +621,10 @@ class GraphInputs:
             rows = torch.arange(B, device=self.device)
             terminal[rows, start] = False
             terminal[rows, end] = True
+        if fast and net.is_rule():  # the correction is zero: the score is -prior * regret on the arcs
+            regret = x[..., REGRET_COLUMN]
+            return torch.where(self.adjacency[start], -(net.prior.detach() * regret),
+                               torch.full((), -torch.inf, device=self.device, dtype=regret.dtype))
         if fast and self.device.type == "cpu" and _kernel_supports(net):
             return self._kernel_logits(net, x, start, terminal)
         ei = self._tile(B)
