@@ -9,7 +9,11 @@ thread:
   replanning vehicle pays it once per map);
 * ``batch of one``: :meth:`ProbeModel.probabilities` of one instance (features,
   network, softmax): the inference path (numba features and network,
-  :mod:`mustpass.learn.features_kernel`, :mod:`mustpass.learn.mpnn_kernel`);
+  :mod:`mustpass.learn.features_kernel`, :mod:`mustpass.learn.mpnn_kernel`); a model
+  whose correction is zero (:meth:`ProbeMPNN.is_rule`) skips the network;
+* ``with the network``: the same with a correction that is not zero (the model's
+  copy with the head's last bias at ``1e-3``, which moves no ranking): what a model
+  with a trained correction costs;
 * ``of which features``: the kernel's features alone;
 * ``torch path``: the same logits through the training path in the same run (torch
   features and ``ProbeMPNN.forward``; ``GraphInputs.logits(..., reference=True)``),
@@ -28,6 +32,7 @@ runs.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import statistics
 import sys
@@ -78,6 +83,10 @@ def measure(model: Any, n: int, count: int, batch: int, repeats: int) -> dict[st
     prep = time.perf_counter() - t
     model.probabilities_batch(insts[:2])  # warm-up (and caches the graph's inputs)
     net = model.net
+    corrected = copy.deepcopy(model)
+    with torch.no_grad():
+        corrected.net.head[-1].bias.fill_(1e-3)
+    corrected.probabilities_batch(insts[:2])
     tensors = [[torch.from_numpy(a) for a in instance_tensors([x])] for x in insts[:count]]
     group = insts[count:count + batch]
 
@@ -87,13 +96,14 @@ def measure(model: Any, n: int, count: int, batch: int, repeats: int) -> dict[st
 
     def features(i: int) -> None:
         with torch.no_grad():
-            inputs.features(*tensors[i], net.tour, kernel=True)
+            inputs.features(*tensors[i], net.tour, kernel=True, walk=net.walk)
 
-    t1 = _timed({"one": lambda i: model.probabilities(insts[i]), "features": features, "reference": reference},
-                count, repeats)
+    t1 = _timed({"one": lambda i: model.probabilities(insts[i]), "features": features,
+                 "network": lambda i: corrected.probabilities(insts[i]), "reference": reference}, count, repeats)
     tb = _timed({"batched": lambda i: model.probabilities_batch(group)}, 1, repeats)
     return {"nodes": cg.n, "arcs": int(cg.csr.nnz), "graph_s": prep, "instances": count, "batch": batch,
             "repeats": repeats, "one_s": t1["one"][0], "one_all_s": t1["one"][1], "features_s": t1["features"][0],
+            "network_s": t1["network"][0], "network_all_s": t1["network"][1], "rule": bool(net.is_rule()),
             "reference_s": t1["reference"][0], "reference_all_s": t1["reference"][1],
             "batched_s": tb["batched"][0] / batch}
 
@@ -124,15 +134,19 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"{args.repeats} times, interleaved; medians over instances of each one's fastest run (in brackets: "
              "the median of all runs).", "",
              f"Model: hidden {mc.hidden}, {mc.layers} message-passing rounds, {mc.attention} attention blocks, walk "
-             f"features {'on' if mc.tour else 'off'}; graphs of the `geometric` family; |M| uniform 1-10. "
-             "Inference path: numba features and network; torch path: torch features and `ProbeMPNN.forward` "
-             "(training), same weights, same run.", "",
+             f"features {'on' if mc.tour else 'off'} (walk `{mc.walk}`); graphs of the `geometric` family; "
+             "|M| uniform 1-10. Inference path: numba features and network"
+             + (" (this model's correction is zero, so the network is skipped; 'with the network' times a copy "
+                "whose correction is not: what a trained correction costs)" if rows[0]["rule"] else "")
+             + "; torch path: torch features and `ProbeMPNN.forward` (training), same weights, same run.", "",
              markdown_table(["nodes", "arcs", "graph preparation (ms, once)", "batch of one (ms)",
-                             "of which features (ms)", "torch path, batch of one (ms)", "torch / inference",
+                             "of which features (ms)", "with the network (ms)", "torch path, batch of one (ms)",
+                             "torch / inference",
                              f"batched, per instance (ms, batch {args.batch})"],
                             [[r["nodes"], r["arcs"], msf(r["graph_s"]), f"{msf(r['one_s'])} ({msf(r['one_all_s'])})",
-                              msf(r["features_s"]), f"{msf(r['reference_s'])} ({msf(r['reference_all_s'])})",
-                              f"{r['reference_s'] / r['one_s']:.1f}", msf(r["batched_s"])] for r in rows], ["r"] * 8), ""]
+                              msf(r["features_s"]), f"{msf(r['network_s'])} ({msf(r['network_all_s'])})",
+                              f"{msf(r['reference_s'])} ({msf(r['reference_all_s'])})",
+                              f"{r['reference_s'] / r['one_s']:.1f}", msf(r["batched_s"])] for r in rows], ["r"] * 9), ""]
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(f"written {out}.md / .json")
     return 0

@@ -8,9 +8,11 @@ with plain loops, instance by instance, in tens of microseconds
 (``benchmarks/inference.py``).
 
 It makes the same discrete choices as the torch version (ties of the
-nearest-neighbour walks to the lowest index, the same move list of the local search
-in the same order, the first best move, terminals sorted stably by distance from the
-start, the local-search walks padded to the batch's longest), and both sum walk
+nearest-neighbour walks, forwards and backwards, to the lowest index, the insertion
+order sorted stably and each node into the first cheapest gap, the same move list of
+the local search in the same order, the first best move, terminals sorted stably by
+distance from the start, the local-search walks padded to the batch's longest), and
+both sum walk
 costs position by position in float32, so the walks, and hence the features, agree;
 the mean distance to the mandatory nodes and ``log1p`` may differ in the last bit.
 A test compares the two on random, directed and tied graphs
