@@ -67,6 +67,8 @@ def main() -> None:
             assert not {_key(x) for x in xs} & exclude
             scores = {name: score_ordering(model_ranking(m, G, xs), xs) for name, m in models.items()}
             scores["rule: local-search walk"] = score_ordering(local_search_ranking(G, xs), xs)
+            scores["rule: local-search walk, nearest-neighbour start only"] = score_ordering(
+                local_search_ranking(G, xs, walk="nearest"), xs)
             scores["rule: nearest mandatory"] = score_ordering(rule_nearest_mandatory(oracle), xs)
             scores["rule: towards the end"] = score_ordering(rule_towards_end(oracle), xs)
             for name, r in scores.items():

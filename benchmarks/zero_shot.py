@@ -23,7 +23,9 @@ Beside the model, always: ``nearest_mandatory`` (first step towards the nearest
 remaining mandatory node), ``towards_end`` (the paper's Dijkstra probe) and
 ``local_search`` (:func:`mustpass.learn.train.local_search_ranking`: the neighbour
 whose local-search walk, one of the network's own input features, is cheapest; the
-rule the network's score starts from, so what the learning adds is the difference).
+rule the network's score starts from, so what the learning adds is the difference;
+the multi-start walk of new models) and ``local_search_nearest`` (the same rule with
+the nearest-neighbour start only, the walk of the per-graph models).
 
     .venv/bin/python benchmarks/zero_shot.py            # full run, writes benchmarks/results/zero_shot.{md,json,png}
     .venv/bin/python benchmarks/zero_shot.py --quick    # a few graphs per bucket
@@ -63,7 +65,7 @@ from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
 from mustpass.learn.train import local_search_ranking, model_ranking  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "zero_shot"
-RULES = ("nearest_mandatory", "towards_end", "local_search")
+RULES = ("nearest_mandatory", "towards_end", "local_search", "local_search_nearest")
 #: Graph suites of buckets (b) and (c) use this seed: the training suite used 0.
 EVAL_SEED = 101
 
@@ -75,6 +77,7 @@ def score_graph(G: nx.Graph, xs: Sequence[OracleSample], models: dict[str, Any])
     out["nearest_mandatory"] = score_ordering(rule_nearest_mandatory(o), xs)
     out["towards_end"] = score_ordering(rule_towards_end(o), xs)
     out["local_search"] = score_ordering(local_search_ranking(o.graph, xs), xs)
+    out["local_search_nearest"] = score_ordering(local_search_ranking(o.graph, xs, walk="nearest"), xs)
     return out
 
 
@@ -237,7 +240,8 @@ def write(res: dict[str, Any], out: Path, argv: Sequence[str]) -> None:
              "top-3 = one of the first three is. Fresh instances, |M| uniform in 1-10. Buckets (b)-(d): "
              f"{res['settings']['per_graph']} instances per graph, graph suites of seed {res['settings']['eval_seed']} "
              "(the training suite used seed 0). `local_search`: the neighbour whose local-search walk (one of the "
-             "network's input features) is cheapest.", ""]
+             "network's input features; multi-start) is cheapest; `local_search_nearest`: the same with the "
+             "nearest-neighbour start only (the per-graph models' walk).", ""]
     for pairs, title in (("longest", "the paper's pairs (10 % longest)"), ("all", "all pairs")):
         lines += [f"## Top-1 and top-3, {title}", ""]
         body = []
@@ -249,7 +253,7 @@ def write(res: dict[str, Any], out: Path, argv: Sequence[str]) -> None:
                          *(pct(r[k]["top1"]) for k in RULES)])
         lines += [markdown_table(["bucket", "graphs", "nodes", "instances", "general top-1", "general top-3",
                                   "per-graph top-1", *(f"{k} top-1" for k in RULES)], body,
-                                 ["l"] + ["r"] * 9), ""]
+                                 ["l"] + ["r"] * 10), ""]
     lines += ["## Top-1 by |M| (general / nearest_mandatory), the paper's pairs", ""]
     ks = [str(k) for k in range(1, 11)]
     body = []
@@ -271,7 +275,7 @@ def plot(res: dict[str, Any], path: Path) -> None:
     keys = list(B)
     names = ["general", "per_graph", *RULES]
     colors = {"general": "tab:blue", "per_graph": "tab:cyan", "nearest_mandatory": "tab:orange",
-              "towards_end": "tab:gray", "local_search": "tab:green"}
+              "towards_end": "tab:gray", "local_search": "tab:green", "local_search_nearest": "tab:olive"}
     fig = Figure(figsize=(max(8, 0.75 * len(keys) + 3), 4.5))
     ax = fig.add_subplot()
     width = 0.8 / len(names)
@@ -284,7 +288,7 @@ def plot(res: dict[str, Any], path: Path) -> None:
     ax.set_ylim(0, 100)
     ax.axhline(95, color="k", lw=0.5, ls=":")
     ax.set_title("Zero-shot top-1, paper's pairs (* = held-out family)")
-    ax.legend(fontsize=7, ncol=5, loc="lower left")
+    ax.legend(fontsize=7, ncol=3, loc="lower left")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
