@@ -1,6 +1,6 @@
 """Network probing with the general model beside the per-graph model, and what bounds the gain.
 
-On the first ``--per-cardinality`` instances of each cardinality of a full-size
+On the first ``--per-cardinality`` instances (after ``--skip``) of each cardinality of a full-size
 evaluation (``mustpass evaluate``: the very instances of
 ``results/evaluation/<scenario>-mpnn``, none in the per-graph model's training set; the
 general model never saw the graph at all), the ``paper`` planner runs three ways
@@ -132,14 +132,14 @@ def _solve_all(jobs: list[tuple], workers: int, time_limit: float, desc: str,
 
 
 def run(name: str, per_cardinality: int, workers: int, time_limit: float, configs: tuple[str, ...] = CONFIGS,
-        backtrack_limit: int | None = None) -> list[dict[str, Any]]:
+        backtrack_limit: int | None = None, skip: int = 0) -> list[dict[str, Any]]:
     G = scenario(name)
     todo = evaluation_instances(G, ROOT / "results" / "models" / name, PAPER_SIZES[name])
     run_dir = ROOT / "results" / "evaluation" / f"{name}-mpnn"
     meta = run_dir / "instances.json"
     if meta.is_file() and json.loads(meta.read_text()).get("count") != len(todo):
         raise SystemExit(f"{meta}: another instance list than evaluation_instances gives now")
-    picked = [r for c in CARDS for r in [x for x in todo if x.cardinality == c][:per_cardinality]]
+    picked = [r for c in CARDS for r in [x for x in todo if x.cardinality == c][skip:skip + per_cardinality]]
     jobs = [(name, r.id, r.cardinality, r.start, r.end, tuple(r.mandatory), c) for r in picked
             for c in (*configs, "optimum")]
     return [{"scenario": name, **row} for row in _solve_all(jobs, workers, time_limit, name, backtrack_limit)]
@@ -238,6 +238,8 @@ def main() -> int:
                    help="also this many terrain graphs of 40-100 nodes (|M| = 5, 10, 15), general model only")
     p.add_argument("--terrain-per", type=int, default=5, help="instances per terrain graph and cardinality")
     p.add_argument("--per-cardinality", type=int, default=60)
+    p.add_argument("--skip", type=int, default=0, metavar="N",
+                   help="leave out the first N instances of each cardinality (a second, disjoint sample)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--time-limit", type=float, default=3.0)
     p.add_argument("--backtrack-limit", type=int, default=None, metavar="N",
@@ -269,7 +271,8 @@ def main() -> int:
         argv = argv[:at] + argv[at + (1 if "=" in argv[at] else 2):]
     else:
         for name in args.scenarios:
-            rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit)
+            rows += run(name, args.per_cardinality, args.workers, args.time_limit, configs, args.backtrack_limit,
+                        args.skip)
         if args.terrain:
             rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)  # wall-clock only
         with open(out.with_suffix(".csv"), "w", newline="") as f:
@@ -284,8 +287,8 @@ def main() -> int:
              "machine). The `paper` planner, probe path `follow`, "
              f"{args.time_limit:g} s wall-clock limit"
              + (f" and a limit of {args.backtrack_limit:,} backtracks" if args.backtrack_limit else "")
-             + "; the first instances of each cardinality of the full-size "
-             "evaluation `results/evaluation/<scenario>-mpnn`.", ""]
+             + (f"; instances {args.skip + 1}-{args.skip + args.per_cardinality}" if args.skip else "; the first instances")
+             + " of each cardinality of the full-size evaluation `results/evaluation/<scenario>-mpnn`.", ""]
     for name in args.scenarios:
         mine = [r for r in rows if r["scenario"] == name]
         lines += summarise(f"{name} ({len(mine) // (len(configs) + 1) // len(CARDS)} instances per cardinality)", mine,
