@@ -305,6 +305,29 @@ def trained(tmp_path_factory: pytest.TempPathFactory):
     return tmp, model
 
 
+def test_per_graph_training_keeps_the_untrained_network_when_no_epoch_beats_it(tmp_path) -> None:
+    """A per-graph fit validates the untrained ``mpnn`` (the local-search rule) before its
+    first step too: trained on wrong labels (each training sample's optimal set replaced
+    by the start's other neighbours), every epoch is worse on the true validation labels,
+    and the fit returns the untrained network, epoch 0."""
+    from mustpass.learn.train import Samples, TrainConfig, fit, read_samples
+
+    data = maneuver_dataset(tmp_path, cardinalities=(2, 3, 4), per_pair=2, seed=1)
+    cg = mustpass.compile_graph(scenario("maneuver"))
+    gi = GraphInputs.of(cg)
+    sides, _ = read_samples(data, {str(v): i for i, v in enumerate(cg.nodes)})
+    tr = sides["train"]
+    wrong = gi.adjacency.numpy()[tr.start] & ~tr.optimal
+    keep = wrong.any(1)
+    bad = Samples(tr.start[keep], tr.end[keep], tr.mandatory[keep], wrong[keep], wrong[keep].argmax(1), tr.root[keep])
+    torch.manual_seed(0)
+    net = ProbeMPNN(hidden=16, layers=2, attention=1)
+    res = fit(net, gi, bad, sides["val"], TrainConfig(epochs=3, lr=3e-3, batch_size=32, patience=5), progress=False)
+    evals = [r for r in res.curves if "val_accuracy" in r]
+    assert evals[0]["step"] == 0 and all(r["val_accuracy"] < evals[0]["val_accuracy"] for r in evals[1:])
+    assert res.best_epoch == 0 and res.epochs_run == 3 and net.is_rule()
+
+
 def test_training_learns_and_beats_the_baseline(trained) -> None:
     tmp, model = trained
     out = tmp / "m"
@@ -312,9 +335,10 @@ def test_training_learns_and_beats_the_baseline(trained) -> None:
         assert (out / name).is_file(), name
     assert any((out / "tb").iterdir())
     rows = list(csv.DictReader(open(out / "curves.csv", encoding="utf-8")))
-    assert len(rows) == 150
+    assert len(rows) == 151  # the untrained network's validation (step 0), then one row a step
+    assert rows[0]["step"] == "0" and rows[0]["train_loss"] == "" and rows[0]["val_accuracy"] != ""
     assert not any(k.startswith("test") for k in rows[0])  # the test side is never in the curves
-    losses = [float(r["train_loss"]) for r in rows]
+    losses = [float(r["train_loss"]) for r in rows[1:]]
     assert np.mean(losses[-20:]) < 0.5 * np.mean(losses[:20])
     cfg = json.loads((out / "config.json").read_text())
     m = cfg["metrics"]

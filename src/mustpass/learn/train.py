@@ -490,9 +490,11 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
         log_dir: str | os.PathLike[str] | None = None, progress: bool = True) -> FitResult:
     """Optimise ``net`` on ``train``; choose the epoch on ``val`` only.
 
-    After each epoch the validation side is scored; the weights with the best
-    validation top-1 (ties: lower validation loss) are kept, and training stops
-    after ``tc.patience`` epochs without a better one. No other side is read.
+    The validation side is scored before the first step and after each epoch; the
+    weights with the best validation top-1 (ties: lower validation loss) are kept,
+    the untrained network included (epoch 0: an untrained ``mpnn`` is the
+    local-search rule, so training never ships a network below it), and training
+    stops after ``tc.patience`` epochs without a better one. No other side is read.
     ``log_dir``: TensorBoard events. ``net`` ends with the chosen weights loaded.
     """
     from tqdm.auto import tqdm
@@ -531,6 +533,10 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
     log_every = max(1, math.ceil(math.ceil(len(train) / tc.batch_size) / CURVE_ROWS_PER_EPOCH))
     pending: list[tuple[float, float]] = []
     t0 = time.perf_counter()
+    m = validate()  # epoch 0: the untrained network
+    rows.append({"step": 0, "epoch": 0, "val_loss": m["loss"], "val_accuracy": m["top1"], "val_top3": m["top3"]})
+    best_key = (m["top1"], -m["loss"])
+    best.best_val = {"top1": m["top1"], "loss": m["loss"], "top3": m["top3"]}
     bar = tqdm(range(1, tc.epochs + 1), desc="train", unit="epoch", disable=not progress, leave=False)
     try:
         for epoch in bar:
@@ -571,7 +577,7 @@ def fit(net: torch.nn.Module, inputs: GraphInputs, train: Samples, val: Samples,
                 if capped:
                     break
             sched.step()
-            last = next((r for r in reversed(rows) if "val_loss" in r), None)
+            last = next((r for r in reversed(rows) if "val_loss" in r and r["epoch"] == epoch), None)
             if last is None:  # an epoch with no step (a batch of one under batch norm)
                 m = validate()
                 last = {"val_loss": m["loss"], "val_accuracy": m["top1"], "val_top3": m["top3"]}
@@ -816,7 +822,8 @@ def train(
         "training": {**asdict(tc), "device": str(dev), "steps": res.steps, "epochs_run": res.epochs_run,
                      "best_epoch": res.best_epoch, "stopped_early": res.stopped_early,
                      "seconds": round(res.seconds, 1), "torch_threads": torch.get_num_threads(),
-                     "selection": "best validation top-1 (ties: lower validation loss); test scored once at the end",
+                     "selection": "best validation top-1 (ties: lower validation loss), the untrained network included; "
+                                  "test scored once at the end",
                      "loss_text": loss_text, "optimizer": "Adam",
                      "parameters": int(sum(p.numel() for p in net.parameters()))},
         "graph": {"id": card.get("graph_id") or str(G.graph.get("name") or ""), "hash": graph_hash(G),
