@@ -69,10 +69,12 @@ import numpy as np
 import torch
 from scipy.sparse.csgraph import dijkstra
 
+from mustpass.errors import ModelError
 from mustpass.graph import CompiledGraph, compile_graph
 from mustpass.problem import Instance
 
 __all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES", "REGRET_COLUMN", "CLIP", "LOCAL_SEARCH_PASSES", "WALKS", "DEFAULT_WALK",
+           "walk_starts",
            "nearest_neighbour_tours",
            "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
@@ -403,6 +405,14 @@ WALKS = {"nearest": (_nearest_walk,), "multistart": (_nearest_walk, _reverse_wal
 DEFAULT_WALK = "multistart"
 
 
+def walk_starts(walk: str) -> tuple:
+    """The start-walk builders of the heuristic ``walk`` (:data:`WALKS`); an unknown name
+    raises :class:`~mustpass.errors.ModelError` (a ``ValueError``) naming the known ones."""
+    if walk not in WALKS:
+        raise ModelError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
+    return WALKS[walk]
+
+
 def _improve(D: torch.Tensor, walk: torch.Tensor, passes: int) -> torch.Tensor:
     """``(S,)``: the cost of each row of ``walk`` (``(S, L)``, ends fixed) after up to
     ``passes`` rounds of best-improvement local search (:func:`_moves`), all rows at once."""
@@ -449,14 +459,12 @@ def local_search_tours(D: torch.Tensor, first: torch.Tensor, end: torch.Tensor, 
 
     ``D``: ``(n, n)``; ``first``, ``end``: ``(S,)`` int64; ``mand``: ``(S, n)`` bool.
     """
-    if walk not in WALKS:
-        raise ValueError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
+    starts = walk_starts(walk)
     S, n = mand.shape
     rows = torch.arange(S, device=D.device)
     left = mand.clone()
     left[rows, first] = False
     left[rows, end] = False
-    starts = WALKS[walk]
     walks = torch.cat([f(D, first, end, left) for f in starts])
     return _improve(D, walks, passes).view(len(starts), S).min(0).values
 

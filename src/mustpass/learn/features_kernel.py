@@ -41,19 +41,27 @@ def _walk_cost(D: np.ndarray, w: np.ndarray, L: int) -> np.float32:
 
 
 @numba.njit(cache=True, nogil=True)
+def _nearest(dist: np.ndarray, left: np.ndarray) -> int:
+    """The node ``u`` of ``left`` with the smallest ``dist[u]`` (a row ``D[cur]``: nearest
+    from ``cur``; a column ``D[:, cur]``: nearest to it), ties to the lowest index;
+    ``-1`` when none is left."""
+    best = np.float32(np.inf)
+    nxt = -1
+    for u in range(left.shape[0]):
+        if left[u] and dist[u] < best:
+            best = dist[u]
+            nxt = u
+    return nxt
+
+
+@numba.njit(cache=True, nogil=True)
 def _nearest_walk(D: np.ndarray, v: int, d: int, left: np.ndarray, walk: np.ndarray, L: int) -> None:
     """``walk[:L]``: ``v``, the nodes of ``left`` in nearest-neighbour order (ties to the
     lowest index), then ``d``; consumes ``left``."""
-    n = left.shape[0]
     walk[0] = v
     cur = v
     for q in range(1, L - 1):
-        best = np.float32(np.inf)
-        nxt = -1
-        for u in range(n):
-            if left[u] and D[cur, u] < best:
-                best = D[cur, u]
-                nxt = u
+        nxt = _nearest(D[cur], left)
         cur = d if nxt < 0 else nxt
         if nxt >= 0:
             left[nxt] = False
@@ -67,16 +75,10 @@ def _reverse_walk(D: np.ndarray, v: int, d: int, left: np.ndarray, walk: np.ndar
     """``walk[:L]``: the nearest-neighbour order built backwards from ``d`` (the node of
     ``left`` nearest *to* the last placed; ties to the lowest index), read forwards
     from ``v``, padded with ``d``; consumes ``left``."""
-    n = left.shape[0]
     k = 0
     cur = d
     while True:
-        best = np.float32(np.inf)
-        nxt = -1
-        for u in range(n):
-            if left[u] and D[u, cur] < best:
-                best = D[u, cur]
-                nxt = u
+        nxt = _nearest(D[:, cur], left)
         if nxt < 0:
             break
         left[nxt] = False
@@ -300,11 +302,9 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     ``end`` ``(B,)``, ``mandatory`` ``(B, n)`` and ``walk`` (default
     :data:`~mustpass.learn.features.DEFAULT_WALK`) as in the torch version.
     """
-    from mustpass.learn.features import CLIP, DEFAULT_WALK, J_SLACK, LOCAL_SEARCH_PASSES, WALKS, _moves
+    from mustpass.learn.features import CLIP, DEFAULT_WALK, J_SLACK, LOCAL_SEARCH_PASSES, _moves, walk_starts
 
-    walk = DEFAULT_WALK if walk is None else walk
-    if walk not in WALKS:
-        raise ValueError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
+    starts = len(walk_starts(DEFAULT_WALK if walk is None else walk))
 
     B = len(start)
     rows = np.arange(B)
@@ -319,7 +319,7 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     return features(np.ascontiguousarray(D, dtype=np.float32), np.ascontiguousarray(A),
                     np.ascontiguousarray(W, dtype=np.float32), np.asarray(start, dtype=np.int64),
                     np.asarray(end, dtype=np.int64), np.ascontiguousarray(mandatory), bool(tour), L, moves,
-                    LOCAL_SEARCH_PASSES, len(WALKS[walk]), J_SLACK, float(CLIP))
+                    LOCAL_SEARCH_PASSES, starts, J_SLACK, float(CLIP))
 
 
 def _warm() -> None:

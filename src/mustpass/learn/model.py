@@ -48,11 +48,11 @@ from mustpass.learn.features import (
     N_NODE_FEATURES,
     N_TOUR_FEATURES,
     REGRET_COLUMN,
-    WALKS,
     ProbeGraph,
     instance_tensors,
     node_features,
     probe_graph,
+    walk_starts,
 )
 from mustpass.problem import Instance
 
@@ -156,8 +156,7 @@ class MPNNConfig:
     def from_dict(cls, d: dict[str, Any]) -> MPNNConfig:
         known = {k: d[k] for k in ("hidden", "layers", "conv", "dropout", "attention", "tour", "walk") if k in d}
         known.setdefault("walk", "nearest")  # saved before the choice: the one heuristic there was
-        if known["walk"] not in WALKS:
-            raise ModelError(f"unknown walk heuristic {known['walk']!r}; known: {', '.join(WALKS)}")
+        walk_starts(known["walk"])
         return cls(**known)
 
 
@@ -366,8 +365,7 @@ class ProbeMPNN(nn.Module):
     def __init__(self, hidden: int = 64, layers: int = 6, conv: str = "gine", dropout: float = 0.0,
                  attention: int = 2, tour: bool = True, walk: str = DEFAULT_WALK) -> None:
         super().__init__()
-        if walk not in WALKS:
-            raise ModelError(f"unknown walk heuristic {walk!r}; known: {', '.join(WALKS)}")
+        walk_starts(walk)
         self.tour = bool(tour)
         self.walk = walk
         self.in_channels = in_channels = N_NODE_FEATURES + (N_TOUR_FEATURES if tour else 0)
