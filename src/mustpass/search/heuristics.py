@@ -1,7 +1,17 @@
-"""Fast incumbent walks over a closure: nearest neighbour, then local search.
+"""Fast incumbent walks over a closure: three start orders, each improved by local search.
 
 Used to seed CP-SAT (solution hints), to return a walk when an exact solver runs
-out of time, and as the initial incumbent of branch and bound.
+out of time, as the initial incumbent of branch and bound and as the ``paper``
+planner's walk bound.
+
+:func:`heuristic_order` keeps the cheapest of three local optima, from three start
+orders that fail in different places:
+
+* nearest neighbour from the start (:func:`nearest_neighbour_order`);
+* nearest neighbour built backwards from the end (the terminal nearest *to* the
+  last one placed), read forwards;
+* farthest-first cheapest insertion: terminals by decreasing distance from the
+  start, each into the gap of the walk it lengthens least.
 
 Notes
 -----
@@ -32,7 +42,7 @@ import numpy as np
 
 from mustpass.solvers.warmup import load_kernels
 
-__all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order"]
+__all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order", "start_orders"]
 
 
 def _finite(D: np.ndarray) -> np.ndarray:
@@ -63,6 +73,51 @@ def _nn(D: np.ndarray) -> np.ndarray:
         used[arg] = True
         cur = arg
     order[T - 1] = T - 1
+    return order
+
+
+@numba.njit(cache=True)
+def _nn_backwards(D: np.ndarray) -> np.ndarray:
+    T = D.shape[0]
+    order = np.empty(T, dtype=np.int64)
+    used = np.zeros(T, dtype=np.bool_)
+    order[0] = 0
+    order[T - 1] = T - 1
+    used[0] = True
+    used[T - 1] = True
+    cur = T - 1
+    for pos in range(T - 2, 0, -1):
+        best = np.inf
+        arg = -1
+        for j in range(1, T - 1):
+            if not used[j] and D[j, cur] < best:
+                best = D[j, cur]
+                arg = j
+        order[pos] = arg
+        used[arg] = True
+        cur = arg
+    return order
+
+
+@numba.njit(cache=True)
+def _farthest_insertion(D: np.ndarray) -> np.ndarray:
+    T = D.shape[0]
+    by_far = np.argsort(-D[0, 1:T - 1], kind="mergesort") + 1
+    order = np.empty(T, dtype=np.int64)
+    order[0] = 0
+    order[1] = T - 1
+    size = 2
+    for u in by_far:
+        best = np.inf
+        at = 0
+        for q in range(size - 1):
+            grow = D[order[q], u] + D[u, order[q + 1]] - D[order[q], order[q + 1]]
+            if grow < best:
+                best = grow
+                at = q
+        order[at + 2:size + 1] = order[at + 1:size].copy()
+        order[at + 1] = u
+        size += 1
     return order
 
 
@@ -151,13 +206,36 @@ def improve_order(D: np.ndarray, order: list[int], max_rounds: int = 50, *,
     return [int(x) for x in o]
 
 
-def heuristic_order(D: np.ndarray, *, deadline: float | None = None) -> list[int]:
-    """A good terminal order for closure ``D``: nearest neighbour, then local search
-    (until ``deadline``, see :func:`improve_order`)."""
+def start_orders(D: np.ndarray) -> list[list[int]]:
+    """The three start orders of :func:`heuristic_order` for closure ``D``: nearest
+    neighbour forwards, nearest neighbour backwards from the end, farthest-first
+    cheapest insertion (ties to the lowest terminal, the earliest gap)."""
     T = D.shape[0]
     if T <= 3:
-        return list(range(T))
-    return improve_order(D, nearest_neighbour_order(D), deadline=deadline)
+        return [list(range(T))]
+    Df = _finite(D)
+    return [[int(x) for x in kernel(Df)] for kernel in (_nn, _nn_backwards, _farthest_insertion)]
+
+
+def heuristic_order(D: np.ndarray, *, deadline: float | None = None) -> list[int]:
+    """A good terminal order for closure ``D``: the cheapest local optimum of local
+    search (:func:`improve_order`) from each of the :func:`start_orders` (ties: the
+    earlier start). Under ``deadline`` the starts run in turn, each until the
+    deadline, and the ones it leaves no time for are skipped: the first start is
+    always searched, so the walk is never worse than nearest neighbour and local
+    search from it."""
+    Df = _finite(D)
+    best: list[int] | None = None
+    best_cost = math.inf
+    for order in start_orders(Df):
+        if best is not None and deadline is not None and time.perf_counter() >= deadline:
+            break
+        order = improve_order(Df, order, deadline=deadline)
+        cost = order_cost(Df, order)
+        if best is None or cost < best_cost:
+            best, best_cost = order, cost
+    assert best is not None
+    return best
 
 
 def order_cost(D: np.ndarray, order: list[int]) -> float:

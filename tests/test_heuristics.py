@@ -1,0 +1,120 @@
+"""The incumbent heuristic: three start orders, local search from each, the cheapest kept."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mustpass
+from mustpass.data.oracle import fresh_instances
+from mustpass.problem import make_instance
+from mustpass.scenarios import scenario
+from mustpass.search.heuristics import (heuristic_order, improve_order, nearest_neighbour_order, order_cost,
+                                        start_orders)
+
+
+def _brute(D: np.ndarray) -> float:
+    T = D.shape[0]
+    return min(order_cost(D, [0, *p, T - 1]) for p in itertools.permutations(range(1, T - 1)))
+
+
+def test_start_orders_on_a_line():
+    """Terminals on a line at 0 (start), 1, 4, 2, 9 (end), 6: forwards nearest neighbour
+    goes 0 -> 1 -> 2 -> 4 -> 6; backwards from 9 it picks 6, 4, 2, 1; insertion takes
+    6 first (farthest from the start), then 4, 2, 1, each in its cheapest gap."""
+    x = np.array([0.0, 1.0, 4.0, 2.0, 6.0, 9.0])
+    D = np.abs(x[:, None] - x[None])
+    fwd, bwd, ins = start_orders(D)
+    assert fwd == [0, 1, 3, 2, 4, 5] == nearest_neighbour_order(D)
+    assert bwd == [0, 1, 3, 2, 4, 5]
+    assert ins == [0, 1, 3, 2, 4, 5]
+    # ties: two terminals at the same point 6 are inserted lowest first (1), then 2 into
+    # the earliest of its two cheapest gaps (both lengthen the walk by 0)
+    x = np.array([0.0, 6.0, 6.0, 9.0])
+    assert start_orders(np.abs(x[:, None] - x[None]))[2] == [0, 2, 1, 3]
+    # asymmetric: the backwards walk reads D[j, cur] (distances *to* the last placed)
+    D = np.array([[0, 1, 5, 9], [9, 0, 1, 1], [9, 9, 0, 2], [9, 9, 0.5, 0]], dtype=float)
+    fwd, bwd, ins = start_orders(D)
+    assert fwd == [0, 1, 2, 3]
+    assert bwd == [0, 2, 1, 3]  # 1 is nearest *to* the end (1 against 2), though 2 is nearest *from* it
+    assert ins == [0, 1, 2, 3]  # 2 is farther from the start: inserted first, then 1 before it
+
+
+def test_backwards_start_differs_where_forwards_is_greedy():
+    """Terminal 1 lies behind the start, terminal 2 near the end. Made cheap to reach
+    first, terminal 2 lures forwards nearest neighbour, which then walks back for 1
+    and on to the end; built backwards from the end, the walk takes 1 first."""
+    # points: start 0 at 0, terminal 1 at -1, terminal 2 at 5, end 3 at 6
+    x = np.array([0.0, -1.0, 5.0, 6.0])
+    D = np.abs(x[:, None] - x[None])
+    fwd, bwd, ins = start_orders(D)
+    assert fwd == [0, 1, 2, 3] and bwd == [0, 1, 2, 3]
+    D2 = D.copy()
+    D2[0, 2] = 0.5  # now forwards goes to b first, then back to a, then to the end
+    fwd, bwd, _ = start_orders(D2)
+    assert fwd == [0, 2, 1, 3]
+    assert bwd == [0, 1, 2, 3]  # 2 is nearest to the end, 1 is left for the first place
+    assert order_cost(D2, bwd) == 8.0 and order_cost(D2, fwd) == 13.5
+    assert heuristic_order(D2) == [0, 1, 2, 3]
+
+
+_points = st.integers(4, 8).flatmap(lambda T: st.lists(st.tuples(st.floats(0, 100), st.floats(0, 100)),
+                                                       min_size=T, max_size=T))
+
+
+@settings(max_examples=150, deadline=None)
+@given(_points, st.booleans(), st.integers(0, 2**31 - 1))
+def test_heuristic_is_a_walk_no_worse_than_any_start_and_not_below_the_optimum(pts, skew, seed):
+    P = np.array(pts)
+    D = np.sqrt(((P[:, None] - P[None]) ** 2).sum(-1))
+    if skew:  # asymmetric costs (directed graphs)
+        D = D * np.random.default_rng(seed).uniform(0.5, 2.0, D.shape)
+        np.fill_diagonal(D, 0.0)
+    T = D.shape[0]
+    order = heuristic_order(D)
+    assert order[0] == 0 and order[-1] == T - 1 and sorted(order) == list(range(T))
+    cost = order_cost(D, order)
+    for start in start_orders(D):
+        assert start[0] == 0 and start[-1] == T - 1 and sorted(start) == list(range(T))
+        assert cost <= order_cost(D, improve_order(D, start)) + 1e-9
+    assert cost >= _brute(D) - 1e-9
+
+
+def test_a_passed_deadline_leaves_the_nearest_neighbour_order():
+    rng = np.random.default_rng(3)
+    P = rng.random((30, 2))
+    D = np.sqrt(((P[:, None] - P[None]) ** 2).sum(-1))
+    assert heuristic_order(D, deadline=time.perf_counter() - 1.0) == nearest_neighbour_order(D)
+    assert order_cost(D, heuristic_order(D)) < order_cost(D, nearest_neighbour_order(D))
+
+
+def test_unreachable_pairs_are_avoided():
+    """Forwards nearest neighbour walks into a dead end (from terminal 1 only the end can
+    be reached); the walk returned puts terminal 1 last, where it can be walked."""
+    inf = math.inf
+    D = np.array([[0, 1, 3, 9], [inf, 0, inf, 1], [inf, 1, 0, 2], [inf, inf, inf, 0]], dtype=float)
+    assert math.isinf(order_cost(D, nearest_neighbour_order(D)))
+    order = heuristic_order(D)
+    assert order == [0, 2, 1, 3] and order_cost(D, order) == 5.0
+
+
+def test_more_optimal_walks_on_the_scenarios_than_one_start():
+    """On 60 maneuver instances with |M| = 9 (the paper's largest), the multi-start walk
+    is optimal at least as often as nearest neighbour and local search from it, never
+    dearer on any instance, and optimal on at least 50."""
+    G = scenario("maneuver")
+    one = multi = 0
+    for x in fresh_instances(G, 60, "longest", (9, 9), seed=5):
+        D = make_instance(G, x.start, x.end, list(x.mandatory)).closure.dist
+        opt = mustpass.solve(G, x.start, x.end, list(x.mandatory), solver="dp").cost
+        single = order_cost(D, improve_order(D, nearest_neighbour_order(D)))
+        best = order_cost(D, heuristic_order(D))
+        assert opt - 1e-9 <= best <= single + 1e-9
+        one += math.isclose(single, opt)
+        multi += math.isclose(best, opt)
+    assert multi >= one and multi >= 50, (one, multi)
