@@ -11,7 +11,7 @@ under the same 3 s limit, in one run, six ways:
 * ``probing (general)``: the shipped general model orders the root;
 
 and each of them ``+ bound``: with ``walk_bound=True``, the cost of the heuristic walk
-(nearest neighbour and local search on the closure) posted as the objective's bound
+(local search on the closure from three start orders) posted as the objective's bound
 before the search (the walk the network's own features are built on), the labeling
 unchanged.
 

@@ -20,7 +20,8 @@ set and the same last terminal already covers:
   64-bit keys in a 2^20-slot table -- prunes a prefix no cheaper than one seen.
   (A false match needs a 64-bit hash collision.)
 
-The initial incumbent comes from nearest neighbour + 2-opt/or-opt. The DFS runs in
+The initial incumbent is the heuristic walk (2-opt/or-opt from three start orders,
+:func:`~mustpass.search.heuristics.heuristic_order`). The DFS runs in
 a numba kernel that stops every ``chunk`` nodes (and at each new incumbent) so that
 the Python driver can honour the time limit and log incumbents; on time-out the
 lower bound is the least bound among the still-open children (when computing it

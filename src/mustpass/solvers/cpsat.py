@@ -77,7 +77,8 @@ def solve_cpsat(
         has one of its own.
     use_heuristic_hint:
         Hint the heuristic order when no ``hint`` is given (without a hint, a
-        walk returned on time-out is the nearest-neighbour order).
+        walk returned on time-out is the heuristic walk, as far as the deadline let it
+        get: the nearest-neighbour order at the least).
     """
     stop = None if deadline is None else deadline - REPORT_MARGIN
     D = inst.closure.dist
@@ -164,7 +165,8 @@ def _hint_order(inst: Instance, hint: list[int] | HintOrdering | None, T: int) -
 def _hinted(inst: Instance, hint: list[int] | None, stop: float | None, message: str, extra: dict[str, Any],
             **fields: Any) -> SolverResult:
     """Stopped with no walk of CP-SAT's own: the hint as ``feasible`` (without one,
-    the nearest-neighbour order: the local search stops at ``stop``, passed)."""
+    the heuristic walk, as far as ``stop`` lets it get: the nearest-neighbour order
+    when ``stop`` has passed)."""
     order = hint if hint is not None else heuristic_order(inst.closure.dist, deadline=stop)
     return walk_result(inst, order, message, extra=extra, **fields)
 

@@ -100,7 +100,7 @@ def solve_dp(
     """Held–Karp over the closure of ``inst``; exact, ``O(2^k k^2)``.
 
     Under a ``deadline`` the sweep stops between chunks of ``chunk`` masks; the
-    result is then the heuristic walk (nearest neighbour + 2-opt/or-opt), as
+    result is then the heuristic walk (:func:`~mustpass.search.heuristics.heuristic_order`), as
     ``feasible``. A deadline already passed returns that walk without a sweep.
 
     Raises

@@ -197,8 +197,9 @@ def _flow_model(
 
 
 def _good_walk(closure: Any) -> tuple[list[int], float] | None:
-    """The heuristic walk over ``closure``'s terminals (nearest neighbour, then local
-    search) as graph indices, and its cost; ``None`` when it cannot be walked."""
+    """The heuristic walk over ``closure``'s terminals
+    (:func:`~mustpass.search.heuristics.heuristic_order`) as graph indices, and its
+    cost; ``None`` when it cannot be walked."""
     from mustpass.search.heuristics import heuristic_order
 
     order = heuristic_order(closure.dist)
@@ -537,13 +538,13 @@ def solve_paper(
         head to ``d``: the probe continues the root decision instead of contradicting
         it when the ordering picks another first node), ``walk`` (the root arc chosen,
         then the heuristic walk on from its head through the other mandatory nodes to
-        ``d``: nearest neighbour and local search on the closure, so the first walk
+        ``d``: local search on the closure from three start orders, so the first walk
         found is near-optimal and bounds the search from the start), ``dijkstra`` (the paper's
         static shortest path ``s -> d``, labelled flow-first after the root decision)
         or ``none`` (first-fail from the start).
     walk_bound:
-        Bound the cost from the start by the heuristic walk's (nearest neighbour and
-        local search on the closure; when the flow model holds that walk): branch and
+        Bound the cost from the start by the heuristic walk's (local search on the
+        closure from three start orders; when the flow model holds that walk): branch and
         bound prunes with a near-optimal bound before its first walk, and the labeling
         stays as it is. ``extra["walk_bound"]`` is that cost (``None``: not posted).
     backtrack_limit:
