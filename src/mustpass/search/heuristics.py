@@ -54,30 +54,23 @@ def _finite(D: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _nn(D: np.ndarray) -> np.ndarray:
-    T = D.shape[0]
-    order = np.empty(T, dtype=np.int64)
-    used = np.zeros(T, dtype=np.bool_)
-    order[0] = 0
-    used[0] = True
-    used[T - 1] = True
-    cur = 0
-    for pos in range(1, T - 1):
-        best = np.inf
-        arg = -1
-        for j in range(1, T - 1):
-            if not used[j] and D[cur, j] < best:
-                best = D[cur, j]
-                arg = j
-        order[pos] = arg
-        used[arg] = True
-        cur = arg
-    order[T - 1] = T - 1
-    return order
+def _nearest(dist: np.ndarray, used: np.ndarray) -> int:
+    """The unused middle terminal ``j`` (``1 <= j <= T-2``) with the smallest ``dist[j]``
+    (a row ``D[cur]``: nearest from ``cur``; a column ``D[:, cur]``: nearest to it),
+    ties to the lowest index."""
+    best = np.inf
+    arg = -1
+    for j in range(1, dist.shape[0] - 1):
+        if not used[j] and dist[j] < best:
+            best = dist[j]
+            arg = j
+    return arg
 
 
 @numba.njit(cache=True)
-def _nn_backwards(D: np.ndarray) -> np.ndarray:
+def _nn(D: np.ndarray, backwards: bool = False) -> np.ndarray:
+    """Nearest neighbour from the start, or (``backwards``) built from the end, each
+    terminal the one nearest *to* the last placed, read forwards."""
     T = D.shape[0]
     order = np.empty(T, dtype=np.int64)
     used = np.zeros(T, dtype=np.bool_)
@@ -85,14 +78,10 @@ def _nn_backwards(D: np.ndarray) -> np.ndarray:
     order[T - 1] = T - 1
     used[0] = True
     used[T - 1] = True
-    cur = T - 1
-    for pos in range(T - 2, 0, -1):
-        best = np.inf
-        arg = -1
-        for j in range(1, T - 1):
-            if not used[j] and D[j, cur] < best:
-                best = D[j, cur]
-                arg = j
+    cur = T - 1 if backwards else 0
+    first, stop, step = (T - 2, 0, -1) if backwards else (1, T - 1, 1)
+    for pos in range(first, stop, step):
+        arg = _nearest(D[:, cur], used) if backwards else _nearest(D[cur], used)
         order[pos] = arg
         used[arg] = True
         cur = arg
@@ -214,7 +203,7 @@ def start_orders(D: np.ndarray) -> list[list[int]]:
     if T <= 3:
         return [list(range(T))]
     Df = _finite(D)
-    return [[int(x) for x in kernel(Df)] for kernel in (_nn, _nn_backwards, _farthest_insertion)]
+    return [[int(x) for x in order] for order in (_nn(Df), _nn(Df, True), _farthest_insertion(Df))]
 
 
 def heuristic_order(D: np.ndarray, *, deadline: float | None = None) -> list[int]:
