@@ -474,13 +474,18 @@ def _search(solver: Any, x: list[Any], objective: Any, labeling: _Labeling, w: n
     return best_flow, best_cost, incumbents, found_at
 
 
+def _stop_reason(timed_out: bool) -> str:
+    """Why a search stopped before its proof: the time limit or the backtrack limit."""
+    return "time limit reached" if timed_out else "backtrack limit reached"
+
+
 def _report(inst: Instance, solver: Any, labeling: _Labeling, arcs: _Arcs, N: int, scale: float,
             best_flow: np.ndarray | None, best_cost: float, incumbents: list[tuple[float, float]],
             found_at: int, deadline: float | None) -> SolverResult:
     """The result of the search: status, walk (an Euler walk of the best flow), counters."""
     timed_out = labeling.timed_out or (deadline is not None and time.perf_counter() >= deadline)
     stopped = timed_out or labeling.limit_reached
-    why = "time limit reached" if timed_out else "backtrack limit reached"
+    why = _stop_reason(timed_out)
     extra = {
         "failures": int(solver.Failures()),
         "branches": int(solver.Branches()),
@@ -590,7 +595,7 @@ def solve_paper(
         res.extra["walk_bound"] = None if bound is None else float(bound) / scale
         if bound_walk is not None and res.status is Status.UNKNOWN:  # stopped before a walk below it
             _, walk, cost = bound_walk
-            why = "time limit reached" if res.extra.get("timed_out") else "backtrack limit reached"
+            why = _stop_reason(bool(res.extra.get("timed_out")))
             return SolverResult(Status.FEASIBLE, path=walk, cost=cost, nodes=res.nodes, backtracks=res.backtracks,
                                 extra=res.extra, message=f"{why}; the bounding heuristic walk")
     return res
