@@ -331,12 +331,15 @@ def load_calibration(path: str | os.PathLike[str] | None = None) -> Calibration:
     if path is None:
         env = os.environ.get(CALIBRATION_ENV)
         path, origin = (env, f"${CALIBRATION_ENV}") if env else (DEFAULT_PATH, "shipped")
-    p = Path(path).expanduser()
+    # os.stat on the path as given: auto asks on every solve, and pathlib's resolve()
+    # cost more than a paper-size solve's dynamic programme (the cache key is the
+    # path as given; the Calibration records it resolved)
+    p = os.path.expanduser(os.fspath(path))
     try:
-        st = p.stat()
+        st = os.stat(p)
     except OSError:
         raise SolverError(f"calibration file {p} ({origin}) not found") from None
-    return _load(str(p.resolve()), st.st_mtime_ns, st.st_size)
+    return _load(p, st.st_mtime_ns, st.st_size)
 
 
 @lru_cache(maxsize=8)
@@ -345,7 +348,7 @@ def _load(path: str, mtime_ns: int, size: int) -> Calibration:
     try:
         if data.get("format") != FORMAT:
             raise ValueError(f"format {data.get('format')!r}, expected {FORMAT}")
-        return Calibration.from_dict(data, Path(path))
+        return Calibration.from_dict(data, Path(path).resolve())
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
         raise SolverError(f"calibration file {path}: {what}") from None
