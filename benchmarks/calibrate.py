@@ -2,7 +2,10 @@
 
 1. **Time to prove.** Each exact solver (dp, bnb, ilp, cpsat) proves random
    instances on a random terrain-like graph (``random_geometric(1000, seed=1000)``,
-   the graph of ``benchmarks/search.py geo``) over a range of ``k``; the closure is
+   the graph of ``benchmarks/search.py geo``) over a range of ``k``, and bnb and ilp
+   also on its directed version with 30 % of the arcs one-way (``time_directed``,
+   which ``auto`` uses on directed graphs: bnb's symmetric bound is weaker there);
+   the closure is
    built before the clock starts (it is common to every solver). Per ``k`` the
    median over seeds (an instance not proved within ``--cap`` counts as the cap; a
    ``k`` whose median is capped is left out of the fit) is fitted to
@@ -50,6 +53,13 @@ from mustpass.solvers.portfolio import choose_solver  # noqa: E402
 
 EXACT = ("dp", "bnb", "ilp", "cpsat")
 ANYTIME = ("ilp", "bnb", "cpsat")
+#: Solvers also timed on the directed graph (``time_directed``): bnb's 1-tree bound
+#: is symmetric, so one-way arcs weaken it; ilp is timed beside it for the choice
+#: between them. dp and cpsat keep their one model (Held-Karp and CP-SAT's circuit
+#: do not depend on the closure being symmetric).
+DIRECTED = ("bnb", "ilp")
+#: The directed graph: the same points and edges, a share of the arcs made one-way.
+ONE_WAY = 0.3
 #: Fixed parameters of each solver's time model (the rest are fitted).
 FORMS: dict[str, dict[str, float | None]] = {
     "dp": {"b": 2.0, "p": 2.0},
@@ -246,13 +256,15 @@ def _provenance(argv: Sequence[str], plan: Plan, load0: tuple[float, ...], share
         "mustpass_version": version,
         "git_commit": commit,
         "instances": (f"time: random_geometric(1000, seed=1000), random_instance seeds 10000+100k+i, "
-                      f"{plan.seeds} per k, cap {plan.cap:g} s, closure excluded; gaps: same graph, k in "
+                      f"{plan.seeds} per k, cap {plan.cap:g} s, closure excluded; time_directed: the same on "
+                      f"random_geometric(1000, seed=1000, directed=True, one_way={ONE_WAY:g}); gaps: same graph, k in "
                       f"{list(plan.gap_ks)}, {plan.gap_seeds} per k, closure included"
                       + (f"; shared: {', '.join(shared)}" if shared else "")),
     }
 
 
-def time_report(rows: list[dict], models: dict[str, calib.TimeModel], cap: float) -> str:
+def time_report(rows: list[dict], models: dict[str, calib.TimeModel], cap: float,
+                title: str = "Time to prove") -> str:
     table = []
     for name, m in models.items():
         for k in sorted({r["k"] for r in rows if r["solver"] == name}):
@@ -266,7 +278,7 @@ def time_report(rows: list[dict], models: dict[str, calib.TimeModel], cap: float
     coef = [[n, f"{m.a:.4g}", f"{m.c:.4g}", f"{m.b:.6g}", f"{m.p:g}", ", ".join(m.fitted),
              f"{m.k_range[0]}-{m.k_range[1]}" if m.k_range else "-", m.points, m.rms_log_error]
             for n, m in models.items()]
-    return ("### Time to prove: `t = a + c * b**k * k**p`\n\n"
+    return (f"### {title}: `t = a + c * b**k * k**p`\n\n"
             + markdown_table(["solver", "a", "c", "b", "p", "fitted", "k range", "points", "rms log error"], coef)
             + "\n\n" + markdown_table(hdr, table) + "\n")
 
@@ -335,6 +347,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("time to prove:", flush=True)
     t_rows = measure_times(cg, G, plan, args.solvers)
     models = fit_times(t_rows, args.solvers, plan.cap)
+    directed = [n for n in DIRECTED if n in args.solvers]
+    Gd = random_geometric(1000, seed=1000, directed=True, one_way=ONE_WAY)
+    cgd = mustpass.compile_graph(Gd)
+    for name in directed:  # the directed paths' JIT before their clock
+        mustpass.solve(cgd, *random_instance(Gd, 8, seed=0), solver=name)
+    print(f"time to prove on the directed graph ({ONE_WAY:.0%} of the arcs one-way):", flush=True)
+    d_rows = measure_times(cgd, Gd, plan, directed)
+    models_d = fit_times(d_rows, directed, plan.cap)
 
     anytime = [n for n in ANYTIME if n in args.solvers]
     cases = [(f"geo1000 k={k} #{i}", cg, random_instance(G, k, seed=20_000 + 100 * k + i))
@@ -345,7 +365,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     gaps = gap_table(g_rows, plan.gap_ks, anytime)
 
     cal = calib.Calibration(time=models, gap=gaps,
-                            provenance=_provenance(argv, plan, load0, [c[0] for c in shared]))
+                            provenance=_provenance(argv, plan, load0, [c[0] for c in shared]),
+                            time_directed=models_d)
     cal.save(out_json)
     prov = cal.provenance
     text = (f"# Calibration of `auto`\n\nMachine: {prov['machine']} ({prov['platform']}); "
@@ -354,6 +375,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"Command: `{prov['command']}` ({time.perf_counter() - t_start:.0f} s). "
             f"Writes `{_rel(out_json)}`.\n\nInstances: {prov['instances']}.\n\n"
             + time_report(t_rows, models, plan.cap) + "\n"
+            + time_report(d_rows, models_d, plan.cap, f"Time to prove on the directed graph ({ONE_WAY:.0%} of "
+                          "the arcs one-way; `time_directed`, used by `auto` on directed graphs)") + "\n"
             + gap_report(g_rows, gaps, cal, {lbl: mustpass.make_instance(g, *sdm) for lbl, g, sdm in cases + shared}))
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text(text, encoding="utf-8")

@@ -148,6 +148,38 @@ def test_save_and_load_round_trip(tmp_path):
     cal = calib.load_calibration(calib.DEFAULT_PATH)
     again = calib.load_calibration(cal.save(tmp_path / "copy.json"))
     assert again.time == cal.time and again.gap == cal.gap and again.provenance == cal.provenance
+    assert again.time_directed == cal.time_directed
+
+
+def test_directed_models_round_trip_and_a_file_without_them_loads(tmp_path):
+    cal = calib.load_calibration(_fake(tmp_path, seconds={"bnb": 1.0, "ilp": 2.0}, gaps={}))
+    assert cal.time_directed == {}
+    with_directed = calib.Calibration(cal.time, cal.gap, cal.provenance,
+                                      time_directed={"bnb": calib.TimeModel(a=9.0, c=0.0)})
+    again = calib.load_calibration(with_directed.save(tmp_path / "directed.json"))
+    assert again.time == cal.time and again.time_directed == {"bnb": calib.TimeModel(a=9.0, c=0.0)}
+
+
+def test_directed_instances_take_the_directed_model_where_there_is_one(tmp_path):
+    base = calib.load_calibration(_fake(tmp_path, seconds={"dp": 50.0, "bnb": 0.01, "ilp": 0.1, "cpsat": 9.0},
+                                        gaps={}))
+    cal = calib.Calibration(base.time, base.gap, time_directed={"bnb": calib.TimeModel(a=5.0, c=0.0)})
+    Gd = random_geometric(60, seed=4, directed=True, one_way=0.3)
+    Gu = random_geometric(60, seed=4)
+    directed = mustpass.make_instance(Gd, *random_instance(Gd, 20, seed=1))
+    undirected = mustpass.make_instance(Gu, *random_instance(Gu, 20, seed=1))
+    assert calib.estimate_time("bnb", directed, calibration=cal) == 5.0
+    assert calib.estimate_time("bnb", undirected, calibration=cal) == 0.01
+    assert calib.estimate_time("bnb", 20, calibration=cal) == 0.01  # a number counts as undirected
+    assert calib.estimate_time("ilp", directed, calibration=cal) == 0.1  # no directed model: its one model
+    assert choose_solver(directed, calibration=cal)[0].name == "ilp"
+    assert choose_solver(undirected, calibration=cal)[0].name == "bnb"
+
+
+def test_shipped_calibration_times_bnb_and_ilp_on_directed_graphs():
+    cal = calib.load_calibration(calib.DEFAULT_PATH)
+    assert set(cal.time_directed) == {"bnb", "ilp"}
+    assert "directed=True" in cal.provenance["instances"]
 
 
 # ---- the gap model ---------------------------------------------------------------------

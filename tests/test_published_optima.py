@@ -46,6 +46,17 @@ def test_published_optimum(shared_data, optima, name, solver):
     mustpass.verify(G, s, s, M, sol.path, cost=sol.cost)
 
 
+@pytest.mark.parametrize("name", ["ftv33", "ftv35", "ftv38"])
+def test_auto_proves_the_asymmetric_tours(shared_data, optima, name):
+    # auto once sent these (33-38 cities, directed) to bnb, whose symmetric bound
+    # left them unproved after 60 s; ilp proves each in well under a second
+    G, s, M = _tour_instance(shared_data, optima[name])
+    sol = mustpass.solve(G, s, s, M, solver="auto", time_limit=60)
+    assert sol.status is Status.OPTIMAL, sol.solver_reason
+    assert sol.cost == int(optima[name]["published_optimum"])
+    mustpass.verify(G, s, s, M, sol.path, cost=sol.cost)
+
+
 def test_brazil58_walk_beats_the_tour(shared_data, optima):
     """brazil58's matrix breaks the triangle inequality: the optimal *walk* (revisits
     allowed) costs 25386, below the optimal tour 25395 -- a real difference between

@@ -42,6 +42,11 @@ first-order expansion of the log error, exact when one term vanishes); the free
 points are per-``k`` medians (heavy tails: one instance in five may take 10x the
 median).
 
+On directed graphs a solver's ``time_directed`` model is used where the file has one
+(``bnb`` and ``ilp``, fitted on the same graph with a share of its arcs one-way:
+``bnb``'s 1-tree bound is symmetric, so its proofs grow much faster there); the
+others keep their one model.
+
 **Expected gap** after ``t`` seconds, for anytime solvers: a table of medians over
 measured instances by (bucket of ``k``, time limit), interpolated linearly in
 ``log t`` between the measured limits, held below the first and, beyond the last,
@@ -289,16 +294,27 @@ class GapTable:
 
 @dataclass(frozen=True)
 class Calibration:
-    """A calibration file: time models and gap table by solver name, and their provenance."""
+    """A calibration file: time models and gap table by solver name, and their provenance.
+
+    ``time_directed`` holds the time models of the solvers whose speed depends on
+    the graph being directed (fitted on a directed graph with one-way arcs, where
+    ``bnb``'s symmetric 1-tree bound is weak); a solver without one there takes
+    its ``time`` model on directed graphs too.
+    """
 
     time: dict[str, TimeModel]
     gap: GapTable
     provenance: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    time_directed: dict[str, TimeModel] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"format": FORMAT, "provenance": self.provenance,
-                "time": {n: m.to_dict() for n, m in sorted(self.time.items())}, "gap": self.gap.to_dict()}
+        out = {"format": FORMAT, "provenance": self.provenance,
+               "time": {n: m.to_dict() for n, m in sorted(self.time.items())}}
+        if self.time_directed:
+            out["time_directed"] = {n: m.to_dict() for n, m in sorted(self.time_directed.items())}
+        out["gap"] = self.gap.to_dict()
+        return out
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the JSON file (indented, keys in a stable order); returns its path."""
@@ -317,6 +333,7 @@ class Calibration:
             gap=GapTable.from_dict(d["gap"]),
             provenance=dict(d.get("provenance", {})),
             path=path,
+            time_directed={str(n): TimeModel.from_dict(m) for n, m in d.get("time_directed", {}).items()},
         )
 
 
@@ -361,7 +378,9 @@ def _k(inst: Instance | int) -> int:
     return inst if isinstance(inst, int) else inst.k
 
 
-def _model(name: str, cal: Calibration) -> TimeModel:
+def _model(name: str, cal: Calibration, directed: bool = False) -> TimeModel:
+    if directed and name in cal.time_directed:
+        return cal.time_directed[name]
     try:
         return cal.time[name]
     except KeyError:
@@ -374,11 +393,14 @@ def estimate_time(name: str, inst: Instance | int, *, calibration: Calibration |
     """Estimated seconds for solver ``name`` to prove ``inst`` optimal (``inf`` out of reach).
 
     ``inst`` is an :class:`~mustpass.problem.Instance` or its number of mandatory
-    nodes. ``dp`` is out of reach when its table would exceed its default memory
-    guard. Raises :class:`~mustpass.errors.SolverError` for a name with no model.
+    nodes (a number counts as an undirected instance). On a directed graph the
+    solver's ``time_directed`` model is used when the calibration has one. ``dp`` is
+    out of reach when its table would exceed its default memory guard. Raises
+    :class:`~mustpass.errors.SolverError` for a name with no model.
     """
     cal = calibration or load_calibration()
-    model, k = _model(name, cal), _k(inst)
+    directed = not isinstance(inst, int) and bool(inst.graph.directed)
+    model, k = _model(name, cal, directed), _k(inst)
     if name == "dp":
         from mustpass.solvers.dp import DEFAULT_MEMORY_LIMIT  # the guard's one home
 
