@@ -13,7 +13,10 @@ under the same 3 s limit, in one run, six ways:
 and each of them ``+ bound``: with ``walk_bound=True``, the cost of the heuristic walk
 (local search on the closure from three start orders) posted as the objective's bound
 before the search (the walk the network's own features are built on), the labeling
-unchanged.
+unchanged. Asked for with ``--configs``, each also ``+ walk probe``
+(``probe_path="walk"``: under each root child the heuristic walk on from it is
+labelled first, so the first walk found is near-optimal; it is the solvers' heuristic
+walk, a sibling of the walk inside the general model's features, not that walk).
 
 Reported per configuration: instances proved per cardinality; on instances both it and
 the reference proved, the geometric mean of reference / configuration backtracks and
@@ -63,6 +66,8 @@ BASES = ("reference", "probing (per-graph)", "probing (general)")
 BOUND, WALK = " + bound", " + walk probe"
 #: on the scenarios: each base as the paper has it, and with the heuristic walk's bound
 CONFIGS = (*BASES, *(b + BOUND for b in BASES))
+#: on the scenarios when asked for (``--configs``): each base with the walk probe
+WALK_CONFIGS = tuple(b + WALK for b in BASES)
 #: on the terrain graphs (no per-graph model): also the walk probe, for the walk it returns
 TERRAIN_CONFIGS = ("reference", "probing (general)", "reference" + BOUND, "probing (general)" + BOUND,
                    "probing (general)" + WALK)
@@ -168,7 +173,7 @@ def run_terrain(graphs: int, per_cardinality: int, workers: int, time_limit: flo
 def _configs_of(rows: list[dict[str, Any]]) -> list[str]:
     """The configurations of ``rows`` (not the exact optimum), in the order of
     :data:`CONFIGS` and :data:`TERRAIN_CONFIGS` (rows arrive as workers finish)."""
-    known = list(dict.fromkeys((*CONFIGS, *TERRAIN_CONFIGS)))
+    known = list(dict.fromkeys((*CONFIGS, *WALK_CONFIGS, *TERRAIN_CONFIGS)))
     have = {r["config"] for r in rows} - {"optimum"}
     return sorted(have, key=lambda c: known.index(c) if c in known else len(known))
 
@@ -246,14 +251,15 @@ def main() -> int:
                    help="also stop each search after N backtracks (the paper solver's backtrack_limit): proved "
                         "counts that do not move with the machine's load; give a --time-limit long enough not to bind")
     p.add_argument("--configs", default=",".join(CONFIGS),
-                   help=f"comma-separated configurations on the scenarios (default all: {', '.join(CONFIGS)})")
+                   help=f"comma-separated configurations on the scenarios (default: {', '.join(CONFIGS)}; "
+                        f"also {', '.join(WALK_CONFIGS)})")
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--summarise", metavar="CSV",
                    help="write the tables of an earlier run's CSV (with the same other arguments) instead of running")
     args = p.parse_args()
     configs = tuple(c.strip() for c in args.configs.split(",") if c.strip())
-    if "reference" not in configs or not set(configs) <= set(CONFIGS):
-        p.error(f"--configs: a subset of {', '.join(CONFIGS)} that includes reference")
+    if "reference" not in configs or not set(configs) <= {*CONFIGS, *WALK_CONFIGS}:
+        p.error(f"--configs: a subset of {', '.join((*CONFIGS, *WALK_CONFIGS))} that includes reference")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []

@@ -17,8 +17,9 @@ scenario, instance and configuration replaces an earlier one (so the re-run of t
 shipped general model replaces the older model's rows). Only instances that both
 configurations of a pair were run on are compared.
 
-Run: ``.venv/bin/python benchmarks/probing_paired.py`` (a second; reads
-``benchmarks/results/probing_general_backtracks_*.csv``, writes
+Run: ``.venv/bin/python benchmarks/probing_paired.py`` (a second; reads the
+``benchmarks/results/probing_general_backtracks_*.csv`` of :data:`PLAIN`,
+:data:`BOUND` and :data:`WALK`, writes
 ``benchmarks/results/probing_paired.md``).
 """
 
@@ -44,11 +45,15 @@ PLAIN = ("probing_general_backtracks_100", "probing_general_backtracks_100_multi
          "probing_general_backtracks_second_100", "probing_general_backtracks_rest_52")
 #: The backtrack-limited runs with the walk bound: both samples.
 BOUND = ("probing_general_backtracks_bound_100", "probing_general_backtracks_bound_second_100")
+#: The backtrack-limited run with the walk probe: the first sample.
+WALK = ("probing_general_backtracks_walk_100",)
 PAIRS = (("probing (per-graph)", "probing (general)"), ("reference", "probing (general)"),
          ("reference", "probing (per-graph)"),
          ("probing (per-graph) + bound", "probing (general) + bound"),
          ("reference + bound", "probing (general) + bound"),
-         ("reference + bound", "probing (per-graph) + bound"))
+         ("reference + bound", "probing (per-graph) + bound"),
+         ("probing (per-graph) + walk probe", "probing (general) + walk probe"),
+         ("reference", "probing (general) + walk probe"))
 
 
 def paired(proved_a: set[str], proved_b: set[str], ids: Iterable[str]) -> dict[str, Any]:
@@ -115,7 +120,9 @@ def main() -> int:
              "own `.md` files). A only / B only: instances one configuration proves and the other does not; "
              "sign test: two-sided, exact, on those; B - A: difference in the share proved, in percentage "
              "points, with its 95 % interval for matched pairs (Wald).", ""]
-    for title, names, pairs in (("Without the walk bound", PLAIN, PAIRS[:3]), ("With the walk bound", BOUND, PAIRS[3:])):
+    sections = (("Without the walk bound", PLAIN, PAIRS[:3]), ("With the walk bound", BOUND, PAIRS[3:6]),
+                ("With the walk probe", WALK, PAIRS[6:]))
+    for title, names, pairs in sections:
         paths = [folder / f"{n}.csv" for n in names]
         missing = [str(q) for q in paths if not q.is_file()]
         if missing:
