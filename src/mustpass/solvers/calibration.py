@@ -348,10 +348,10 @@ def load_calibration(path: str | os.PathLike[str] | None = None) -> Calibration:
     if path is None:
         env = os.environ.get(CALIBRATION_ENV)
         path, origin = (env, f"${CALIBRATION_ENV}") if env else (DEFAULT_PATH, "shipped")
-    # os.stat on the path as given: auto asks on every solve, and pathlib's resolve()
-    # cost more than a paper-size solve's dynamic programme (the cache key is the
-    # path as given; the Calibration records it resolved)
-    p = os.path.expanduser(os.fspath(path))
+    # string operations and one os.stat: auto asks on every solve, and pathlib's
+    # resolve() cost more than a paper-size solve's dynamic programme. abspath keeps
+    # a relative path's cache key tied to the directory it was read from.
+    p = os.path.abspath(os.path.expanduser(os.fspath(path)))
     try:
         st = os.stat(p)
     except OSError:
