@@ -348,12 +348,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_rows = measure_times(cg, G, plan, args.solvers)
     models = fit_times(t_rows, args.solvers, plan.cap)
     directed = [n for n in DIRECTED if n in args.solvers]
-    Gd = random_geometric(1000, seed=1000, directed=True, one_way=ONE_WAY)
-    cgd = mustpass.compile_graph(Gd)
-    for name in directed:  # the directed paths' JIT before their clock
-        mustpass.solve(cgd, *random_instance(Gd, 8, seed=0), solver=name)
-    print(f"time to prove on the directed graph ({ONE_WAY:.0%} of the arcs one-way):", flush=True)
-    d_rows = measure_times(cgd, Gd, plan, directed)
+    d_rows: list[dict] = []
+    if directed:  # the directed graph only when a solver is timed on it
+        Gd = random_geometric(1000, seed=1000, directed=True, one_way=ONE_WAY)
+        cgd = mustpass.compile_graph(Gd)
+        for name in directed:  # the directed paths' JIT before their clock
+            mustpass.solve(cgd, *random_instance(Gd, 8, seed=0), solver=name)
+        print(f"time to prove on the directed graph ({ONE_WAY:.0%} of the arcs one-way):", flush=True)
+        d_rows = measure_times(cgd, Gd, plan, directed)
     models_d = fit_times(d_rows, directed, plan.cap)
 
     anytime = [n for n in ANYTIME if n in args.solvers]
@@ -375,8 +377,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"Command: `{prov['command']}` ({time.perf_counter() - t_start:.0f} s). "
             f"Writes `{_rel(out_json)}`.\n\nInstances: {prov['instances']}.\n\n"
             + time_report(t_rows, models, plan.cap) + "\n"
-            + time_report(d_rows, models_d, plan.cap, f"Time to prove on the directed graph ({ONE_WAY:.0%} of "
-                          "the arcs one-way; `time_directed`, used by `auto` on directed graphs)") + "\n"
+            + (time_report(d_rows, models_d, plan.cap, f"Time to prove on the directed graph ({ONE_WAY:.0%} of "
+                           "the arcs one-way; `time_directed`, used by `auto` on directed graphs)") + "\n"
+               if models_d else "")
             + gap_report(g_rows, gaps, cal, {lbl: mustpass.make_instance(g, *sdm) for lbl, g, sdm in cases + shared}))
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text(text, encoding="utf-8")
