@@ -1,13 +1,25 @@
-"""Shared helpers for the benchmark scripts: timing, tables, locating shared data."""
+"""Shared helpers for the benchmark and study scripts: timing, tables, shared data, the stamp.
+
+Every script writes :func:`stamp` as the first line of each result file: the commit
+it ran on, its command line, the date, the CPU and the Python version, so that a
+figure can be traced to the code and the machine that produced it. Study scripts
+under ``studies/`` import this module by putting ``benchmarks/`` on ``sys.path``
+(see :data:`ROOT`).
+"""
 
 from __future__ import annotations
 
+import csv
+import datetime as dt
 import os
 import platform
+import shlex
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 from mustpass._tables import geometric_mean, markdown_table  # noqa: F401 - re-exported for the scripts
 
@@ -44,6 +56,76 @@ def machine() -> str:
     except OSError:
         pass
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def _git(*args: str, cwd: Path) -> str:
+    try:
+        out = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def _code_dir() -> Path:
+    """The folder of the ``mustpass`` package this process imports (``PYTHONPATH`` may
+    point at another checkout), or the repository root when it is not importable."""
+    try:
+        import mustpass
+    except ImportError:
+        return ROOT
+    return Path(mustpass.__file__).resolve().parent
+
+
+def commit() -> str:
+    """``<short hash>`` of the checkout whose ``mustpass`` this process imports, or
+    ``<short hash> (uncommitted changes)`` when a tracked file there differs from that
+    commit (a loud warning goes to stderr: such a result names no reproducible code)."""
+    where = _code_dir()
+    head = _git("rev-parse", "--short", "HEAD", cwd=where) or "unknown"
+    if head != "unknown" and _git("status", "--porcelain", "--untracked-files=no", cwd=where):
+        print(f"WARNING: the checkout of commit {head} has uncommitted changes; the result file will say "
+              "'(uncommitted changes)'. Run on a clean checkout (git worktree add) for a result to keep.",
+              file=sys.stderr, flush=True)
+        return f"{head} (uncommitted changes)"
+    return head
+
+
+def command(argv: Sequence[str] | None = None) -> str:
+    """The command line of this process (``sys.argv``, the script relative to the
+    repository root when it lies inside it), quoted for a shell."""
+    argv = list(sys.argv if argv is None else argv)
+    if argv:
+        script = Path(argv[0])
+        try:
+            script = script.resolve().relative_to(ROOT)
+        except ValueError:
+            script = Path(script.name)
+        argv[0] = script.as_posix()
+    return "python " + shlex.join(argv)
+
+
+def stamp(command_line: str | None = None) -> str:
+    """One line naming what produced a result file: commit, command, UTC date, CPU
+    model and core count, Python version.
+
+    ``command_line`` replaces ``sys.argv`` when the script was not run from the shell
+    (e.g. ``main(argv)`` called by a test). Markdown files start with it; CSV files
+    with it behind ``# `` (:func:`read_csv` skips such lines); JSON files keep it
+    under the key ``"stamp"``.
+    """
+    when = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return f"commit {commit()}; `{command_line or command()}`; {when}; {machine()}"
+
+
+def csv_stamp(line: str) -> str:
+    """``line`` (a :func:`stamp`) as the comment line a CSV result file starts with."""
+    return "# " + line.replace("\n", " ") + "\n"
+
+
+def read_csv(path: str | os.PathLike[str]) -> Iterator[dict[str, str]]:
+    """Rows of a result CSV as dicts, its ``# `` stamp line skipped."""
+    with open(path, newline="") as f:
+        yield from csv.DictReader(line for line in f if not line.startswith("# "))
 
 
 def ms(x: float) -> str:

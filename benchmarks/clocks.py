@@ -6,7 +6,7 @@ the command line pays them. Before the runs, each solver solves a 6-node graph o
 (in its own process) so that numba's on-disk cache exists: the runs measure a cold
 process, not a first compilation.
 
-Instances (the hard cases of issue 12):
+Instances (the hard cases for the clocks: large closures, slow first bounds):
 
 * ``rgg-K``: a 1,000-node random geometric graph (``random_geometric(1000, seed=S)``)
   with ``K`` = 60, 100, 150 random mandatory nodes: ``bnb``, ``ilp``, ``cpsat``
@@ -32,9 +32,7 @@ Run: ``.venv/bin/python benchmarks/clocks.py`` (about 10 min on the 2-core machi
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -44,7 +42,7 @@ from pathlib import Path
 from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, shared_dir  # noqa: E402
+from _common import ROOT, command, markdown_table, shared_dir, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.random_graphs import random_geometric, random_instance  # noqa: E402
@@ -199,7 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT, help=f"Markdown output (default {OUT.relative_to(ROOT)})")
     args = ap.parse_args(argv)
     limits = (0.05, 1.0) if args.quick else LIMITS
-    load0 = os.getloadavg()
+    head = stamp(None if argv is None else command([__file__, *argv]))
     t_all = time.perf_counter()
     rows: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="mustpass-clocks-") as d:
@@ -213,17 +211,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     rows.append(r)
                     shown = f"{r['time_s']:.3f} s, {r['status']}" if "time_s" in r else r["error"]
                     print(f"{case.name:15s} {solver:6s} {lim:5g} s: {shown}", flush=True)
-    src = Path(mustpass.__file__).resolve().parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=src).stdout.strip()
-    except OSError:
-        commit = "?"
     text = "\n\n".join([
+        head,
         "# Time limits in a cold process",
-        f"`{' '.join(['benchmarks/clocks.py', *(argv if argv is not None else sys.argv[1:])])}` on {machine()}; "
-        f"mustpass from `{src}` (commit {commit}, working tree as it was); "
-        f"{dt.date.today().isoformat()}, load average {load0[0]:.1f} before, {os.getloadavg()[0]:.1f} after; "
         f"{time.perf_counter() - t_all:.0f} s in all.",
         "One `mustpass solve ... --json` process per run. `time_s` is `stats.time_s` (the whole solve from the "
         "call's start, closure included); target `time_s <= 1.1 x limit + 50 ms`; `closure s` is the share of the "

@@ -17,7 +17,8 @@ time_limit=...)``; its answer must be ``optimal`` at the oracle's cost (or
 ``mustpass.verify`` at the cost it claims. An exception, a wrong status, a wrong cost
 or a walk that fails ``verify`` is a disagreement, listed with the instance's seed.
 
-Run: ``nice -n 19 .venv/bin/python benchmarks/crosscheck.py --n 10000``; prints the
+Run: ``nice -n 10 .venv/bin/python benchmarks/crosscheck.py --n 12000 --seed 0 --max-nodes 10 --max-mandatory 7``
+(about 12 min on 2 cores); prints the
 summary table and writes ``benchmarks/results/crosscheck.md``.
 """
 
@@ -28,7 +29,6 @@ import itertools
 import math
 import random
 import signal
-import subprocess
 import sys
 import time
 from collections import Counter, defaultdict
@@ -38,7 +38,7 @@ from typing import Any, Sequence
 import networkx as nx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "tests"))
 from test_fuzz import oracle  # noqa: E402 - the fuzz suite's oracle: Floyd-Warshall, every order
@@ -74,14 +74,6 @@ def instance(seed: int, max_nodes: int, max_mandatory: int) -> dict[str, Any]:
     start, end = rng.choice(nodes), rng.choice(nodes)
     mandatory = rng.sample(nodes, rng.randint(0, min(max_mandatory, len(nodes))))
     return {"seed": seed, "family": family, "G": G, "start": start, "end": end, "mandatory": mandatory}
-
-
-def source_commit() -> str:
-    """The checked-out commit (``+changes`` when src/ differs from it), for the record."""
-    def git(*cmd: str) -> str:
-        return subprocess.run(["git", *cmd], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-
-    return (git("rev-parse", "--short", "HEAD") or "unknown") + (" +changes" if git("status", "--porcelain", "src") else "")
 
 
 class _Hang(BaseException):
@@ -131,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT, help="Markdown summary (default benchmarks/results/crosscheck.md)")
     args = ap.parse_args(argv)
     solvers = [x.strip() for x in args.solvers.split(",") if x.strip()]
-    commit = source_commit()  # the code this run imports, before others commit more
+    head = stamp(None if argv is None else command([__file__, *argv]))  # before others commit more
     signal.signal(signal.SIGALRM, _ring)
 
     verdicts: dict[str, Counter[str]] = defaultdict(Counter)
@@ -172,10 +164,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     fam = ", ".join(f"{name} {families[name]:,}" for name in FAMILIES)
     text = (
+        f"{head}\n\n"
         "# Exact solvers against a brute-force oracle\n\n"
-        f"`nice -n 19 .venv/bin/python benchmarks/crosscheck.py --n {args.n} --seed {args.seed} "
-        f"--max-nodes {args.max_nodes} --max-mandatory {args.max_mandatory}` (commit {commit}; "
-        f"{machine()}, shared with other jobs): {args.n:,} instances ({fam}; 3-{args.max_nodes} nodes plus up to 3 unreachable ones, "
+        f"{args.n:,} instances ({fam}; 3-{args.max_nodes} nodes plus up to 3 unreachable ones, "
         f"0-{args.max_mandatory} mandatory), {infeasible:,} of them infeasible, in {elapsed / 60:.1f} min. "
         "`paper` runs with `time_limit=inf`, the others with no limit. An answer agrees when it is `optimal` "
         "at the oracle's cost and its walk passes `mustpass.verify`, or `infeasible` where the oracle "

@@ -23,8 +23,7 @@ from pathlib import Path
 from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
-from crosscheck import source_commit  # noqa: E402
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fuzz.md"
 
@@ -57,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     suite = load_suite(args.scale)
-    commit = source_commit()  # the code this run imports, before others commit more
+    head = stamp(None if argv is None else command([__file__, *argv]))  # before others commit more
     rows, findings = [], []
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mustpass-fuzz-volume-") as d:
@@ -80,11 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     elapsed = time.perf_counter() - t_all
     table = markdown_table(["test", "inputs", "seconds", "ms / input", "outcome"], rows)
     text = (
+        f"{head}\n\n"
         "# Fuzzing at volume\n\n"
-        f"`nice -n 19 .venv/bin/python benchmarks/fuzz_volume.py --scale {args.scale:g}"
-        + (f" --only {args.only}" if args.only else "")
-        + "` "
-        f"(commit {commit}; {machine()}, shared with other jobs)\n\n"
         f"**{total:,} inputs in {elapsed / 60:.1f} min, {len(findings)} finding(s).**\n\n"
         "Every input must end in success or a `MustpassError`: any other exception, a hang "
         f"(alarm: {suite.READ_SECONDS} s per read, {suite.SOLVE_SECONDS} s per solve) or a `MemoryError` "
