@@ -100,6 +100,8 @@ class Planner:
         At most this many shortest-path rows are kept (least recently used dropped);
         each row is ``12 n`` bytes.
 
+    Notes
+    -----
     Parallel edges of a multigraph act as one edge of the cheapest weight: blocking
     or re-weighting ``(u, v)`` acts on all of them. A planner is not thread-safe:
     use one per thread, or a lock.
