@@ -6,7 +6,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,17 @@ bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	$(PY) -m pip install --quiet --no-deps 'python-tsp>=0.4,<1'
 	$(PY) benchmarks/exact.py
+
+# The documentation site (mkdocs.yml, pages in docs/): built into site/ with
+# --strict, so a broken link or a missing API reference fails the build.
+DOCSTAMP := $(VENV)/.docs-installed
+
+$(DOCSTAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install --quiet -e '.[docs]'
+	touch $(DOCSTAMP)
+
+docs: $(DOCSTAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
