@@ -49,6 +49,18 @@ __all__ = [
     "CANDIDATES",
     "MAX_MEMORY_ENV",
     "max_memory",
+    "MissionData",
+    "read_tsptw",
+    "read_sop",
+    "read_orienteering",
+    "read_time_windows",
+    "read_service_times",
+    "read_precedence",
+    "read_optional",
+    "write_time_windows",
+    "write_service_times",
+    "write_precedence",
+    "write_optional",
 ]
 
 from pathlib import Path
@@ -64,6 +76,20 @@ from ._csv import read_csv, write_csv
 from ._dimacs import read_dimacs
 from ._li import li_pair, read_li
 from ._limits import MAX_MEMORY_ENV, max_memory
+from ._missions import (
+    MissionData,
+    read_tsptw,
+    read_sop,
+    read_orienteering,
+    read_time_windows,
+    read_service_times,
+    read_precedence,
+    read_optional,
+    write_time_windows,
+    write_service_times,
+    write_precedence,
+    write_optional,
+)
 from ._networkx import read_graphml, read_json, write_graphml, write_json
 from ._tsplib import CANDIDATES, TsplibProblem, check_candidate, parse_tsplib, read_sttsp, read_tsplib_graph
 
