@@ -1,4 +1,4 @@
-"""``benchmarks/probing_paired.py``: the paired comparison of proofs (its functions, not its run)."""
+"""``studies/general-probe/probing_paired.py``: the paired comparison of proofs (its functions, not its run)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 
 @functools.cache
 def _script():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "probing_paired.py"
+    path = Path(__file__).resolve().parents[1] / "studies" / "general-probe" / "probing_paired.py"
     spec = importlib.util.spec_from_file_location("_probing_paired_script", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module

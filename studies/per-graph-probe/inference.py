@@ -22,11 +22,11 @@ thread:
 
 Timing: every instance is timed ``--repeats`` times, interleaved with the other
 measurements; a row reports the median over instances of each instance's fastest
-time (the machine is shared and its speed moves by tens of per cent within minutes;
+time (a machine's speed can move by tens of per cent within minutes;
 the fastest of a few runs is the stable figure) and, beside it, the median of all
 runs.
 
-    .venv/bin/python benchmarks/inference.py           # writes benchmarks/results/inference.md
+    .venv/bin/python studies/per-graph-probe/inference.py           # writes studies/per-graph-probe/results/inference.md
 """
 
 from __future__ import annotations
@@ -42,8 +42,8 @@ from typing import Any, Sequence
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 from mustpass.data.oracle import draw_instances  # noqa: E402
 from mustpass.families import family_graph  # noqa: E402
@@ -53,7 +53,7 @@ from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
 from mustpass.learn.model import GraphInputs  # noqa: E402
 from mustpass.problem import make_instance  # noqa: E402
 
-OUT = ROOT / "benchmarks" / "results" / "inference"
+OUT = ROOT / "studies" / "per-graph-probe" / "results" / "inference"
 SIZES = (15, 50, 200, 1000)
 
 
@@ -116,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=7, help="timed runs of each instance")
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args(argv)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     torch.set_num_threads(1)
     model = load_general(args.model)
     rows = []
@@ -125,12 +126,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps({k: round(v, 6) if isinstance(v, float) else v for k, v in r.items()}), flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1) + "\n")
+    out.with_suffix(".json").write_text(json.dumps({"stamp": head, "rows": rows}, indent=1) + "\n")
     msf = (lambda x: f"{1000 * x:.2f}")
     mc = model.config
-    lines = ["# Inference cost of the general probe, one CPU core", "",
-             f"Command: `.venv/bin/python benchmarks/inference.py{' ' + ' '.join(argv or sys.argv[1:]) if (argv or sys.argv[1:]) else ''}`; "
-             f"{machine()}; `torch.set_num_threads(1)`; shared machine. Each of {args.count} instances timed "
+    lines = [head, "", "# Inference cost of the general probe, one CPU core", "",
+             "`torch.set_num_threads(1)`. Each of {args.count} instances timed "
              f"{args.repeats} times, interleaved; medians over instances of each one's fastest run (in brackets: "
              "the median of all runs).", "",
              f"Model: hidden {mc.hidden}, {mc.layers} message-passing rounds, {mc.attention} attention blocks, walk "

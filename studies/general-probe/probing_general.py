@@ -28,11 +28,11 @@ at best remove the backtracks spent *finding* the optimum, so
 reference / probing ratio that guidance which finds the optimum at once could reach
 (if the proof that follows stayed the same).
 
-    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 60 --terrain 6
-        # writes benchmarks/results/probing_general.{md,csv}
-    .venv/bin/python benchmarks/probing_general.py maneuver exploration --per-cardinality 40 \
+    .venv/bin/python studies/general-probe/probing_general.py maneuver exploration --per-cardinality 60 --terrain 6
+        # writes studies/general-probe/results/probing_general.{md,csv}
+    .venv/bin/python studies/general-probe/probing_general.py maneuver exploration --per-cardinality 40 \
         --configs "reference,probing (per-graph),probing (general)" --time-limit 60 --backtrack-limit 40000 \
-        --out benchmarks/results/probing_general_backtracks
+        --out studies/general-probe/results/probing_general_backtracks
         # the same comparison under a backtrack limit (about 3 s of this search on the 2-core machine):
         # proved counts that do not depend on the machine's load
 
@@ -54,8 +54,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, csv_stamp, markdown_table, read_csv, stamp  # noqa: E402
 
 from mustpass._parallel import bounded_map  # noqa: E402
 from mustpass._tables import geometric_mean, ratio_geometric_mean  # noqa: E402
@@ -73,7 +73,7 @@ TERRAIN_CONFIGS = ("reference", "probing (general)", "reference" + BOUND, "probi
                    "probing (general)" + WALK)
 CARDS = (3, 5, 7, 9)
 TERRAIN_CARDS = (5, 10, 15)
-OUT = ROOT / "benchmarks" / "results" / "probing_general"
+OUT = ROOT / "studies" / "general-probe" / "results" / "probing_general"
 _W: dict[str, Any] = {}
 
 
@@ -257,6 +257,7 @@ def main() -> int:
     p.add_argument("--summarise", metavar="CSV",
                    help="write the tables of an earlier run's CSV (with the same other arguments) instead of running")
     args = p.parse_args()
+    head = stamp()
     configs = tuple(c.strip() for c in args.configs.split(",") if c.strip())
     if "reference" not in configs or not set(configs) <= {*CONFIGS, *WALK_CONFIGS}:
         p.error(f"--configs: a subset of {', '.join((*CONFIGS, *WALK_CONFIGS))} that includes reference")
@@ -267,8 +268,7 @@ def main() -> int:
     minutes = None
     argv = sys.argv[1:]
     if args.summarise:
-        with open(args.summarise, newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = list(read_csv(args.summarise))
         old_md = Path(args.summarise).with_suffix(".md")
         text = old_md.read_text() if old_md.is_file() else ""
         if " min;" in text:  # keep the run's own duration
@@ -282,15 +282,15 @@ def main() -> int:
         if args.terrain:
             rows += run_terrain(args.terrain, args.terrain_per, args.workers, args.time_limit)  # wall-clock only
         with open(out.with_suffix(".csv"), "w", newline="") as f:
+            f.write(csv_stamp(head))
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
     command = " ".join(a if " " not in a else f'"{a}"' for a in argv)
-    lines = ["# Probing with the general model beside the per-graph model", "",
-             f"Command: `.venv/bin/python benchmarks/probing_general.py {command}` "
-             f"({minutes or f'{(time.perf_counter() - t0) / 60:.1f}'} min; {machine()}; {args.workers} worker processes "
-             "on the shared "
-             "machine). The `paper` planner, probe path `follow`, "
+    lines = [head, "", "# Probing with the general model beside the per-graph model", "",
+             f"Command of the run: `.venv/bin/python studies/general-probe/probing_general.py {command}` "
+             f"({minutes or f'{(time.perf_counter() - t0) / 60:.1f}'} min; {args.workers} worker processes). "
+             "The `paper` planner, probe path `follow`, "
              f"{args.time_limit:g} s wall-clock limit"
              + (f" and a limit of {args.backtrack_limit:,} backtracks" if args.backtrack_limit else "")
              + (f"; instances {args.skip + 1}-{args.skip + args.per_cardinality}" if args.skip else "; the first instances")

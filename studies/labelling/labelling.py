@@ -10,9 +10,9 @@ For each scenario (``maneuver``, ``exploration``) and each solver (``paper`` wit
   through its ``tcp://`` address as a remote cluster would be; the cluster is started
   and warmed once, outside the timings.
 
-Run: ``.venv/bin/python benchmarks/labelling.py [--quick]``. ``--quick`` labels a
+Run: ``.venv/bin/python studies/labelling/labelling.py [--quick]``. ``--quick`` labels a
 small sample (a few dozen instances, ``paper`` at 0.5 s) to check the script works.
-Prints a Markdown table and writes ``benchmarks/results/labelling.md``.
+Prints a Markdown table and writes ``studies/labelling/results/labelling.md``.
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ from pathlib import Path
 
 import networkx as nx
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 from mustpass.data import generate_directory, label_directory  # noqa: E402
 
-OUT = ROOT / "benchmarks" / "results"
+OUT = ROOT / "studies" / "labelling" / "results"
 
 
 def graphs() -> list[tuple[str, nx.Graph]]:
@@ -60,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a small sample, to check the script")
     args = ap.parse_args(argv)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     from distributed import LocalCluster
 
     rows = []
@@ -94,10 +95,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
     header = ["graph", "solver", "time limit s", "instances", "mode", "wall s", "instances/s",
               "x serial", "optimal"]
-    cmd = "benchmarks/labelling.py" + (" --quick" if args.quick else "")
     text = (
-        f"# Labelling throughput{' (quick sample)' if args.quick else ''}\n\n"
-        f"Machine: {machine()}\n\nCommand: `{cmd}`\n\n"
+        f"{head}\n\n# Labelling throughput{' (quick sample)' if args.quick else ''}\n\n"
         "serial: workers=1 in-process; local: 2 spawned processes, start-up included; "
         "dask: 2-worker LocalCluster (processes), warm, via its tcp address.\n\n"
         + markdown_table(header, rows) + "\n"

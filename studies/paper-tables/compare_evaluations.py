@@ -5,7 +5,7 @@ proved, the geometric mean of backtracks run A / run B (above 1: B searched less
 Backtracks do not depend on machine load, so this separates a change of the search
 from a change of the machine's speed under the wall-clock limit.
 
-    .venv/bin/python benchmarks/compare_evaluations.py \\
+    .venv/bin/python studies/paper-tables/compare_evaluations.py \\
         results/evaluation/maneuver-static-probe results/evaluation/maneuver
 """
 
@@ -16,8 +16,8 @@ import csv
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import markdown_table, stamp  # noqa: E402
 
 from mustpass._tables import ratio_geometric_mean  # noqa: E402
 
@@ -43,7 +43,7 @@ def main() -> None:
         pairs = [(int(a[k]["backtracks"]), int(b[k]["backtracks"])) for k in both]
         geo = f"{ratio_geometric_mean(pairs, floor=1):.3f}" if pairs else "-"
         table.append([cfg, len(proved_a), len(proved_b), len(both), geo])
-    print(f"A = {args.a}, B = {args.b}\n")
+    print(f"{stamp()}\n\nA = {args.a}, B = {args.b}\n")
     print(markdown_table(["configuration", "proved in A", "proved in B", "proved in both",
                           "backtracks A / B (geometric mean)"], table))
 

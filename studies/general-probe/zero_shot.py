@@ -27,11 +27,11 @@ rule the network's score starts from, so what the learning adds is the differenc
 the multi-start walk of new models) and ``local_search_nearest`` (the same rule with
 the nearest-neighbour start only, the walk of the per-graph models).
 
-    .venv/bin/python benchmarks/zero_shot.py            # full run, writes benchmarks/results/zero_shot.{md,json,png}
-    .venv/bin/python benchmarks/zero_shot.py --quick    # a few graphs per bucket
+    .venv/bin/python studies/general-probe/zero_shot.py            # full run, writes studies/general-probe/results/zero_shot.{md,json,png}
+    .venv/bin/python studies/general-probe/zero_shot.py --quick    # a few graphs per bucket
 
 Probing with the general model (Tables 2 and 3 beside the per-graph model) is
-``benchmarks/probing_general.py``.
+``studies/general-probe/probing_general.py``.
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ import networkx as nx
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, shared_dir  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, shared_dir, stamp  # noqa: E402
 
 from mustpass.data.oracle import (  # noqa: E402
     Oracle,
@@ -64,7 +64,7 @@ from mustpass.graph import induced_subgraph  # noqa: E402
 from mustpass.learn.general import GENERAL_DIR, load_general  # noqa: E402
 from mustpass.learn.train import local_search_ranking, model_ranking  # noqa: E402
 
-OUT = ROOT / "benchmarks" / "results" / "zero_shot"
+OUT = ROOT / "studies" / "general-probe" / "results" / "zero_shot"
 RULES = ("nearest_mandatory", "towards_end", "local_search", "local_search_nearest")
 #: Graph suites of buckets (b) and (c) use this seed: the training suite used 0.
 EVAL_SEED = 101
@@ -215,7 +215,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         B[key] = {p: bucket(subs, per, p, models, seed=EVAL_SEED) for p in ("longest", "all")}
         print(f"{key}: " + ", ".join(f"{k} {B[key]['longest'][k]['top1']:.4f}" for k in ("general", *RULES)), flush=True)
     res["seconds"] = round(time.perf_counter() - t0, 1)
-    res["machine"] = machine()
     res["settings"] = {"graphs": count, "per_graph": per, "quick": args.quick, "eval_seed": EVAL_SEED}
     return res
 
@@ -229,9 +228,8 @@ def write(res: dict[str, Any], out: Path, argv: Sequence[str]) -> None:
     out.with_suffix(".json").write_text(json.dumps(res, indent=1) + "\n")
     B = res["buckets"]
     meta = json.loads((Path(ROOT / res["model"]) / "config.json").read_text()) if (ROOT / res["model"]).is_dir() else {}
-    lines = ["# Zero-shot: the general probe on graphs it never saw", "",
-             f"Command: `.venv/bin/python benchmarks/zero_shot.py{' ' + ' '.join(argv) if argv else ''}` "
-             f"({res['seconds'] / 60:.1f} min, one torch thread, {res['machine']}).", "",
+    lines = [res["stamp"], "", "# Zero-shot: the general probe on graphs it never saw", "",
+             f"{res['seconds'] / 60:.1f} min, one torch thread.", "",
              f"Model: `{res['model']}`"
              + (f" ({meta['training']['parameters']:,} parameters, trained {meta['training']['seconds'] / 60:.1f} min on "
                 f"{meta['dataset']['graphs']['train']} graphs of {', '.join(meta['dataset']['card']['settings']['families'])})"
@@ -302,8 +300,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", default=str(OUT), help="output path without suffix (.md, .json, .png)")
     args = p.parse_args(argv)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     argv = list(sys.argv[1:] if argv is None else argv)
-    res = run(args)
+    res = {"stamp": head, **run(args)}
     write(res, Path(args.out), argv)
     print(f"written {args.out}.md / .json / .png")
     return 0

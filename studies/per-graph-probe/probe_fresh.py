@@ -8,7 +8,7 @@ the per-graph ``mpnn`` and ``paper`` models, the shipped general model, and the
 hand-made rules (nearest mandatory node, the paper's shortest path to the end, and the
 local-search walk the ``mpnn`` takes as an input).
 
-    .venv/bin/python benchmarks/probe_fresh.py --n 1000 --seed 7001
+    .venv/bin/python studies/per-graph-probe/probe_fresh.py --n 1000 --seed 7001
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 import torch  # noqa: E402
 
@@ -42,12 +42,13 @@ def _key(x) -> tuple[str, str, frozenset[str]]:  # noqa: ANN001 - an OracleSampl
     return (x.start, x.end, frozenset(x.mandatory))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=1000, help="instances per scenario and pair set")
     ap.add_argument("--seed", type=int, default=7001, help="seed of the new draw (the holdouts used 1000)")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "probe_fresh.md"))
-    args = ap.parse_args()
+    ap.add_argument("--out", default=str(ROOT / "studies" / "per-graph-probe" / "results" / "probe_fresh.md"))
+    args = ap.parse_args(argv)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     rows = []
@@ -76,8 +77,7 @@ def main() -> None:
                              f"{100 * r['label']:.2f}"])
                 print(" | ".join(map(str, rows[-1])), flush=True)
     table = markdown_table(["scenario", "pairs", "ordering", "instances", "top-1 %", "top-3 %", "label %"], rows)
-    text = (f"# Probes and rules on a fresh draw (seed {args.seed})\n\n"
-            f"`.venv/bin/python benchmarks/probe_fresh.py --n {args.n} --seed {args.seed}` on {machine()}, "
+    text = (f"{head}\n\n# Probes and rules on a fresh draw (seed {args.seed})\n\n"
             f"{time.perf_counter() - t0:.0f} s. |M| uniform in 1-10; `longest`: the paper's pairs (10 % longest), "
             "`all`: any reachable pair. No instance is a dataset sample or one of the held-out instances "
             "(seed 1000) that were visible while the models were developed; top-1 and top-3 count a hit when "

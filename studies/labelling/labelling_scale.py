@@ -17,15 +17,14 @@ A second table scores the hand-made orderings against the exact optimal sets on
 2,000 fresh instances per scenario and kind of pair (top-1: the first-ranked
 neighbour is an optimal next node).
 
-Run: ``.venv/bin/python benchmarks/labelling_scale.py [--roots N] [--quick]``
+Run: ``.venv/bin/python studies/labelling/labelling_scale.py [--roots N] [--quick]``
 (``--quick``: 2,000 roots and 300 fresh instances, to check the script; prints
-only). Prints Markdown and writes ``benchmarks/results/labelling_scale.md``.
+only). Prints Markdown and writes ``studies/labelling/results/labelling_scale.md``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import resource
 import shutil
 import sys
@@ -33,8 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 from mustpass.data import (  # noqa: E402
     DEFAULT_HOLDOUT,
@@ -49,7 +48,7 @@ from mustpass.data import (  # noqa: E402
 )
 from mustpass.scenarios import scenario  # noqa: E402
 
-OUT = ROOT / "benchmarks" / "results"
+OUT = ROOT / "studies" / "labelling" / "results"
 SCENARIOS = ("maneuver", "exploration")
 
 
@@ -60,7 +59,7 @@ def _cpu() -> float:
 
 
 def _timed(fn):  # type: ignore[no-untyped-def]
-    """``(wall s, CPU s, result)``: CPU time is what a shared machine's load inflates least."""
+    """``(wall s, CPU s, result)``: CPU time is what other load on the machine inflates least."""
     t, c = time.perf_counter(), _cpu()
     out = fn()
     return time.perf_counter() - t, _cpu() - c, out
@@ -119,15 +118,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="2,000 roots, 300 fresh instances")
     args = ap.parse_args(argv)
     roots, fresh = (2000, 300) if args.quick else (args.roots, 2000)
-    load0 = os.getloadavg()[0]
+    head = stamp(None if argv is None else command([__file__, *argv]))
     with tempfile.TemporaryDirectory(prefix="mustpass-scale-") as tmp:
         rows = scale_rows(Path(tmp), roots)
     rules = rule_rows(fresh)
-    load = f"load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
-    cmd = "benchmarks/labelling_scale.py" + (" --quick" if args.quick else f" --roots {roots}")
     text = (
-        f"# Exact labels at scale{' (quick sample)' if args.quick else ''}\n\n"
-        f"Machine: {machine()}, shared with other work ({load})\n\nCommand: `{cmd}`\n\n"
+        f"{head}\n\n# Exact labels at scale{' (quick sample)' if args.quick else ''}\n\n"
         f"{roots:,} roots per scenario: the paper's pairs (10 % longest), |M| uniform in 1..10, distinct; "
         "datasets hold out the 2 x 2,000 fresh instances of `DEFAULT_HOLDOUT`. roots/s = roots / wall; "
         "CPU s: this process and its workers (what the machine's load inflates least).\n\n"

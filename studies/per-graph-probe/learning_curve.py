@@ -12,10 +12,10 @@ paper's pairs and on all pairs. The hand-made rules are scored on the same insta
 among them ``local_search``, the walk heuristic the ``mpnn`` network is fed and starts
 from.
 
-    .venv/bin/python benchmarks/learning_curve.py                      # both scenarios, ~40 min on 2 cores
-    .venv/bin/python benchmarks/learning_curve.py --scenarios maneuver --sizes 100 1000
+    .venv/bin/python studies/per-graph-probe/learning_curve.py                      # both scenarios, ~40 min on 2 cores
+    .venv/bin/python studies/per-graph-probe/learning_curve.py --scenarios maneuver --sizes 100 1000
 
-Writes ``benchmarks/results/learning_curve.{csv,md,png}``. The budget is the same for
+Writes ``studies/per-graph-probe/results/learning_curve.{csv,md,png}``. The budget is the same for
 every size, so the largest sizes are under-trained compared with the committed models
 (``results/models/``): the curve shows what data buys at equal compute.
 """
@@ -33,8 +33,9 @@ from typing import Any
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # the shared _common helper
 
 from mustpass.data import fresh_test_set  # noqa: E402
 from mustpass.data.oracle import rule_nearest_mandatory, rule_towards_end, score_ordering  # noqa: E402
@@ -51,9 +52,9 @@ from mustpass.learn.train import (  # noqa: E402
 )
 from mustpass.scenarios import graph_hash, scenario  # noqa: E402
 
-from _common import markdown_table  # noqa: E402
+from _common import command, csv_stamp, markdown_table, stamp  # noqa: E402
 
-OUT = ROOT / "benchmarks" / "results"
+OUT = ROOT / "studies" / "per-graph-probe" / "results"
 PAIRS = ("longest", "all")
 #: Architectures: the paper's, ours, and ours without the walk-heuristic features and
 #: prior (distances only: what the network learns by itself).
@@ -114,19 +115,18 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     return rows
 
 
-def write(rows: list[dict[str, Any]], args: argparse.Namespace, out: Path, elapsed: float) -> None:
+def write(rows: list[dict[str, Any]], args: argparse.Namespace, out: Path, elapsed: float, head: str) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out.with_suffix(".csv"), "w", newline="") as f:
+        f.write(csv_stamp(head))
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     pct = (lambda v: f"{100 * v:.1f}" if isinstance(v, float) else str(v))
-    lines = ["# Learning curve: fresh held-out top-1 against labelled roots", "",
-             "Command: `" + " ".join([".venv/bin/python benchmarks/learning_curve.py", *sys.argv[1:]]) + "`",
-             "",
+    lines = [head, "", "# Learning curve: fresh held-out top-1 against labelled roots", "",
              f"Budget per fit: at most {args.epochs} epochs and {args.max_samples:,} training samples seen, early "
              f"stopping after {args.patience} epochs without a better top-1 on {args.val_samples:,} validation "
-             f"samples; {args.threads} torch thread(s); whole run {elapsed / 60:.1f} min on the shared 2-core machine. "
+             f"samples; {args.threads} torch thread(s); whole run {elapsed / 60:.1f} min. "
              "Scores: top-1 (%) in the optimal set on the dataset's 2 x 2,000 held-out fresh instances "
              "(|M| uniform 1-10), the paper's pairs (10 % longest) and all pairs.", ""]
     for name in args.scenarios:
@@ -189,9 +189,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenarios:
         if not (ROOT / "results" / f"{name}-exact" / "data.parquet").is_file():
             p.error(f"results/{name}-exact/data.parquet is missing (mustpass dataset --oracle; see results/README.md)")
+    head = stamp(None if argv is None else command([__file__, *argv]))
     t0 = time.perf_counter()
     rows = run(args)
-    write(rows, args, args.out, time.perf_counter() - t0)
+    write(rows, args, args.out, time.perf_counter() - t0, head)
     print(f"wrote {args.out.with_suffix('.md')}, .csv, .png")
     return 0
 

@@ -1,6 +1,6 @@
 """Paired comparison of proofs between probing configurations, from the committed runs.
 
-``benchmarks/probing_general.py`` under a backtrack limit is deterministic, so its
+``studies/general-probe/probing_general.py`` under a backtrack limit is deterministic, so its
 CSVs say, instance by instance, which configurations proved it. Two configurations
 run on the same instances are compared by their *discordant* instances: those one
 proves and the other does not (the instances both or neither prove say nothing
@@ -17,16 +17,15 @@ scenario, instance and configuration replaces an earlier one (so the re-run of t
 shipped general model replaces the older model's rows). Only instances that both
 configurations of a pair were run on are compared.
 
-Run: ``.venv/bin/python benchmarks/probing_paired.py`` (a second; reads the
-``benchmarks/results/probing_general_backtracks_*.csv`` of :data:`PLAIN`,
+Run: ``.venv/bin/python studies/general-probe/probing_paired.py`` (a second; reads the
+``studies/general-probe/results/probing_general_backtracks_*.csv`` of :data:`PLAIN`,
 :data:`BOUND` and :data:`WALK`, writes
-``benchmarks/results/probing_paired.md``).
+``studies/general-probe/results/probing_paired.md``).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
@@ -34,10 +33,10 @@ from typing import Any, Iterable
 
 from scipy.stats import binomtest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, command, markdown_table, read_csv, stamp  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
+RESULTS = ROOT / "studies" / "general-probe" / "results"
 #: The backtrack-limited runs without the walk bound, in override order: the first
 #: sample (the older general model), its re-run with the shipped one, the second
 #: sample, and the rest of maneuver's evaluation set.
@@ -74,9 +73,8 @@ def read_rows(paths: Iterable[Path]) -> dict[tuple[str, str, str], dict[str, str
     """(scenario, id, config) -> row, later files replacing earlier ones."""
     rows: dict[tuple[str, str, str], dict[str, str]] = {}
     for path in paths:
-        with open(path, newline="") as f:
-            for r in csv.DictReader(f):
-                rows[(r["scenario"], r["id"], r["config"])] = r
+        for r in read_csv(path):
+            rows[(r["scenario"], r["id"], r["config"])] = r
     return rows
 
 
@@ -108,15 +106,16 @@ def table(rows: dict[tuple[str, str, str], dict[str, str]], pairs: Iterable[tupl
                            "sign test p", "B - A (points)", "95 % interval"], body)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--results", default=str(RESULTS), help="folder of the probing_general CSVs")
     p.add_argument("--out", default=str(RESULTS / "probing_paired.md"))
-    args = p.parse_args()
+    args = p.parse_args(argv)
     folder = Path(args.results)
-    lines = ["# Paired comparison of proofs, 40,000 backtracks", "",
-             "Command: `.venv/bin/python benchmarks/probing_paired.py`. From the committed runs of "
-             "`benchmarks/probing_general.py` under a limit of 40,000 backtracks (their commands are in their "
+    lines = [stamp(None if argv is None else command([__file__, *argv])), "",
+             "# Paired comparison of proofs, 40,000 backtracks", "",
+             "From the committed runs of "
+             "`studies/general-probe/probing_general.py` under a limit of 40,000 backtracks (their commands are in their "
              "own `.md` files). A only / B only: instances one configuration proves and the other does not; "
              "sign test: two-sided, exact, on those; B - A: difference in the share proved, in percentage "
              "points, with its 95 % interval for matched pairs (Wald).", ""]

@@ -12,10 +12,10 @@ solver runs with its own default guidance and with the network's:
 Inference is part of each solve's time. Per (|M|, configuration): instances proved,
 median time and search nodes, and the geometric mean over instances of
 default / guided (above 1: the network helps). Writes
-``benchmarks/results/guidance_<scenario>.md/.csv/.png``.
+``studies/solver-guidance/results/guidance_<scenario>.md/.csv/.png``.
 
-    .venv/bin/python benchmarks/guidance.py maneuver --ks 5 9 13
-    .venv/bin/python benchmarks/guidance.py exploration --ks 5 10 15 20
+    .venv/bin/python studies/solver-guidance/guidance.py maneuver --ks 5 9 13
+    .venv/bin/python studies/solver-guidance/guidance.py exploration --ks 5 10 15 20
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, geometric_mean, machine, markdown_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the shared _common helper
+from _common import ROOT, csv_stamp, geometric_mean, markdown_table, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.data.generate import generate_instances  # noqa: E402
@@ -57,11 +57,12 @@ def main() -> None:
     ap.add_argument("--per-k", type=int, default=30)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=2)
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    ap.add_argument("--out", default=str(ROOT / "studies" / "solver-guidance" / "results"))
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads (default 1: the network's passes are small, and several threads per "
-                         "process oversubscribe the cores when other jobs run)")
+                         "process oversubscribe the cores under other load)")
     args = ap.parse_args()
+    head = stamp()
     import torch
 
     torch.set_num_threads(args.threads)
@@ -102,6 +103,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"guidance_{args.scenario}{'_general' if general else ''}"
     with open(stem.with_suffix(".csv"), "w", newline="") as f:
+        f.write(csv_stamp(head))
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
@@ -119,8 +121,7 @@ def main() -> None:
                           f"{1000 * np.median([x['time_s'] for x in mine]):.2f}",
                           f"{np.median([x['nodes'] for x in mine]):.0f}",
                           "-" if name == base else f"{rt:.2f}", "-" if name == base else f"{rn:.2f}"])
-    cmd = "benchmarks/guidance.py " + " ".join(sys.argv[1:])
-    text = (f"Command: `.venv/bin/python {cmd}`  \nMachine: {machine()}  \n"
+    text = (f"{head}\n\n"
             f"Model: {model_dir.relative_to(ROOT) if model_dir.is_relative_to(ROOT) else model_dir}; "
             f"{len(todo)} fresh instances, time limit {args.time_limit:g} s; ratios = default / guided, "
             "geometric mean over instances both proved (above 1: the network helps)\n\n"
