@@ -1,4 +1,4 @@
-"""``python -m mustpass``."""
+"""``python -m mustpass``: the ``mustpass`` command."""
 
 import sys
 

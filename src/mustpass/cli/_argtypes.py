@@ -1,4 +1,4 @@
-"""argparse types for the CLI's numbers: a bad value is a one-line usage error."""
+"""argparse types for the command line's numbers: a bad value is a one-line usage error."""
 
 from __future__ import annotations
 

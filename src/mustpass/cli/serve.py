@@ -1,0 +1,67 @@
+"""``mustpass serve``: the HTTP JSON service and operator's console over loaded graphs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from mustpass.cli._argtypes import non_negative_float, positive_int
+from mustpass.cli._common import UsageError, read_graph
+from mustpass.scenarios import scenario_names
+
+__all__ = ["register", "cmd_serve"]
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    try:
+        from mustpass.service import Limits, serve
+    except ImportError as e:
+        raise UsageError(f"mustpass serve needs FastAPI and uvicorn ({e.name} is missing): pip install -e .") from None
+    graphs: dict[str, nx.Graph] = {}
+    for spec in args.graphs or scenario_names():
+        name, eq, path = spec.partition("=")
+        if not eq:
+            name, path = (spec.strip().lower() if spec.strip().lower() in scenario_names() else Path(spec).stem), spec
+        if name in graphs:
+            raise UsageError(f"two graphs would be served as {name!r}: name them with NAME=FILE")
+        graphs[name] = read_graph(argparse.Namespace(graph=path, format=args.format, directed=args.directed,
+                                                     weight=args.weight))
+    token = args.token or os.environ.get("MUSTPASS_TOKEN") or None
+    if token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"mustpass: warning: serving on {args.host} without a token: anyone who can reach it may use it",
+              file=sys.stderr)
+    limits = Limits(max_body_bytes=args.max_body_bytes, max_mandatory=args.max_mandatory,
+                    max_time_limit=args.max_time_limit, max_missions=args.max_missions, workers=args.workers)
+    serve(graphs, host=args.host, port=args.port, token=token, limits=limits, warm=not args.no_warm)
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add ``serve`` to an argparse sub-parsers object."""
+    q = sub.add_parser("serve", help="HTTP JSON service and operator's console over loaded graphs")
+    q.add_argument("graphs", nargs="*", metavar="GRAPH",
+                   help="scenario names or graph files, served under their name or file stem; NAME=FILE to "
+                        "choose the name (default: every bundled scenario)")
+    q.add_argument("--format", help="file format of the graph files (default: from the extension)")
+    q.add_argument("--directed", action="store_true", help="read CSV edge lists as arcs")
+    q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
+    q.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
+    q.add_argument("--port", type=positive_int, default=8000, help="TCP port (default: 8000)")
+    q.add_argument("--token", default=None,
+                   help="require 'Authorization: Bearer TOKEN' on every API request (default: $MUSTPASS_TOKEN)")
+    q.add_argument("--workers", type=positive_int, default=2, help="solver threads (default: 2)")
+    q.add_argument("--max-mandatory", type=positive_int, default=64,
+                   help="most mandatory nodes in one request or mission (default: 64)")
+    q.add_argument("--max-time-limit", type=non_negative_float, default=30.0,
+                   help="largest time_limit a request may ask for, and the one it gets by default (default: 30 s)")
+    q.add_argument("--max-missions", type=positive_int, default=100, help="missions held at once (default: 100)")
+    q.add_argument("--max-body-bytes", type=positive_int, default=1 << 20,
+                   help="largest request body in bytes (default: 1048576)")
+    q.add_argument("--no-warm", action="store_true",
+                   help="skip the start-up warm-up (the first requests then pay the one-off costs)")
+    q.set_defaults(func=cmd_serve)
