@@ -1,0 +1,542 @@
+"""Exact label-setting dynamic program for missions (time windows, precedence, rewards, budget).
+
+Notes
+-----
+A *label* ``(S, j, c, t)`` is a walk from the start that has served the set ``S`` of waypoints, stands
+at ``j`` (the last one served), has cost ``c`` and is ready to leave at ``t`` (service done). Labels go
+by *stages*, ``|S| = k``; a label of stage ``k`` is extended by every waypoint ``v`` it may serve next
+(``v`` not in ``S``, every precedence predecessor of ``v`` in ``S``, the leg exists, the window is met),
+giving ``(S + v, v, c + cost[j, v], max(t + time[j, v], earliest[v]) + service[v])``. Within one group
+``(S, j)`` a label is kept only if no other has both lower-or-equal cost and lower-or-equal time (cost is
+left out of the comparison when neither the objective nor a budget reads it, time when there are no
+windows and the objective is not the arrival). Rewards follow from ``S``, so they never break a tie.
+
+Each label is completed by the leg to the end (when every mandatory waypoint is in ``S``), which may
+improve the incumbent. A child is cut when
+
+* a mandatory waypoint ``m`` left unserved can no longer be reached in time:
+  ``t + tmin[v, m] > latest[m]``, with ``tmin`` the shortest-path closure of the time matrix (a lower
+  bound on any later arrival, whatever is served in between); the same for the end's window;
+* ``c + togo > budget``, where ``togo = max(sum of min incoming leg cost over the unserved mandatory
+  waypoints and the end, cclos[v, end])`` (every terminal still to serve is entered by one leg; ``cclos``
+  is the closure of the cost matrix);
+* it cannot beat the incumbent: ``c + togo' >= incumbent`` for ``"cost"`` (``togo'`` adds, per optional
+  waypoint not in ``S``, the smaller of its min incoming leg and its reward), an earliest arrival
+  ``t + tmin[v, end]`` not below the incumbent's for ``"arrival"``, a reward ``reward(S) + rewards still
+  servable`` below the incumbent's for ``"reward"`` (equal: its cost bound must be lower).
+
+Before the exact sweep two beam searches (the same extension, keeping the best labels of each stage by
+bound and by time) give an incumbent. Up front, waypoints that can never be served are found and
+removed: on or after a precedence cycle, a window that closes before the waypoint can be reached,
+one that closes before a precedence predecessor can be served and left, or no leg path to the end; a
+mandatory one among them makes the mission infeasible, with the reason in ``message``.
+
+When the deadline stops the sweep at stage ``k``, every walk better than the incumbent extends a label
+of stage ``k`` (or of an earlier stage, already completed), so the bound is the incumbent's value
+combined with the best label bound of stage ``k``: ``min c + togo'`` (``"cost"``), ``min
+max(t + tmin[j, end], earliest[end])`` (``"arrival"``), ``max reward(S) + rewards still servable``
+(``"reward"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mustpass.errors import MustpassError, SolverLimitError
+from mustpass.solvers.missions import dp_kernel
+from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, evaluate_order
+
+__all__ = ["solve_mission_dp", "DEFAULT_MEMORY_LIMIT", "BEAM_WIDTH"]
+
+#: Bytes of labels the sweep may hold when ``memory_limit`` is not given.
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
+
+#: Labels kept per stage by each of the two beam searches that seed the incumbent.
+BEAM_WIDTH = 48
+
+#: At most this many unserved mandatory waypoints (earliest closing first) are checked for
+#: reachability per child.
+_KCAP = 24
+_CHUNK = 4096  # labels per kernel call between deadline checks
+_BEAM_MIN = 10  # servable waypoints below which the exact sweep runs alone
+
+
+@dataclass
+class _Prep:
+    """The arrays the kernel reads, derived once from a problem."""
+
+    T: int
+    W: int
+    C: np.ndarray
+    Tm: np.ndarray
+    tmin: np.ndarray
+    cclos_end: np.ndarray
+    early: np.ndarray
+    late: np.ndarray
+    serv: np.ndarray
+    cand: np.ndarray
+    premask: np.ndarray
+    mandeff: np.ndarray
+    isopt: np.ndarray
+    reward: np.ndarray
+    minin: np.ndarray
+    optlb: np.ndarray
+    mord: np.ndarray
+    rowmax: np.ndarray
+    budget: float
+    btol: float
+    rlost: float
+    objective: int
+    use_cost: bool
+    use_time: bool
+    dep0: float
+    lbm0: float
+    lbo0: float
+    orem0: float
+    need0: int
+
+
+def _closure(M: np.ndarray) -> np.ndarray:
+    """All-pairs shortest path lengths of the leg matrix ``M`` (Floyd–Warshall, vectorised)."""
+    D = M.copy()
+    np.fill_diagonal(D, 0.0)
+    for k in range(D.shape[0]):
+        np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :], out=D)
+    return D
+
+
+def _check(problem: MissionProblem) -> None:
+    T = problem.T
+    if T < 2:
+        raise MustpassError(f"a mission needs at least 2 terminals (start and end), got {T}")
+    for name in ("cost", "time"):
+        M = np.asarray(getattr(problem, name))
+        if M.shape != (T, T):
+            raise MustpassError(f"the {name} matrix has shape {M.shape}, expected {(T, T)}")
+        if np.isnan(M).any() or (M < 0).any():
+            raise MustpassError(f"the {name} matrix has a negative or NaN entry")
+    for name in ("mandatory", "optional", "reward", "earliest", "latest", "service"):
+        if np.asarray(getattr(problem, name)).shape != (T,):
+            raise MustpassError(f"{name} must have shape {(T,)}")
+    if problem.objective not in OBJECTIVES:
+        raise MustpassError(f"unknown objective {problem.objective!r} (one of {', '.join(OBJECTIVES)})")
+    r = np.asarray(problem.reward, dtype=float)
+    if np.isnan(r).any() or (r < 0).any() or np.isinf(r).any():
+        raise MustpassError("rewards must be finite and >= 0")
+    s = np.asarray(problem.service, dtype=float)
+    if np.isnan(s).any() or (s < 0).any() or np.isinf(s).any():
+        raise MustpassError("service times must be finite and >= 0")
+    for a, b in problem.precedence:
+        if not (0 <= a < T and 0 <= b < T):
+            raise MustpassError(f"precedence ({a}, {b}) names a terminal outside 0..{T - 1}")
+    if problem.budget is not None and math.isnan(problem.budget):
+        raise MustpassError("the budget is NaN")
+
+
+def _prepare(problem: MissionProblem) -> _Prep | str:
+    """The kernel's arrays, or the reason the mission is infeasible."""
+    T = problem.T
+    end = T - 1
+    C = np.array(problem.cost, dtype=np.float64)
+    Tm = np.array(problem.time, dtype=np.float64)
+    if problem.open_end:
+        C[:, end] = 0.0
+        Tm[:, end] = 0.0
+    np.fill_diagonal(C, np.inf)
+    C[end, :] = np.inf
+    C[:, 0] = np.inf
+    Tm[~np.isfinite(C)] = np.inf
+    C[~np.isfinite(Tm)] = np.inf
+    early = np.array(problem.earliest, dtype=np.float64)
+    late = np.array(problem.latest, dtype=np.float64)
+    serv = np.array(problem.service, dtype=np.float64)
+    serv[end] = 0.0
+    mand = np.array(problem.mandatory, dtype=bool)
+    opt = np.array(problem.optional, dtype=bool) & ~mand
+    mand[[0, end]] = False
+    opt[[0, end]] = False
+    reward = np.where(opt, np.asarray(problem.reward, dtype=np.float64), 0.0)
+
+    s0 = max(float(problem.start_time), float(early[0]))
+    if s0 > late[0]:
+        return f"the start's window closes at {float(late[0]):g}, before the start time {s0:g}"
+    dep0 = s0 + float(serv[0])
+    if early[end] > late[end]:
+        return "the end's window is empty"
+
+    servable = mand | opt
+    why: dict[int, str] = {}
+    preds: dict[int, set[int]] = {v: set() for v in range(T)}
+    for a, b in problem.precedence:
+        a, b = int(a), int(b)
+        if a == 0:
+            continue
+        if b == 0:
+            return f"precedence ({a}, 0): nothing is served before the start"
+        if a == end:
+            if b != end:
+                why.setdefault(b, f"precedence ({end}, {b}) puts the end before it")
+            else:
+                why.setdefault(end, "precedence puts the end before itself")
+            continue
+        preds[b].add(a)
+    if end in why:
+        return why[end]
+    # precedence cycles: what Kahn's algorithm cannot order lies on or after a cycle
+    indeg = {v: len(preds[v]) for v in range(T)}
+    succ: dict[int, list[int]] = {v: [] for v in range(T)}
+    for b, ps in preds.items():
+        for a in ps:
+            succ[a].append(b)
+    queue = [v for v in range(T) if indeg[v] == 0]
+    topo: list[int] = []
+    while queue:
+        v = queue.pop()
+        topo.append(v)
+        for b in succ[v]:
+            indeg[b] -= 1
+            if indeg[b] == 0:
+                queue.append(b)
+    for v in range(T):
+        if indeg[v] > 0:
+            why.setdefault(v, f"terminal {v} lies on or after a precedence cycle")
+    # the forced set: mandatory waypoints, the end's predecessors, and theirs
+    forced = set(int(v) for v in np.flatnonzero(mand)) | {end}
+    stack = list(forced)
+    while stack:
+        v = stack.pop()
+        for a in preds[v]:
+            if a not in forced:
+                forced.add(a)
+                stack.append(a)
+    for v in forced - {end}:
+        if not (mand[v] or opt[v]):
+            return f"precedence requires terminal {v}, which is neither mandatory nor optional"
+    mandeff = np.zeros(T, dtype=bool)
+    mandeff[list(forced - {end})] = True
+
+    tmin = _closure(np.where(np.isfinite(Tm), Tm, np.inf))
+    cclos = _closure(C)
+    # earliest departures, with the precedences (in topological order), and windows that cannot be met
+    est = np.full(T, np.inf)
+    for v in topo:
+        if v == 0 or v == end or not servable[v] or v in why:
+            continue
+        a = dep0 + tmin[0, v]
+        for p in preds[v]:
+            if p in why or not servable[p]:
+                why.setdefault(v, f"terminal {v} needs terminal {p} first, which cannot be served")
+                break
+            a = max(a, est[p] + tmin[p, v])
+        if v in why:
+            continue
+        if not math.isfinite(a):
+            why[v] = f"terminal {v} cannot be reached from the start"
+            continue
+        st = max(a, float(early[v]))
+        if st > late[v]:
+            if any(est[p] + tmin[p, v] > late[v] for p in preds[v]):
+                why[v] = (f"terminal {v}'s window closes at {float(late[v]):g}, before its precedence "
+                          f"predecessors can be served and left")
+            else:
+                why[v] = (f"terminal {v}'s window closes at {float(late[v]):g}, before it can be reached "
+                          f"({st:g})")
+            continue
+        est[v] = st + float(serv[v])
+        arr_end = max(est[v] + tmin[v, end], float(early[end]))
+        if arr_end > late[end]:
+            why[v] = (f"terminal {v} cannot be served and the end reached before the end's window closes "
+                      f"at {float(late[end]):g}")
+            continue
+    for v in sorted(forced - {end}):
+        if v in why:
+            return why[v]
+    for v in list(why):
+        servable[v] = False
+    mand_only = servable & mandeff
+    if not math.isfinite(cclos[0, end]) and not (dep0 + tmin[0, end] <= late[end]):
+        pass  # the sweep finds nothing; no separate message needed
+    for a, b in problem.precedence:
+        if a != 0 and 0 < b < end and servable[b] and not (0 < a < end and servable[a]):
+            servable[b] = False
+    # leg bounds over the terminals that can still take part
+    part = servable.copy()
+    part[0] = True
+    minin = np.zeros(T)
+    for v in range(1, T):
+        if v == end or servable[v]:
+            src = part.copy()
+            src[v] = False
+            vals = C[src, v]
+            minin[v] = float(vals.min()) if vals.size else np.inf
+    cand = np.flatnonzero(servable[: end]).astype(np.int64)
+    W = max(1, (T + 63) // 64)
+    premask = np.zeros((T, W), dtype=np.uint64)
+    for b, ps in preds.items():
+        for a in ps:
+            premask[b, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+    optlb = np.where(opt & servable & ~mandeff, np.minimum(minin, reward), 0.0)
+    lost = opt & ~servable
+    rlost = float(reward[lost].sum())
+    mord = np.flatnonzero(mand_only)
+    mord = mord[np.argsort(late[mord], kind="stable")].astype(np.int64)
+    if mord.size:
+        sub = tmin[:, mord]
+        rowmax = np.where(np.isfinite(sub), sub, np.inf).max(axis=1)
+    else:
+        rowmax = np.zeros(T)
+    has_windows = bool(np.isfinite(late[servable]).any() or math.isfinite(late[end]))
+    objective = OBJECTIVES.index(problem.objective)
+    budget = math.inf if problem.budget is None else float(problem.budget)
+    return _Prep(
+        T=T, W=W, C=C, Tm=Tm, tmin=tmin, cclos_end=np.ascontiguousarray(cclos[:, end]), early=early,
+        late=late, serv=serv, cand=cand, premask=premask, mandeff=mandeff, isopt=opt & servable,
+        reward=reward, minin=minin, optlb=optlb, mord=mord, rowmax=np.ascontiguousarray(rowmax),
+        budget=budget, btol=1e-9 * max(1.0, abs(budget)) if math.isfinite(budget) else 0.0, rlost=rlost,
+        objective=objective, use_cost=objective != 1 or problem.budget is not None,
+        use_time=objective == 1 or has_windows, dep0=dep0,
+        lbm0=float(minin[mand_only].sum() + minin[end]), lbo0=float(optlb.sum()),
+        orem0=float(reward[opt & servable].sum()), need0=int(mand_only.sum()),
+    )
+
+
+class _Stage:
+    """The labels of one stage (or the buffers of the next): parallel arrays."""
+
+    FIELDS = (("S", np.uint64), ("last", np.int64), ("cost", np.float64), ("time", np.float64),
+              ("lbm", np.float64), ("lbo", np.float64), ("orem", np.float64), ("rew", np.float64),
+              ("need", np.int64), ("par", np.int64), ("alive", np.bool_), ("nxt", np.int64),
+              ("head", np.bool_))
+
+    def __init__(self, cap: int, W: int) -> None:
+        self.cap = cap
+        self.W = W
+        for name, dt in self.FIELDS:
+            shape = (cap, W) if name == "S" else (cap,)
+            setattr(self, name, np.empty(shape, dtype=dt))
+
+    @staticmethod
+    def bytes_per_label(W: int) -> int:
+        return 8 * W + 8 * 10 + 2 + 16  # fields + two table slots
+
+    def grow(self, cap: int) -> None:
+        for name, _ in self.FIELDS:
+            old = getattr(self, name)
+            new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+            new[: self.cap] = old
+            setattr(self, name, new)
+        self.cap = cap
+
+    def take(self, idx: np.ndarray) -> _Stage:
+        out = _Stage.__new__(_Stage)
+        out.W = self.W
+        out.cap = int(idx.size)
+        for name, _ in self.FIELDS:
+            setattr(out, name, np.ascontiguousarray(getattr(self, name)[idx]))
+        return out
+
+
+class _Sweep:
+    """One stage-by-stage run of the kernel: exact (``beam`` 0) or a beam search."""
+
+    def __init__(self, P: _Prep, inc: np.ndarray, memory_limit: int, deadline: float | None) -> None:
+        self.P = P
+        self.inc = inc
+        self.inc_idx = np.full(1, -1, dtype=np.int64)
+        self.memory_limit = memory_limit
+        self.deadline = deadline
+        self.history: list[tuple[np.ndarray, np.ndarray]] = []
+        self.hist_labels = 0
+        self.created = 0
+        self.best_order: list[int] | None = None
+        self.tmp = np.zeros(P.W, dtype=np.uint64)
+
+    def _root(self) -> _Stage:
+        P = self.P
+        s = _Stage(1, P.W)
+        s.S[0] = 0
+        s.last[0] = 0
+        s.cost[0] = 0.0
+        s.time[0] = P.dep0
+        s.lbm[0] = P.lbm0
+        s.lbo[0] = P.lbo0
+        s.orem[0] = P.orem0
+        s.rew[0] = 0.0
+        s.need[0] = P.need0
+        s.par[0] = -1
+        return s
+
+    def _order(self, idx: int) -> list[int]:
+        order = []
+        for last, par in reversed(self.history):
+            order.append(int(last[idx]))
+            idx = int(par[idx])
+        order.reverse()
+        order[0] = 0
+        return order + [self.P.T - 1]
+
+    def _guard(self, cap: int, cur: int) -> None:
+        need = (cap + cur) * _Stage.bytes_per_label(self.P.W) + 16 * self.hist_labels
+        if need > self.memory_limit:
+            raise SolverLimitError(
+                f"mission dp: {cap + cur + self.hist_labels:,} labels need about {need / 2**20:,.0f} MiB, "
+                f"over the memory limit of {self.memory_limit / 2**20:,.0f} MiB"
+            )
+
+    def run(self, beam: int = 0, key: int = 0) -> tuple[str, float | None, int]:
+        """Sweep the stages; return ``("done" | "deadline", bound, stage)``."""
+        P = self.P
+        cur = self._root()
+        self.history.append((cur.last.copy(), cur.par.copy()))
+        self.hist_labels += 1
+        L = 1
+        stage = 0
+        ncand = max(1, int(P.cand.size))
+        while L > 0:
+            if self.deadline is not None and _time.perf_counter() >= self.deadline:
+                return "deadline", self._bound(cur, L), stage
+            cap = max(1024, min(4 * L * ncand, 1 << 16))
+            self._guard(cap, L)
+            nxt = _Stage(cap, P.W)
+            table = np.full(1 << max(11, (2 * cap - 1).bit_length()), -1, dtype=np.int64)
+            cnt = np.zeros(2, dtype=np.int64)
+            pos = 0
+            while pos < L:
+                hi = min(L, pos + _CHUNK)
+                pos = dp_kernel.expand(
+                    pos, hi, cur.S, cur.last, cur.cost, cur.time, cur.lbm, cur.lbo, cur.orem, cur.rew,
+                    cur.need, nxt.S, nxt.last, nxt.cost, nxt.time, nxt.lbm, nxt.lbo, nxt.orem, nxt.rew,
+                    nxt.need, nxt.par, nxt.alive, nxt.nxt, nxt.head, cnt, table, P.C, P.Tm, P.tmin,
+                    P.cclos_end, P.early, P.late, P.serv, P.cand, P.premask, P.mandeff, P.isopt, P.reward,
+                    P.minin, P.optlb, P.mord, P.rowmax, P.T - 1, P.budget, P.btol, P.rlost, P.objective,
+                    P.use_cost, P.use_time, _KCAP, self.inc, self.inc_idx, self.tmp,
+                )
+                if self.inc_idx[0] >= 0:
+                    self.best_order = self._order(int(self.inc_idx[0]))
+                    self.inc_idx[0] = -1
+                if pos < hi:  # the next stage's buffers are full
+                    n = int(cnt[0])
+                    if n + ncand > nxt.cap:
+                        self._guard(2 * nxt.cap, L)
+                        nxt.grow(2 * nxt.cap)
+                    if 2 * (n + ncand) > table.size:
+                        table = np.full(2 * table.size, -1, dtype=np.int64)
+                        dp_kernel.rehash(nxt.S, nxt.last, nxt.head, n, table)
+                if self.deadline is not None and _time.perf_counter() >= self.deadline:
+                    return "deadline", self._bound(cur, L), stage
+            self.created += int(cnt[0])
+            idx = np.flatnonzero(nxt.alive[: int(cnt[0])])
+            if beam and idx.size > beam:
+                if key == 0:
+                    score = nxt.cost[idx] + nxt.lbm[idx] + nxt.lbo[idx]
+                    if P.objective == 2:
+                        score = np.lexsort((nxt.cost[idx], -nxt.rew[idx]))
+                        idx = idx[score[:beam]]
+                    else:
+                        idx = idx[np.argsort(score, kind="stable")[:beam]]
+                else:
+                    idx = idx[np.argsort(nxt.time[idx], kind="stable")[:beam]]
+                idx.sort()
+            cur = nxt.take(idx)
+            L = int(idx.size)
+            stage += 1
+            self.history.append((cur.last, cur.par))
+            self.hist_labels += L
+        return "done", None, stage
+
+    def _bound(self, cur: _Stage, L: int) -> float:
+        """A proved bound on the optimum when the sweep stops at ``cur`` (see the module's Notes)."""
+        P = self.P
+        found = self.inc[3] != 0.0
+        if P.objective == 0:
+            lb = np.maximum(cur.cost[:L] + cur.lbm[:L] + cur.lbo[:L],
+                            cur.cost[:L] + P.cclos_end[cur.last[:L]]) + P.rlost
+            b = float(lb.min()) if L else math.inf
+            return min(b, float(self.inc[0])) if found else b
+        if P.objective == 1:
+            ea = np.maximum(cur.time[:L] + P.tmin[cur.last[:L], P.T - 1], P.early[P.T - 1])
+            b = float(ea.min()) if L else math.inf
+            return min(b, float(self.inc[0])) if found else b
+        ub = float((cur.rew[:L] + cur.orem[:L]).max()) if L else -math.inf
+        return max(ub, float(self.inc[0])) if found else ub
+
+
+def solve_mission_dp(
+    problem: MissionProblem, *, deadline: float | None = None, memory_limit: int | None = None
+) -> MissionResult:
+    """Solve ``problem`` exactly by label-setting dynamic programming (see the module's Notes).
+
+    Parameters
+    ----------
+    problem:
+        The mission.
+    deadline:
+        An absolute :func:`time.perf_counter` time; when it passes, the best walk found so far is
+        returned as ``"feasible"`` with a proved bound (``"unknown"`` when there is none).
+    memory_limit:
+        Bytes the labels may take (:data:`DEFAULT_MEMORY_LIMIT` when ``None``); beyond it
+        :class:`~mustpass.errors.SolverLimitError` is raised.
+
+    Returns
+    -------
+    MissionResult
+        ``"optimal"`` (proved), ``"feasible"``, ``"infeasible"`` (proved: no walk meets every
+        constraint; ``message`` says why where a cheap reason is known) or ``"unknown"``. ``nodes``
+        counts the labels created; ``extra`` holds ``stages``, ``seconds`` and ``incumbent_from``.
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> p = problem_from_matrix([[0, 1, 5, 9], [1, 0, 1, 5], [5, 1, 0, 1], [9, 5, 1, 0]],
+    ...                         mandatory=[1, 2], windows={2: (0, 3)})
+    >>> r = solve_mission_dp(p)
+    >>> r.status, r.order, r.value
+    ('optimal', [0, 1, 2, 3], 3.0)
+    """
+    t0 = _time.perf_counter()
+    _check(problem)
+    P = _prepare(problem)
+    if isinstance(P, str):
+        return MissionResult("infeasible", message=P, extra={"seconds": _time.perf_counter() - t0})
+    limit = DEFAULT_MEMORY_LIMIT if memory_limit is None else int(memory_limit)
+    inc = np.zeros(4)
+    best: list[int] | None = None
+    source = ""
+    created = 0
+    if P.cand.size >= _BEAM_MIN:
+        for key in (0, 1):
+            sw = _Sweep(P, inc, limit, deadline)
+            state, _, _ = sw.run(beam=BEAM_WIDTH, key=key)
+            created += sw.created
+            if sw.best_order is not None:
+                best, source = sw.best_order, f"beam{key}"
+            if state == "deadline":
+                break
+    sw = _Sweep(P, inc, limit, deadline)
+    state, bound, stages = sw.run()
+    created += sw.created
+    if sw.best_order is not None:
+        best, source = sw.best_order, "sweep"
+    extra = {"stages": stages, "seconds": _time.perf_counter() - t0, "incumbent_from": source}
+    if best is None:
+        if state == "done":
+            return MissionResult("infeasible", message="no walk meets every constraint", nodes=created,
+                                 extra=extra)
+        return MissionResult("unknown", bound=bound, message="deadline reached before a walk was found",
+                             nodes=created, extra=extra)
+    check = evaluate_order(problem, best)
+    if not check.feasible:  # the kernel and the reference disagree: never report such a walk
+        raise AssertionError(f"mission dp built an infeasible walk {best}: {check.reason}")
+    if state == "done":
+        return MissionResult("optimal", order=best, value=check.value, bound=check.value, nodes=created,
+                             extra=extra)
+    if problem.objective == "reward":
+        bound = max(float(bound), float(check.value)) if bound is not None else None
+    else:
+        bound = min(float(bound), float(check.value)) if bound is not None else None
+    return MissionResult("feasible", order=best, value=check.value, bound=bound,
+                         message="deadline reached", nodes=created, extra=extra)
