@@ -308,7 +308,7 @@ def test_a_loaded_model_has_its_inference_kernels_loaded() -> None:
 
     code = ("import sys; from mustpass.learn import load_model; from mustpass.scenarios import scenario; "
             "load_model('general', scenario('maneuver')); "
-            "from mustpass.solvers.warmup import KERNEL_LOAD_S; "
+            "from mustpass._kernels import KERNEL_LOAD_S; "
             "print(sorted(k for k in KERNEL_LOAD_S if k.startswith('learn.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "['learn.features_kernel', 'learn.mpnn_kernel']"

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from mustpass._version import __version__
 from mustpass.api import solve, solve_instance
 from mustpass.errors import (
     DatasetError,
@@ -63,8 +64,6 @@ __all__ = [
     "WeightError",
 ]
 
-__version__ = "0.1.0"
-
 
 def read_graph(path, format=None, **kwargs):  # noqa: A002 - mirrors the CLI's --format
     """Read a graph file; see :func:`mustpass.io.read_graph`."""
@@ -97,7 +96,7 @@ def scenario_names() -> list[str]:
 
 def warm_up(*solvers: str) -> dict[str, float]:
     """Pay the one-off costs of ``solvers`` (default: every built-in one) now, before
-    a first call under a short time limit; see :func:`mustpass.solvers.warmup.warm_up`."""
-    from mustpass.solvers.warmup import warm_up as _warm_up
+    a first call under a short time limit; see :func:`mustpass.warmup.warm_up`."""
+    from mustpass.warmup import warm_up as _warm_up
 
     return _warm_up(*solvers)

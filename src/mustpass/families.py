@@ -532,7 +532,7 @@ def _graph_rows(suite: Sequence[FamilyGraph], split: Sequence[str]) -> object:
     """The graphs as a ``pyarrow.Table``, one row each (edges as three list columns)."""
     import pyarrow as pa
 
-    from mustpass.scenarios import graph_hash
+    from mustpass.graph import graph_hash
 
     rows: dict[str, list[object]] = {k: [] for k in ("graph_id", "family", "n", "seed", "split", "directed", "hash",
                                                       "nodes", "x", "y", "tail", "head", "weight")}
@@ -560,12 +560,12 @@ def read_graphs(directory: str | os.PathLike[str], split: str | None = None) -> 
     """The graphs of a general dataset directory by graph id (``split``: that side only).
 
     Each graph is rebuilt from the stored rows and checked against its stored
-    :func:`mustpass.scenarios.graph_hash`.
+    :func:`mustpass.graph.graph_hash`.
     """
     import pyarrow.parquet as pq
 
     from mustpass.errors import DatasetError
-    from mustpass.scenarios import graph_hash
+    from mustpass.graph import graph_hash
 
     path = Path(directory) / GRAPHS_FILE
     if not path.is_file():
@@ -652,7 +652,7 @@ def general_dataset(out: str | os.PathLike[str], *, families: Sequence[str] = TR
     import pyarrow.parquet as pq
     from tqdm.auto import tqdm
 
-    from mustpass.data.generate import _version, _write_atomic
+    from mustpass._files import package_version, write_atomic
 
     t0 = time.perf_counter()
     suite = graph_suite(families, count, n_range, seed)
@@ -681,7 +681,7 @@ def general_dataset(out: str | os.PathLike[str], *, families: Sequence[str] = TR
     depth = np.asarray(samples["depth"].to_numpy())
     card: dict[str, object] = {
         "format": GENERAL_FORMAT,
-        "mustpass_version": _version(),
+        "mustpass_version": package_version(),
         "settings": {"families": list(families), "count": count, "n_range": list(n_range), "roots": roots,
                      "k_range": list(k_range), "all_pairs_share": all_pairs_share, "child_share": child_share, "val_share": val_share,
                      "test_share": test_share, "seed": seed},
@@ -696,5 +696,5 @@ def general_dataset(out: str | os.PathLike[str], *, families: Sequence[str] = TR
         "labels": "exact oracle (mustpass.data.oracle): every optimal next node",
         "seconds": round(time.perf_counter() - t0, 1),
     }
-    _write_atomic(d / CARD_FILE, json.dumps(card, indent=1) + "\n")
+    write_atomic(d / CARD_FILE, json.dumps(card, indent=1) + "\n")
     return card

@@ -1,4 +1,4 @@
-"""Compiled graphs: the array form every solver works on.
+"""Compiled graphs: the array form every solver works on, and a graph's identity.
 
 A networkx graph is convenient to build and to read from files, but shortest-path
 work wants compressed sparse rows. :func:`compile_graph` validates the weights once
@@ -14,11 +14,17 @@ Compile once and solve many times when replanning on the same terrain::
     >>> cg = mustpass.compile_graph(G)
     >>> mustpass.solve(cg, 0, 3, [2]).cost
     3.0
+
+:func:`graph_hash` names a graph by its content (structure and weights), so that a
+dataset, a scenario card or a trained model can say which graph it belongs to.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Hashable, Sequence
@@ -29,7 +35,9 @@ import scipy.sparse as sp
 
 from mustpass.errors import GraphError, UnknownNodeError, WeightError
 
-__all__ = ["CompiledGraph", "compile_graph", "induced_subgraph"]
+__all__ = ["CompiledGraph", "compile_graph", "induced_subgraph", "graph_hash"]
+
+_HASH_VERSION = "mustpass-graph-hash/1"
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,3 +250,54 @@ def induced_subgraph(G: nx.Graph, nodes: Any) -> nx.Graph:
     H.add_nodes_from((v, G.nodes[v]) for v in G if v in keep)
     H.add_edges_from((u, v, d) for u, v, d in G.edges(data=True) if u in keep and v in keep)
     return H
+
+
+def _canon_weight(w: Any) -> Any:
+    if w is None:
+        return None
+    if isinstance(w, bool):
+        return int(w)
+    if isinstance(w, numbers.Integral):
+        return int(w)
+    if isinstance(w, numbers.Real):
+        f = float(w)
+        if not math.isfinite(f):
+            return repr(f)
+        if f.is_integer() and abs(f) < 2**53:
+            return int(f)
+        return f
+    return repr(w)
+
+
+def graph_hash(G: nx.Graph, weight: str | None = "weight") -> str:
+    """A stable SHA-256 hex digest of the structure of ``G``.
+
+    It covers the sorted node ids (as strings), the sorted edges with their
+    ``weight`` attribute (``None`` when missing; ``weight=None`` hashes the bare
+    structure), directedness and multigraph-ness; not the insertion order, not other
+    attributes (coordinates, labels, graph attributes). An integral float weight
+    hashes as the integer (``3.0`` as ``3``). Undirected edges are hashed as sorted
+    pairs. Two distinct nodes with the same string form raise :class:`GraphError`.
+    """
+    nodes = sorted(str(v) for v in G.nodes)
+    if len(set(nodes)) != len(nodes):
+        raise GraphError("graph_hash: two nodes have the same string id")
+    directed = G.is_directed()
+    rows = []
+    edge_iter = G.edges(keys=True, data=True) if G.is_multigraph() else G.edges(data=True)
+    for e in edge_iter:
+        u, v, d = str(e[0]), str(e[1]), e[-1]
+        if not directed and v < u:
+            u, v = v, u
+        w = _canon_weight(d.get(weight)) if weight is not None else None
+        rows.append((u, v, json.dumps(w)))
+    rows.sort()
+    payload = {
+        "version": _HASH_VERSION,
+        "directed": directed,
+        "multigraph": G.is_multigraph(),
+        "nodes": nodes,
+        "edges": [[u, v, json.loads(w)] for u, v, w in rows],
+    }
+    text = json.dumps(payload, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()

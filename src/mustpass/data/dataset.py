@@ -31,13 +31,12 @@ from typing import TYPE_CHECKING, Any, Iterable, Sequence
 import networkx as nx
 import numpy as np
 
+from mustpass._files import package_version, write_atomic
 from mustpass._json import read_json
 from mustpass.data.generate import (
     DatasetDirectory,
     DatasetError,
     InstanceRecord,
-    _version,
-    _write_atomic,
     load_directory,
 )
 from mustpass.data.label import read_labels
@@ -396,7 +395,7 @@ def _write(table: Any, out: Path, card: dict[str, Any], batch_rows: int) -> None
         for batch in table.to_batches(max_chunksize=batch_rows):
             w.write_batch(batch)
     os.replace(tmp, out)
-    _write_atomic(card_path(out), json.dumps(card, indent=1) + "\n")
+    write_atomic(card_path(out), json.dumps(card, indent=1) + "\n")
 
 
 def build_dataset(
@@ -497,7 +496,7 @@ def _card(dd: DatasetDirectory, out: Path, labelling: dict[str, Any], roots: Seq
     return {
         "format": CARD_FORMAT,
         "format_version": CARD_VERSION,
-        "mustpass_version": _version(),
+        "mustpass_version": package_version(),
         "dataset_file": out.name,
         "columns": list(COLUMNS),
         # relative to the card's own folder, so a committed dataset works in any checkout

@@ -45,8 +45,10 @@ import networkx as nx
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from mustpass._files import package_version, write_atomic
 from mustpass._json import read_json
 from mustpass.errors import DatasetError, GraphFormatError
+from mustpass.graph import graph_hash as _graph_hash
 from mustpass.info import instance_count
 
 __all__ = [
@@ -115,11 +117,9 @@ class InstanceRecord:
 
 
 def graph_hash(G: nx.Graph) -> str:
-    """The graph's content hash, :func:`mustpass.scenarios.graph_hash` (structure and
+    """The graph's content hash, :func:`mustpass.graph.graph_hash` (structure and
     weights; not names, coordinates or node order)."""
-    from mustpass.scenarios import graph_hash as _hash
-
-    return _hash(G)
+    return _graph_hash(G)
 
 
 def instance_id(graph_digest: str, start: str, end: str, mandatory: Iterable[str]) -> str:
@@ -463,21 +463,6 @@ def _string_graph(G: nx.Graph) -> nx.Graph:
     return nx.relabel_nodes(G, mapping, copy=True)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _version() -> str:
-    import mustpass
-
-    return getattr(mustpass, "__version__", "unknown")
-
-
 def generate_directory(
     G: nx.Graph,
     out: str | os.PathLike[str],
@@ -536,12 +521,12 @@ def generate_directory(
         sampling = {"count": int(count), "all_pairs_share": float(all_pairs_share), "sampler": _UNIFORM,
                     "instances_from_kept_pairs": stats["instances_from_kept_pairs"]}
     lines = "".join(json.dumps(r.to_dict(), separators=(",", ":")) + "\n" for r in recs)
-    _write_atomic(out / "instances.jsonl", lines)
+    write_atomic(out / "instances.jsonl", lines)
     n = G2.number_of_nodes()
     manifest: dict[str, Any] = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "mustpass_version": _version(),
+        "mustpass_version": package_version(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "graph_id": gid,
         "graph_hash": stats["graph_hash"],
@@ -562,7 +547,7 @@ def generate_directory(
         "pairs_without_cardinality": stats["pairs_without_cardinality"],
         "instances_file": "instances.jsonl",
     }
-    _write_atomic(out / "manifest.json", json.dumps(manifest, indent=1) + "\n")
+    write_atomic(out / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     return manifest
 
 

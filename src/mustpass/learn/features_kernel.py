@@ -19,7 +19,7 @@ A test compares the two on random, directed and tied graphs
 (``tests/test_general.py``).
 
 The kernel is compiled on first use and cached on disk by numba; importing this
-module loads it (:func:`mustpass.solvers.warmup.load_kernels`).
+module loads it (:func:`mustpass._kernels.load_kernels`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from mustpass.solvers.warmup import load_kernels
+from mustpass._kernels import load_kernels
 
 __all__ = ["features", "node_features"]
 
@@ -298,11 +298,11 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     """:func:`mustpass.learn.features.node_features` on numpy arrays: ``(B, n, F)`` float32.
 
     ``D`` the clipped scaled distances, ``A`` the arcs and ``W`` their scaled weights,
-    all ``(n, n)`` (:class:`mustpass.learn.model.GraphInputs` holds them); ``start``,
+    all ``(n, n)`` (:class:`mustpass.learn.inputs.GraphInputs` holds them); ``start``,
     ``end`` ``(B,)``, ``mandatory`` ``(B, n)`` and ``walk`` (default
     :data:`~mustpass.learn.features.DEFAULT_WALK`) as in the torch version.
     """
-    from mustpass.learn.features import CLIP, DEFAULT_WALK, J_SLACK, LOCAL_SEARCH_PASSES, _moves, walk_starts
+    from mustpass.learn.features import CLIP, DEFAULT_WALK, J_SLACK, LOCAL_SEARCH_PASSES, walk_moves, walk_starts
 
     starts = len(walk_starts(DEFAULT_WALK if walk is None else walk))
 
@@ -315,7 +315,7 @@ def node_features(D: np.ndarray, A: np.ndarray, W: np.ndarray, start: np.ndarray
     # the local-search walks of the whole batch have one length (the torch version's padding)
     most = int(np.where(nb, left.sum(1)[:, None] - left, -1).max()) if nb.any() else -1
     L = 2 + most if most >= 0 else 2
-    moves = _moves(L).numpy() if L >= 4 else np.zeros((1, max(L, 1)), dtype=np.int64)
+    moves = walk_moves(L).numpy() if L >= 4 else np.zeros((1, max(L, 1)), dtype=np.int64)
     return features(np.ascontiguousarray(D, dtype=np.float32), np.ascontiguousarray(A),
                     np.ascontiguousarray(W, dtype=np.float32), np.asarray(start, dtype=np.int64),
                     np.asarray(end, dtype=np.int64), np.ascontiguousarray(mandatory), bool(tour), L, moves,

@@ -1,4 +1,4 @@
-""":meth:`ProbeMPNN.infer <mustpass.learn.model.ProbeMPNN.infer>` compiled with numba, for a CPU.
+""":meth:`ProbeMPNN.infer <mustpass.learn.nets.ProbeMPNN.infer>` compiled with numba, for a CPU.
 
 A forward pass of the shipped network is about a hundred small tensor operations;
 at a batch of one on a CPU each costs more in dispatch than in arithmetic, so the
@@ -9,65 +9,25 @@ passing, the layer norms, the terminal attention and the head as plain loops.
 It serves every network with ``gine`` rounds (the shipped model and the per-graph
 ones), attention blocks anywhere; one after the last round is computed only at the
 rows the head reads. Other convolutions run
-:meth:`~mustpass.learn.model.ProbeMPNN.infer`. A test checks it against
-the training path (``tests/test_learn.py``). Importing this module loads the kernel
-from numba's on-disk cache (:func:`mustpass.solvers.warmup.load_kernels`).
+:meth:`~mustpass.learn.nets.ProbeMPNN.infer`. A test checks it against
+the training path (``tests/test_learn.py``).
+
+This module is numeric only (numpy and numba, no torch): it takes a network's
+weights as arrays, which :func:`mustpass.learn.inputs.pack_mpnn` reads off the
+network. Importing it loads the kernel from numba's on-disk cache
+(:func:`mustpass._kernels.load_kernels`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
 
-from mustpass.solvers.warmup import load_kernels
+from mustpass._kernels import load_kernels
 
-if TYPE_CHECKING:
-    from mustpass.learn.model import ProbeMPNN
-
-__all__ = ["pack", "logits"]
-
-
-def _f32(t: Any) -> np.ndarray:
-    return np.ascontiguousarray(t.detach().cpu().numpy(), dtype=np.float32)
-
-
-def pack(net: ProbeMPNN, e: Any, projected: list[Any]) -> tuple:
-    """The weights of ``net`` and the graph's arc embeddings ``e``, ``P_l e``
-    (:meth:`~mustpass.learn.model.ProbeMPNN.arc_embeddings`) as the kernel's
-    arguments; matrices transposed, so every product reads rows."""
-    H = net.hidden
-    stack = (lambda ts: np.ascontiguousarray(np.stack([_f32(t) for t in ts]), dtype=np.float32))
-    l1 = [c.nn[0] for c in net.convs]
-    l2 = [c.nn[2] for c in net.convs]
-    rounds = (stack(projected), stack(n.weight for n in net.norms), stack(n.bias for n in net.norms),
-              np.array([float(n.eps) for n in net.norms], dtype=np.float32),
-              np.array([1.0 + float(c.eps) for c in net.convs], dtype=np.float32),
-              stack(m.weight.T for m in l1), stack(m.bias for m in l1), stack(m.weight.T for m in l2),
-              stack(m.bias for m in l2))
-    heads = net.attns[0].heads if net.attns else 1
-    W = [a.qkv.weight for a in net.attns]
-    qkv_b = [a.qkv.bias for a in net.attns]
-
-    def blocks(ts: Any, *shape: int) -> np.ndarray:  # one array per attention block, stacked (A may be 0)
-        ts = list(ts)
-        return stack(ts) if ts else np.zeros((0, *shape), dtype=np.float32)
-
-    att = (np.array(net.attn_after, dtype=np.int64), heads,
-           blocks((n.weight for n in net.attn_norms), H), blocks((n.bias for n in net.attn_norms), H),
-           np.array([float(n.eps) for n in net.attn_norms], dtype=np.float32),
-           blocks((w[:H].T for w in W), H, H), blocks((b[:H] for b in qkv_b), H),
-           blocks((w[H:2 * H].T for w in W), H, H), blocks((b[H:2 * H] for b in qkv_b), H),
-           blocks((w[2 * H:].T for w in W), H, H), blocks((b[2 * H:] for b in qkv_b), H),
-           blocks((a.bias[0].weight for a in net.attns), 32, 2), blocks((a.bias[0].bias for a in net.attns), 32),
-           blocks((a.bias[2].weight for a in net.attns), heads, 32), blocks((a.bias[2].bias for a in net.attns), heads),
-           blocks((a.out.weight.T for a in net.attns), H, H), blocks((a.out.bias for a in net.attns), H))
-    ln, h1, h2 = net.head[0], net.head[1], net.head[4]
-    head = (_f32(ln.weight), _f32(ln.bias), float(ln.eps), _f32(h1.weight.T), _f32(h1.bias), _f32(h2.weight[0]),
-            float(h2.bias[0]), float(net.prior) if net.prior is not None else 0.0)
-    return (_f32(e), _f32(net.embed.weight.T), _f32(net.embed.bias)) + rounds + att + head
+__all__ = ["logits"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -90,7 +50,7 @@ def _layer_norm(h: np.ndarray, w: np.ndarray, b: np.ndarray, eps: float, out: np
 @numba.njit(cache=True, nogil=True)
 def _attend(h, rows, cols, dist, heads, an_w, an_b, an_eps, q_wt, q_b, k_wt, k_b, v_wt, v_b, bw1, bb1, bw2, bb2,
             out_wt, out_b):  # pragma: no cover - numba
-    """``h[rows] +=`` one :class:`~mustpass.learn.model.TerminalAttention` block's
+    """``h[rows] +=`` one :class:`~mustpass.learn.nets.TerminalAttention` block's
     output: the rows attend to the terminals ``cols`` (both read before the update)."""
     H = h.shape[1]
     dh = H // heads
@@ -205,28 +165,45 @@ def logits(packed: tuple, x: np.ndarray, start: np.ndarray, terminal: np.ndarray
     """``(B, n)`` float32 logits (``-inf`` off each start's out-neighbours) of ``B``
     instances: ``x`` ``(B, n, F)`` their features, ``start`` ``(B,)``, ``terminal``
     ``(B, n)`` bool (the remaining mandatory nodes and the end), the graph's ``arc_ptr``,
-    ``arcs`` ``(2, E)`` and clipped ``dist`` (:class:`~mustpass.learn.model.GraphInputs`),
-    ``packed`` from :func:`pack`; ``regret_col``: the regret's feature column (not read
+    ``arcs`` ``(2, E)`` and clipped ``dist`` (:class:`~mustpass.learn.inputs.GraphInputs`),
+    ``packed`` from :func:`mustpass.learn.inputs.pack_mpnn`; ``regret_col``: the regret's feature column (not read
     when ``x`` has no such column: a network without walk features has no prior)."""
     return _logits(np.ascontiguousarray(x, dtype=np.float32), np.asarray(start, dtype=np.int64),
                    np.ascontiguousarray(terminal), arc_ptr, arcs[0], arcs[1], dist, int(regret_col), *packed)
 
 
+def _tiny_packed(hidden: int, layers: int, attention: int, in_channels: int, arcs: int, heads: int = 4) -> tuple:
+    """Arguments of :func:`logits` for a small random network: the shapes, dtypes and
+    layouts :func:`mustpass.learn.inputs.pack_mpnn` gives (all float32 C-contiguous
+    arrays, ``int64`` indices, Python scalars), so the kernel is compiled for the
+    types of real calls."""
+    rng = np.random.default_rng(0)
+    H, R, A, M = hidden, layers, attention, 32
+    heads = heads if A else 1
+
+    def f(*shape: int) -> np.ndarray:
+        return np.ascontiguousarray(rng.standard_normal(shape) * 0.1, dtype=np.float32)
+
+    rounds = (f(R, arcs, H), f(R, H), f(R, H), np.full(R, 1e-5, dtype=np.float32), np.ones(R, dtype=np.float32),
+              f(R, H, H), f(R, H), f(R, H, H), f(R, H))
+    after = np.array([round((j + 1) * R / A) - 1 for j in range(A)], dtype=np.int64)
+    att = (after, heads, f(A, H), f(A, H), np.full(A, 1e-5, dtype=np.float32), f(A, H, H), f(A, H), f(A, H, H),
+           f(A, H), f(A, H, H), f(A, H), f(A, M, 2), f(A, M), f(A, heads, M), f(A, heads), f(A, H, H), f(A, H))
+    head = (f(4 * H), f(4 * H), 1e-5, f(4 * H, H), f(H), f(H), 0.0, 20.0)
+    return (f(arcs, H), f(in_channels, H), f(H)) + rounds + att + head
+
+
 def _warm() -> None:
-    """One tiny pass with and without attention (the argument types of real calls)."""
-    import networkx as nx
-    import torch
-
-    from mustpass.learn.model import GraphInputs, ProbeMPNN
-
-    G = nx.Graph()
-    G.add_weighted_edges_from([(0, 1, 1.0), (1, 2, 2.0), (2, 3, 1.0)])
-    gi = GraphInputs.of(G)
-    mand = torch.tensor([[False, True, True, False]])
+    """One tiny pass with and without attention, with the argument types of real calls
+    (:meth:`mustpass.learn.inputs.GraphInputs.logits`): a path of four nodes."""
+    arcs = np.array([[0, 1, 1, 2, 2, 3], [1, 0, 2, 1, 3, 2]], dtype=np.int64)
+    arc_ptr = np.array([0, 1, 3, 5, 6], dtype=np.int64)
+    dist = np.abs(np.subtract.outer(np.arange(4), np.arange(4))).astype(np.float32)
+    x = np.zeros((1, 4, 6), dtype=np.float32)
+    start = np.zeros(1, dtype=np.int64)
+    terminal = np.array([[False, True, True, True]])
     for attention in (1, 0):
-        net = ProbeMPNN(hidden=8, layers=2, attention=attention).eval()
-        with torch.no_grad():
-            gi.logits(net, torch.tensor([0]), torch.tensor([3]), mand)
+        logits(_tiny_packed(8, 2, attention, x.shape[2], arcs.shape[1]), x, start, terminal, arc_ptr, arcs, dist, 5)
 
 
 load_kernels("learn.mpnn_kernel", _warm)

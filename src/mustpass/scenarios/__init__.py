@@ -7,7 +7,8 @@ edges, rivers / ditch crossings, obstacles, terrain classes, degree repair). Eac
 graph is undirected and connected, node ids are ``"0".."n-1"``, nodes carry
 ``label``, ``kind``, ``x``, ``y``; edges carry ``weight`` (integer traverse duration
 in seconds), ``terrain`` and ``length_m``. Each has a card (:func:`scenario_card`)
-with its description, construction, units, sizes and :func:`graph_hash`.
+with its description, construction, units, sizes and graph hash
+(:func:`mustpass.graph.graph_hash`, re-exported here).
 
 Example::
 
@@ -19,24 +20,21 @@ Example::
 
 from __future__ import annotations
 
-import hashlib
 import json
-import math
-import numbers
 import os
 from pathlib import Path
 from typing import Any
 
 import networkx as nx
 
-from mustpass.errors import GraphError, GraphFormatError
+from mustpass.errors import GraphFormatError
+from mustpass.graph import graph_hash
 from mustpass.io import read_graph
 
 __all__ = ["scenario", "scenario_names", "scenario_card", "scenario_path", "graph_hash", "resolve_graph"]
 
 DATA_DIR = Path(__file__).resolve().with_name("data")
 _NAMES = ("maneuver", "exploration")
-_HASH_VERSION = "mustpass-graph-hash/1"
 
 
 def scenario_names() -> list[str]:
@@ -84,57 +82,6 @@ def scenario_card(name: str) -> dict:
     edge counts, degree and weight ranges, coordinate system, graph hash, provenance."""
     path = DATA_DIR / f"{_known(name)}.card.json"
     return json.loads(path.read_text(encoding="utf-8"))
-
-
-def _canon_weight(w: Any) -> Any:
-    if w is None:
-        return None
-    if isinstance(w, bool):
-        return int(w)
-    if isinstance(w, numbers.Integral):
-        return int(w)
-    if isinstance(w, numbers.Real):
-        f = float(w)
-        if not math.isfinite(f):
-            return repr(f)
-        if f.is_integer() and abs(f) < 2**53:
-            return int(f)
-        return f
-    return repr(w)
-
-
-def graph_hash(G: nx.Graph, weight: str | None = "weight") -> str:
-    """A stable SHA-256 hex digest of the structure of ``G``.
-
-    It covers the sorted node ids (as strings), the sorted edges with their
-    ``weight`` attribute (``None`` when missing; ``weight=None`` hashes the bare
-    structure), directedness and multigraph-ness; not the insertion order, not other
-    attributes (coordinates, labels, graph attributes). An integral float weight
-    hashes as the integer (``3.0`` as ``3``). Undirected edges are hashed as sorted
-    pairs. Two distinct nodes with the same string form raise :class:`GraphError`.
-    """
-    nodes = sorted(str(v) for v in G.nodes)
-    if len(set(nodes)) != len(nodes):
-        raise GraphError("graph_hash: two nodes have the same string id")
-    directed = G.is_directed()
-    rows = []
-    edge_iter = G.edges(keys=True, data=True) if G.is_multigraph() else G.edges(data=True)
-    for e in edge_iter:
-        u, v, d = str(e[0]), str(e[1]), e[-1]
-        if not directed and v < u:
-            u, v = v, u
-        w = _canon_weight(d.get(weight)) if weight is not None else None
-        rows.append((u, v, json.dumps(w)))
-    rows.sort()
-    payload = {
-        "version": _HASH_VERSION,
-        "directed": directed,
-        "multigraph": G.is_multigraph(),
-        "nodes": nodes,
-        "edges": [[u, v, json.loads(w)] for u, v, w in rows],
-    }
-    text = json.dumps(payload, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
-    return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 def resolve_graph(spec, **read_kwargs) -> nx.Graph:

@@ -541,7 +541,7 @@ def build_exploration() -> nx.Graph:
 
 def make_card(name: str, G: nx.Graph) -> dict:
     """The scenario card (description, construction, units, sizes, hash) of ``G``."""
-    from mustpass.scenarios import graph_hash
+    from mustpass.graph import graph_hash
 
     model = MODELS[name]()
     degrees = [d for _, d in G.degree()]

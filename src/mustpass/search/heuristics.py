@@ -29,7 +29,7 @@ comparable; a walk that still uses one is reported with infinite cost by the cal
 Under a ``deadline`` the local search runs one round per kernel call and stops at
 the deadline with the best order so far (nearest neighbour at the least); without
 one it runs to a local optimum (or ``max_rounds``) in one call. The kernels are
-loaded when this module is imported (:mod:`mustpass.solvers.warmup`).
+loaded when this module is imported (:mod:`mustpass.warmup`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ import time
 import numba
 import numpy as np
 
-from mustpass.solvers.warmup import load_kernels
+from mustpass._kernels import load_kernels
 
 __all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order", "start_orders"]
 

@@ -26,7 +26,7 @@ a numba kernel that stops every ``chunk`` nodes (and at each new incumbent) so t
 the Python driver can honour the time limit and log incumbents; on time-out the
 lower bound is the least bound among the still-open children (when computing it
 fits before the deadline; else the root bound). The kernels are loaded when this
-module is imported (:mod:`mustpass.solvers.warmup`).
+module is imported (:mod:`mustpass.warmup`).
 
 Value ordering: the root's children are ranked by a
 :class:`~mustpass.search.ordering.Ordering` (``nearest`` by default, any object with
@@ -53,7 +53,8 @@ from mustpass.search.ordering import Ordering, PriorityOrdering, make_ordering
 from mustpass.solvers.calibration import estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import REPORT_MARGIN, load_kernels, walk_result
+from mustpass._kernels import load_kernels
+from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
 __all__ = ["solve_bnb"]
 

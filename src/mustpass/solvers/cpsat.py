@@ -15,7 +15,7 @@ a quarter of a second where one Python call per arc took seconds.
 
 Time limits: the hint (the heuristic's order, or the caller's) is the walk in
 hand from the start. OR-Tools is imported in the background and not waited for
-past the deadline (:mod:`mustpass.solvers.warmup`), the clock is read between
+past the deadline (:mod:`mustpass.warmup`), the clock is read between
 building and solving, and CP-SAT gets the time left (its ``max_time_in_seconds``;
 it runs in a thread of its own, told to ``stop_search`` at the deadline if still
 running), without presolve probing when that would take more than a tenth of it. Whenever CP-SAT has no walk when it
@@ -38,7 +38,8 @@ from mustpass.search.ordering import HintOrdering
 from mustpass.solvers.calibration import estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import BACKENDS, REPORT_MARGIN, backend, run_until, walk_result
+from mustpass.solvers.backends import BACKENDS, backend, run_until
+from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
 __all__ = ["solve_cpsat"]
 

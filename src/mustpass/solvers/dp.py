@@ -37,7 +37,7 @@ from mustpass.problem import Instance
 from mustpass.solvers.calibration import dp_memory_bytes, estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import REPORT_MARGIN, walk_result
+from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
 __all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT", "SMALL_K"]
 

@@ -2,7 +2,7 @@
 
 A module of its own so that ``dp`` imports numba only when an instance needs the
 sweep (more than :data:`mustpass.solvers.dp.SMALL_K` mandatory nodes); importing this
-module loads the kernel from numba's cache (:func:`mustpass.solvers.warmup.load_kernels`).
+module loads the kernel from numba's cache (:func:`mustpass._kernels.load_kernels`).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from mustpass.solvers.warmup import load_kernels
+from mustpass._kernels import load_kernels
 
 __all__ = ["sweep"]
 

@@ -55,7 +55,7 @@ all in one decision builder that also propagates connectivity.
 ``stats.backtracks`` counts the CP solver's failures, ``stats.nodes`` its branches.
 The default time-out is 3 s, as in the paper. Under a limit, OR-Tools is imported in
 the background and the model is only built when it can be in time
-(:mod:`mustpass.solvers.warmup`); the labeling fails every open node at the
+(:mod:`mustpass.warmup`); the labeling fails every open node at the
 deadline, and the incumbent, if any, is returned (the baseline has no heuristic
 walk of its own: without an incumbent the status is ``unknown``).
 
@@ -83,7 +83,8 @@ from mustpass.search.costs import integer_costs
 from mustpass.search.ordering import Ordering, make_ordering
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import BACKENDS, REPORT_MARGIN, backend
+from mustpass.solvers.backends import BACKENDS, backend
+from mustpass.solvers.result import REPORT_MARGIN
 
 __all__ = ["solve_paper", "DEFAULT_TIME_LIMIT", "PROBE_PATHS"]
 
@@ -572,7 +573,7 @@ def solve_paper(
     keep = _useful_nodes(inst)
     arcs = _useful_arcs(inst, keep)
     # OR-Tools is imported in the background, and neither waited for nor modelled
-    # with past the time the flow model and the plan need (mustpass.solvers.warmup).
+    # with past the time the flow model and the plan need (mustpass.warmup).
     build_s = _BUILD_S_PER_ARC * arcs.n
     pywrapcp = backend(BACKENDS["paper"], None if stop is None else stop - time.perf_counter() - build_s)
     if pywrapcp is None or (stop is not None and stop - time.perf_counter() < build_s):

@@ -1,13 +1,22 @@
-"""The result type every solver returns: status, walk, cost, bound, counters."""
+"""The result types of a solve: what an engine hands back (:class:`SolverResult`,
+built by :func:`walk_result` when a deadline stops it) and what the caller gets
+(:class:`Solution`): status, walk, cost, bound, counters."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Hashable
+from typing import TYPE_CHECKING, Any, Hashable
 
-__all__ = ["Status", "Stats", "Solution", "SolverResult"]
+if TYPE_CHECKING:
+    from mustpass.problem import Instance
+
+__all__ = ["Status", "Stats", "Solution", "SolverResult", "walk_result", "REPORT_MARGIN"]
+
+#: Seconds an engine keeps back from its backend for reporting: reading the backend's
+#: answer, building the result, and the driver's expansion and check of the walk.
+REPORT_MARGIN = 0.01
 
 
 class Status(str, Enum):
@@ -70,6 +79,17 @@ class SolverResult:
     extra: dict[str, Any] = field(default_factory=dict)
     incumbents: list[tuple[float, float]] = field(default_factory=list)
     message: str = ""
+
+
+def walk_result(inst: Instance, order: list[int] | None, message: str, **fields: Any) -> SolverResult:
+    """An engine's result when its deadline stops it with ``order`` (a terminal
+    order, typically the heuristic's) as its best walk: ``feasible`` with that walk,
+    or ``unknown`` when there is none or it cannot be walked. ``fields`` go to
+    :class:`SolverResult` (``lower_bound``, counters, ``extra``)."""
+    cost = inst.closure.order_cost(order) if order else math.inf
+    if not math.isfinite(cost):
+        return SolverResult(Status.UNKNOWN, message=message, **fields)
+    return SolverResult(Status.FEASIBLE, order=list(order), cost=cost, message=message, **fields)
 
 
 def _plain(x: float | None) -> float | int | None:

@@ -21,7 +21,8 @@ from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.ilp.model import Model
 from mustpass.solvers.ilp.separation import decompose, greedy_from_lp, patch_cycles, separate_fractional
 from mustpass.solvers.result import SolverResult, Status
-from mustpass.solvers.warmup import REPORT_MARGIN, backend, run_until, walk_result
+from mustpass.solvers.backends import backend, run_until
+from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
 __all__ = ["solve_ilp"]
 
@@ -107,7 +108,7 @@ class _Run:
 
         HiGHS does not call back while it presolves and factorises (0.3-0.6 s on 500
         terminals), so under a deadline it runs in a thread of its own
-        (:func:`~mustpass.solvers.warmup.run_until`; ``run`` releases the GIL): the
+        (:func:`~mustpass.solvers.backends.run_until`; ``run`` releases the GIL): the
         solve left behind stops at its next interrupt check and must not be read or
         changed. (highspy's own ``startSolve`` allows one solve per process at a time.)
         """
@@ -262,7 +263,7 @@ def solve_ilp(
     stop = None if deadline is None else deadline - REPORT_MARGIN
     heuristic = heuristic_order(D, deadline=stop)
     # HiGHS is imported in the background and not waited for past the time a model
-    # and a first LP need (see mustpass.solvers.warmup); no model is built that
+    # and a first LP need (see mustpass.warmup); no model is built that
     # cannot be built in time.
     build_s = _BUILD_S_PER_COLUMN * T * T / (2 if symmetric else 1)
     if stop is not None and (backend("highspy", stop - time.perf_counter() - build_s - _FIRST_LP_S) is None

@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, maxi
 
 from mustpass.search.heuristics import improve_order
 from mustpass.solvers.ilp.model import Model
-from mustpass.solvers.warmup import load_kernels
+from mustpass._kernels import load_kernels
 
 __all__ = ["stoer_wagner_cuts", "components", "separate_fractional", "decompose", "patch_cycles", "greedy_from_lp"]
 
