@@ -10,9 +10,9 @@ fitted elsewhere, e.g. on the machine that will run the solves::
     export MUSTPASS_CALIBRATION=~/mustpass-calibration.json
 
 This module imports nothing heavy (no numba, HiGHS or OR-Tools; numpy only inside
-the fitting function), so ``auto`` can consult it before loading any solver; only
-``estimate_time("dp", ...)`` imports :mod:`mustpass.solvers.dp`, the home of the
-memory guard.
+the fitting function), so ``auto`` can consult it before loading any solver. It
+holds ``dp``'s memory guard (:data:`DEFAULT_MEMORY_LIMIT`, :func:`dp_memory_bytes`),
+which :mod:`mustpass.solvers.dp` takes from here.
 
 Examples
 --------
@@ -74,6 +74,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CALIBRATION_ENV",
+    "DEFAULT_MEMORY_LIMIT",
     "DEFAULT_PATH",
     "Calibration",
     "GapTable",
@@ -93,6 +94,12 @@ DEFAULT_PATH = Path(__file__).with_name("calibration.json")
 FORMAT = 1
 
 _LOG_MAX = 709.0  # math.exp overflows beyond
+
+
+#: Bytes of Held–Karp state ``dp`` allocates at most by default
+#: (:func:`mustpass.solvers.dp.solve_dp`'s ``memory_limit``); beyond it ``dp`` refuses
+#: the instance, and :func:`estimate_time` puts it out of ``dp``'s reach.
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 
 
 def dp_memory_bytes(k: int) -> int:
@@ -401,11 +408,8 @@ def estimate_time(name: str, inst: Instance | int, *, calibration: Calibration |
     cal = calibration or load_calibration()
     directed = not isinstance(inst, int) and bool(inst.graph.directed)
     model, k = _model(name, cal, directed), _k(inst)
-    if name == "dp":
-        from mustpass.solvers.dp import DEFAULT_MEMORY_LIMIT  # the guard's one home
-
-        if dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
-            return math.inf
+    if name == "dp" and dp_memory_bytes(k) > DEFAULT_MEMORY_LIMIT:
+        return math.inf
     return model.seconds(k)
 
 

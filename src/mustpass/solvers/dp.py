@@ -34,14 +34,13 @@ import numpy as np
 
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
-from mustpass.solvers.calibration import dp_memory_bytes, estimator
+from mustpass.solvers.calibration import DEFAULT_MEMORY_LIMIT, dp_memory_bytes, estimator
 from mustpass.solvers.spec import SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
 __all__ = ["solve_dp", "dp_memory_bytes", "DEFAULT_MEMORY_LIMIT", "SMALL_K"]
 
-DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 _MAX_K = 60  # int64 masks; the memory guard bites long before
 
 #: Up to this many mandatory nodes every order is costed at once with numpy (720
