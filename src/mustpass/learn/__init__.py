@@ -1,8 +1,10 @@
 """Learned search guidance (paper §4–6): the only part of mustpass that imports torch.
 
-Kept apart, as the solvers expect: what the network sees (:mod:`.features`), the
-network (:mod:`.model`), its training (:mod:`.train`), and the policy handed to a
-solver (:mod:`.policy`)::
+Kept apart, as the solvers expect: what the network sees (:mod:`.features`,
+:mod:`.inputs`), the networks (:mod:`.config`, :mod:`.nets`), a network bound to its
+graph (:mod:`.probe`), its training (:mod:`.samples`, :mod:`.metrics`,
+:mod:`.fitting`, :mod:`.training`), model directories (:mod:`.store`), and the
+policy handed to a solver (:mod:`.policy`)::
 
     from mustpass.learn import train, load_model, GCNRootOrdering
     train("runs/maneuver/data.parquet", "models/maneuver")            # arch="mpnn"
@@ -10,11 +12,21 @@ solver (:mod:`.policy`)::
     mustpass.solve(G, s, d, M, solver="paper", ordering=GCNRootOrdering(model))
     model = load_model("general", H)      # the shipped general model: any graph H
 
+Each module imports only those listed before it (features, config, nets, inputs,
+probe, samples, metrics, fitting, store, training, policy); :mod:`.model`,
+:mod:`.train` and :mod:`.general` re-export names under their first import paths.
+
 Needs the ``learn`` extra: ``pip install -e '.[learn]'``.
 """
 
 from __future__ import annotations
 
+# ``mustpass.learn.train`` is both a module (the first home of the training names) and
+# the function ``train``: the module is loaded before the function takes the name, so
+# the name stays the function whoever imports the module later.
+from mustpass.errors import ModelError
+from mustpass.learn import train as _train_module  # noqa: F401
+from mustpass.learn.config import ARCHS, ModelConfig, MPNNConfig
 from mustpass.learn.features import (
     ProbeGraph,
     edge_affinity,
@@ -26,31 +38,17 @@ from mustpass.learn.features import (
     normalize_adjacency,
     probe_graph,
 )
-from mustpass.learn.model import (
-    ARCHS,
-    GraphConv,
-    GraphInputs,
-    ModelConfig,
-    ModelError,
-    MPNNConfig,
-    ProbeGCN,
-    ProbeModel,
-    ProbeMPNN,
-    batch_logits,
-)
+from mustpass.learn.fitting import TrainConfig, fit
+from mustpass.learn.inputs import GraphInputs, batch_logits
+from mustpass.learn.metrics import baseline_predictions, evaluate_samples, model_ranking, set_loss
+from mustpass.learn.nets import GraphConv, ProbeGCN, ProbeMPNN
 from mustpass.learn.policy import GCNOrdering, GCNRolloutOrdering, GCNRootOrdering
-from mustpass.learn.train import (
-    TrainConfig,
-    baseline_predictions,
-    evaluate_samples,
-    fit,
-    load_model,
-    model_ranking,
-    read_samples,
-    save_model,
-    set_loss,
-    train,
-)
+from mustpass.learn.probe import GeneralProbeModel, ProbeModel
+from mustpass.learn.samples import read_samples
+from mustpass.learn.store import GENERAL_DIR, load_general, load_model, save_model
+from mustpass.learn.training import train, train_general, training_report
+
+del _train_module
 
 __all__ = [
     "ModelError",
@@ -89,17 +87,5 @@ __all__ = [
     "GeneralProbeModel",
     "train_general",
     "load_general",
+    "training_report",
 ]
-
-#: Names of :mod:`mustpass.learn.general`, imported on first use: importing that module
-#: here would make ``python -m mustpass.learn.general`` run a second copy of it (and
-#: warn about it on every call).
-_GENERAL_NAMES = ("GENERAL_DIR", "GeneralProbeModel", "load_general", "train_general")
-
-
-def __getattr__(name: str) -> object:
-    if name in _GENERAL_NAMES:
-        from mustpass.learn import general
-
-        return getattr(general, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,6 +1,6 @@
 """What the networks see: the paper's instance matrix and operator, and the distance features.
 
-Two encodings, one per architecture (:mod:`mustpass.learn.model`):
+Two encodings, one per architecture (:mod:`mustpass.learn.nets`):
 
 * ``paper`` (§4.2–4.3): the ``(|V|, 3)`` flag matrix and the normalised adjacency
   ``Â`` (:func:`instance_features`, :func:`gcn_operator`);
@@ -78,7 +78,7 @@ __all__ = ["N_FEATURES", "N_NODE_FEATURES", "N_TOUR_FEATURES", "N_ARC_FEATURES",
            "nearest_neighbour_tours",
            "local_search_tours", "encode", "instance_features",
            "edge_affinity", "normalize_adjacency", "gcn_operator", "edge_index_weight", "ProbeGraph",
-           "probe_graph", "node_features", "instance_tensors"]
+           "probe_graph", "node_features", "instance_tensors", "walk_moves"]
 
 #: Features per node: start, end, mandatory.
 N_FEATURES = 3
@@ -296,7 +296,7 @@ def nearest_neighbour_tours(D: torch.Tensor, end: torch.Tensor, mand: torch.Tens
 
 
 @functools.lru_cache(maxsize=None)
-def _moves(L: int) -> torch.Tensor:
+def walk_moves(L: int) -> torch.Tensor:
     """Position permutations of a walk of ``L`` positions with both ends fixed: every
     2-opt reversal, every relocation of a segment of 1 to 3 positions (either way
     round) and every swap of two positions, duplicates dropped."""
@@ -415,14 +415,14 @@ def walk_starts(walk: str) -> tuple:
 
 def _improve(D: torch.Tensor, walk: torch.Tensor, passes: int) -> torch.Tensor:
     """``(S,)``: the cost of each row of ``walk`` (``(S, L)``, ends fixed) after up to
-    ``passes`` rounds of best-improvement local search (:func:`_moves`), all rows at once."""
+    ``passes`` rounds of best-improvement local search (:func:`walk_moves`), all rows at once."""
     S, L = walk.shape
     n = D.shape[0]
     walk = walk.clone()
     flat = D.reshape(-1)
     cost = _walk_sum(flat[walk[:, :-1] * n + walk[:, 1:]])
     if L >= 4:
-        P = _moves(L).to(D.device)
+        P = walk_moves(L).to(D.device)
         steps = (P[:, :-1] * L + P[:, 1:]).reshape(-1)  # consecutive position pairs of every move
         active = torch.arange(S, device=D.device)
         for _ in range(passes):

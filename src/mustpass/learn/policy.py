@@ -23,7 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from mustpass.errors import SolverError
-from mustpass.learn.model import ProbeModel
+from mustpass.learn.probe import ProbeModel
 from mustpass.problem import Instance
 from mustpass.search.ordering import Ordering, TowardsEnd
 
@@ -36,7 +36,7 @@ class GCNRootOrdering:
     Parameters
     ----------
     model:
-        A trained :class:`~mustpass.learn.model.ProbeModel` (:func:`mustpass.learn.load_model`).
+        A trained :class:`~mustpass.learn.probe.ProbeModel` (:func:`mustpass.learn.load_model`).
     base:
         The ordering used everywhere but at the root (``current != inst.start``);
         default :class:`~mustpass.search.ordering.TowardsEnd`. The paper runs the
@@ -88,7 +88,7 @@ class GCNRolloutOrdering:
     Parameters
     ----------
     model:
-        A trained :class:`~mustpass.learn.model.ProbeModel`.
+        A trained :class:`~mustpass.learn.probe.ProbeModel`.
 
     Attributes
     ----------
