@@ -10,7 +10,7 @@ the cheapest of parallel edges, and can compare it with a claimed cost.
 from __future__ import annotations
 
 import math
-from typing import Hashable, Iterable, Sequence
+from typing import Any, Hashable, Iterable, Mapping, Sequence
 
 import networkx as nx
 
@@ -50,8 +50,16 @@ def verify(
     weight: str | None = "weight",
     cost: float | None = None,
     rel_tol: float = 1e-9,
+    time_windows: Mapping[Hashable, tuple[float, float]] | None = None,
+    service_time: Mapping[Hashable, float] | None = None,
+    start_time: float = 0.0,
+    precedence: Iterable[tuple[Hashable, Hashable]] | None = None,
+    optional: Mapping[Hashable, float] | None = None,
+    budget: float | None = None,
+    schedule: Sequence[Mapping[str, Any]] | None = None,
 ) -> float:
-    """Check that ``path`` is a walk ``start ... end`` through every mandatory node.
+    """Check that ``path`` is a walk ``start ... end`` through every mandatory node,
+    meeting the mission's constraints when some are given.
 
     Parameters
     ----------
@@ -66,6 +74,15 @@ def verify(
         Edge attribute of the weights (``None``: unit weights).
     cost:
         If given, the claimed cost, compared with the recomputed one.
+    time_windows, service_time, start_time, precedence, optional, budget:
+        The mission's constraints, as for :func:`mustpass.solve` (``end=None``: the
+        walk may end anywhere). Travel time is the weight; arriving early waits; a
+        window on the end bounds the arrival there.
+    schedule:
+        Where each waypoint is served: entries with ``"node"`` and ``"index"`` (its
+        position in ``path``), as in :attr:`mustpass.Solution.schedule`; an entry for
+        the end is allowed and ignored. Without one, each mandatory node is taken as
+        served at its first occurrence and no optional node as served.
 
     Returns
     -------
@@ -97,15 +114,98 @@ def verify(
             raise InvalidPathError(f"path node {v!r} is not in the graph")
     if path[0] != start:
         raise InvalidPathError(f"the path starts at {path[0]!r}, not at the start node {start!r}")
-    if path[-1] != end:
+    if end is not None and path[-1] != end:
         raise InvalidPathError(f"the path ends at {path[-1]!r}, not at the end node {end!r}")
+    mandatory = list(dict.fromkeys(mandatory))
     seen = set(path)
-    missing = [m for m in dict.fromkeys(mandatory) if m not in seen]
+    missing = [m for m in mandatory if m not in seen]
     if missing:
         raise InvalidPathError(f"the path misses mandatory node(s) {', '.join(map(repr, missing))}")
-    total = 0.0
-    for u, v in zip(path, path[1:]):
-        total += _step_cost(G, u, v, weight)
+    steps = [_step_cost(G, u, v, weight) for u, v in zip(path, path[1:])]
+    total = float(sum(steps))
     if cost is not None and not math.isclose(total, cost, rel_tol=rel_tol, abs_tol=1e-9):
         raise InvalidPathError(f"the path costs {total!r}, not the claimed {cost!r}")
+    if budget is not None and total > budget * (1 + rel_tol) + 1e-9:
+        raise InvalidPathError(f"the path costs {total:g}, over the budget {budget:g}")
+    if any(x for x in (time_windows, service_time, precedence, optional, schedule)) or start_time:
+        _check_mission(path, steps, start, end, mandatory, dict(time_windows or {}), dict(service_time or {}),
+                       float(start_time or 0.0), list(precedence or ()), dict(optional or {}), schedule, rel_tol)
     return total
+
+
+def _served_positions(path: list[Hashable], start: Hashable, end: Hashable | None, mandatory: list[Hashable],
+                      optional: dict[Hashable, float],
+                      schedule: Sequence[Mapping[str, Any]] | None) -> dict[Hashable, int]:
+    """Node -> the position in ``path`` where it is served."""
+    last = len(path) - 1
+    at: dict[Hashable, int] = {}
+    if schedule is None:
+        for m in mandatory:
+            at[m] = 0 if m == start else (last if m == end and m not in path[1:last] else path.index(m, 1))
+        return at
+    for entry in schedule:
+        try:
+            v, i = entry["node"], int(entry["index"])
+        except (KeyError, TypeError, ValueError):
+            raise InvalidPathError(f"schedule entry {entry!r} needs a node and an index") from None
+        if not 0 <= i <= last or path[i] != v:
+            raise InvalidPathError(f"schedule: node {v!r} is not at position {i} of the path")
+        if i == last and (end is None or v == end) and v not in mandatory and v not in optional:
+            continue  # the end's own entry
+        if v in at and at[v] != i:
+            raise InvalidPathError(f"schedule: waypoint {v!r} is served twice (positions {at[v]} and {i})")
+        if v not in mandatory and v not in optional:
+            raise InvalidPathError(f"schedule: node {v!r} is neither mandatory nor optional")
+        at[v] = i
+    for m in mandatory:
+        if m not in at:
+            if m == start:
+                at[m] = 0
+            elif end is not None and m == end:
+                at[m] = last
+            else:
+                raise InvalidPathError(f"schedule: mandatory node {m!r} is never served")
+    return at
+
+
+def _check_mission(path: list[Hashable], steps: list[float], start: Hashable, end: Hashable | None,
+                   mandatory: list[Hashable], windows: dict[Hashable, tuple[float, float]],
+                   service: dict[Hashable, float], start_time: float, precedence: list[tuple[Hashable, Hashable]],
+                   optional: dict[Hashable, float], schedule: Sequence[Mapping[str, Any]] | None,
+                   rel_tol: float) -> None:
+    """Walk the clock along ``path`` and check windows, service and precedence."""
+    at = _served_positions(path, start, end, mandatory, optional, schedule)
+    by_pos: dict[int, list[Hashable]] = {}
+    for v, i in at.items():
+        by_pos.setdefault(i, []).append(v)
+    last = len(path) - 1
+    slack = 1e-9
+
+    def serve(v: Hashable, t: float, what: str) -> float:
+        e, l = windows.get(v, (-math.inf, math.inf))
+        t = max(t, e)
+        if t > l + slack + rel_tol * abs(l):
+            raise InvalidPathError(f"time window of {v!r} broken: {what} at {t:g}, after its latest {l:g}")
+        return t
+
+    t = serve(start, start_time, "service starts") + service.get(start, 0.0)
+    for i in range(1, last + 1):
+        t += steps[i - 1]
+        for v in by_pos.get(i, ()):
+            if v == start and i == 0:
+                continue
+            if i == last and end is not None and v == end:
+                continue  # served on arrival: the end's window below
+            t = serve(v, t, "service starts") + service.get(v, 0.0)
+    if end is not None:
+        serve(end, t, "arrival")
+    for a, b in precedence:
+        if b not in at and not (end is not None and b == end):
+            continue
+        ib = last if (end is not None and b == end and b not in at) else at[b]
+        ia = 0 if a == start else at.get(a)
+        if b == start and (end is None or b != end):
+            raise InvalidPathError(f"precedence ({a!r}, {b!r}) broken: {b!r} is the start")
+        if ia is None or ia > ib or (ia == ib and a != start):
+            raise InvalidPathError(f"precedence ({a!r}, {b!r}) broken: {b!r} is served"
+                                   f"{' without' if ia is None else ' before'} {a!r}")
