@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Sequence
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, shared_dir  # noqa: E402
+from _common import ROOT, command, machine, markdown_table, shared_dir, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.random_graphs import random_geometric, random_instance  # noqa: E402
@@ -236,7 +236,8 @@ def gap_table(rows: list[dict], gap_ks: Sequence[int], solvers: Sequence[str]) -
 # ---- reporting ----------------------------------------------------------------------
 
 
-def _provenance(argv: Sequence[str], plan: Plan, load0: tuple[float, ...], shared: Sequence[str]) -> dict:
+def _provenance(argv: Sequence[str], plan: Plan, load0: tuple[float, ...], shared: Sequence[str],
+                head: str) -> dict:
     try:
         version = importlib.metadata.version("mustpass")
     except importlib.metadata.PackageNotFoundError:
@@ -247,6 +248,7 @@ def _provenance(argv: Sequence[str], plan: Plan, load0: tuple[float, ...], share
     except (OSError, subprocess.SubprocessError):
         commit = None
     return {
+        "stamp": head,
         "command": " ".join([".venv/bin/python benchmarks/calibrate.py", *argv]),
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "platform": platform.platform(),
@@ -335,6 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out_json = args.out or OUT_JSON
     out_md = OUT_MD if args.out is None else out_json.with_suffix(".md")
     shared_names = args.shared if args.shared is not None else ([] if args.quick else list(DEFAULT_SHARED))
+    head = stamp(None if argv is None else command([__file__, *argv]))
     load0 = os.getloadavg()
     t_start = time.perf_counter()
 
@@ -359,7 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     models_d = fit_times(d_rows, directed, plan.cap)
 
     anytime = [n for n in ANYTIME if n in args.solvers]
-    cases = [(f"geo1000 k={k} #{i}", cg, random_instance(G, k, seed=20_000 + 100 * k + i))
+    cases = [(f"geo1000 k={k} i={i}", cg, random_instance(G, k, seed=20_000 + 100 * k + i))
              for k in plan.gap_ks for i in range(plan.gap_seeds)]
     shared = _shared_cases(shared_names)
     print("anytime gaps:", flush=True)
@@ -367,14 +370,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     gaps = gap_table(g_rows, plan.gap_ks, anytime)
 
     cal = calib.Calibration(time=models, gap=gaps,
-                            provenance=_provenance(argv, plan, load0, [c[0] for c in shared]),
+                            provenance=_provenance(argv, plan, load0, [c[0] for c in shared], head),
                             time_directed=models_d)
     cal.save(out_json)
     prov = cal.provenance
-    text = (f"# Calibration of `auto`\n\nMachine: {prov['machine']} ({prov['platform']}); "
-            f"load average before / after {prov['load_average']['before'][0]} / {prov['load_average']['after'][0]}; "
-            f"{prov['date']}; mustpass {prov['mustpass_version']} ({prov['git_commit']}).\n\n"
-            f"Command: `{prov['command']}` ({time.perf_counter() - t_start:.0f} s). "
+    text = (f"{head}\n\n# Calibration of `auto`\n\nPlatform: {prov['platform']}; mustpass "
+            f"{prov['mustpass_version']}; {time.perf_counter() - t_start:.0f} s. "
             f"Writes `{_rel(out_json)}`.\n\nInstances: {prov['instances']}.\n\n"
             + time_report(t_rows, models, plan.cap) + "\n"
             + (time_report(d_rows, models_d, plan.cap, f"Time to prove on the directed graph ({ONE_WAY:.0%} of "

@@ -32,7 +32,7 @@ import networkx as nx
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, best_time, machine, markdown_table, median, ms, shared_dir  # noqa: E402
+from _common import ROOT, best_time, command, csv_stamp, markdown_table, median, ms, shared_dir, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.graph import induced_subgraph  # noqa: E402
@@ -150,6 +150,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer sizes (smoke test)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args(argv)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     ks = [3, 5, 10] if args.quick else [3, 5, 7, 10, 12, 15, 18]
     rows: list[dict] = []
     per: list[dict] = []
@@ -174,14 +175,14 @@ def main(argv=None) -> int:
                       ms(r["pytsp"]), ratio(r["pytsp"], r["ours"]),
                       "yes" if r["cpsat_agree"] and r["pytsp_agree"] else "NO"])
     md = markdown_table(header, table)
-    text = (f"Machine: {machine()}\n\nCommand: `.venv/bin/python benchmarks/exact.py --seeds {args.seeds}`"
-            f"{' --quick' if args.quick else ''}\n\nMedian wall time per instance (best of 3 runs; "
+    text = (f"{head}\n\nMedian wall time per instance (best of 3 runs; "
             f"closure included). Total benchmark time {time.time() - t0:.0f} s.\n\n{md}\n")
     print(text)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "exact.md").write_text(text)
     with open(out / "exact.csv", "w", newline="") as f:
+        f.write(csv_stamp(head))
         keys = sorted({k for r in per for k in r})
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()

@@ -35,7 +35,7 @@ from typing import Any, Sequence
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, median  # noqa: E402
+from _common import ROOT, command, markdown_table, median, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass._tables import ratio_geometric_mean  # noqa: E402
@@ -160,17 +160,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--count", type=int, default=200, help="instances per scenario suite (fewer on the larger graphs)")
     p.add_argument("--time-limit", type=float, default=30.0, help="seconds per bnb solve")
+    p.add_argument("--quick", action="store_true", help="a short run: --count 20 and a 5 s limit per solve")
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args(argv)
+    if args.quick:
+        args.count, args.time_limit = min(args.count, 20), min(args.time_limit, 5.0)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     heuristic_order(np.arange(25.0).reshape(5, 5))  # compile the kernels before timing
     rows = [measure(name, G, insts, args.time_limit) for name, G, insts in suites(args.count)]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"machine": machine(), "rows": rows}) + "\n")
-    cmd = " ".join(argv if argv is not None else sys.argv[1:])
-    lines = ["# The incumbent heuristic: three start orders against one", "",
-             f"Command: `.venv/bin/python benchmarks/incumbent.py{' ' + cmd if cmd else ''}`; {machine()}; shared "
-             "machine. *single*: local search from the nearest-neighbour order (the heuristic before); *multi*: "
+    out.with_suffix(".json").write_text(json.dumps({"stamp": head, "rows": rows}) + "\n")
+    lines = [head, "", "# The incumbent heuristic: three start orders against one", "",
+             "*single*: local search from the nearest-neighbour order (the heuristic before); *multi*: "
              "`heuristic_order`, the cheapest of local search from three start orders. Gaps to the optimum (`dp`, "
              "or `bnb` proved, beyond 16 mandatory nodes); `bnb` seeded with each walk, nodes and times on the "
              "instances both runs proved; k: the number of mandatory nodes.", "",

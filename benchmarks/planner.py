@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import random
 import statistics
 import subprocess
@@ -36,7 +35,7 @@ from pathlib import Path
 import networkx as nx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, shared_dir  # noqa: E402
+from _common import ROOT, command, markdown_table, shared_dir, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.graph import induced_subgraph  # noqa: E402
@@ -161,9 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cold", action="store_true", help="also time the CLI's cold start")
     ap.add_argument("--cold-runs", type=int, default=5)
     ap.add_argument("--graphs", nargs="*", default=None, help="only these graphs (default: all)")
+    ap.add_argument("--quick", action="store_true", help="a short run: 5 missions a graph, 2 cold runs")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "planner.md"))
     args = ap.parse_args(argv)
-    load = os.getloadavg()[0]
+    if args.quick:
+        args.trials, args.cold_runs = min(args.trials, 5), min(args.cold_runs, 2)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     rows = [run_graph(name, G, k, args.trials, args.seed) for name, G, k in graphs(args.k, args.k_cal)
             if args.graphs is None or name in args.graphs]
 
@@ -178,8 +180,8 @@ def main(argv: list[str] | None = None) -> int:
           ms(r["fresh_cg"]), f"{r['fresh_cg'] / r['replan']:.1f}x", ms(r["same"]),
           f"{r['repaired']:.1f} / {r['computed']:.1f}", f"{r['agree']}/{r['trials']}"] for r in rows])
     cmd = "python benchmarks/planner.py" + (" --cold" if args.cold else "")
-    text = [f"# Replanning after a block: `{cmd}`", "",
-            f"{machine()}; load average {load:.1f} at the start. Medians over {args.trials} missions a graph; "
+    text = [head, "", f"# Replanning after a block: `{cmd}`", "",
+            "Medians over {args.trials} missions a graph; "
             "replan = `block` + `replan(sol, at=i)` from the vehicle's step; fresh = `mustpass.solve` from the same "
             "step on the changed graph.", "", table, ""]
     print("\n".join(text))

@@ -1,4 +1,4 @@
-"""Benchmarks for the search engines (issue 3). Sections, each printing a table:
+"""Benchmarks for the search engines. Sections, each printing a table:
 
 * ``geo``: |M| = 20, 25, 30, 40 on random geometric graphs of 1,000 nodes; median
   time to a proved optimum for bnb, ilp and cpsat (one worker) on the same
@@ -14,7 +14,8 @@
   beside the paper's Table 1).
 
 Run: ``.venv/bin/python benchmarks/search.py [geo] [sttsp] [tsplib] [paper] [--limit 60]``.
-Results go to ``benchmarks/results/search_<section>.md`` (and ``.csv``).
+Results go to ``benchmarks/results/search_<section>.md`` (and ``.csv``; ``--out DIR``
+elsewhere). ``--quick``: ``geo`` at |M| = 20 and ``paper``, 2 seeds each, 10 s limit.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table, median, shared_dir  # noqa: E402
+from _common import ROOT, command, csv_stamp, markdown_table, median, read_csv, shared_dir, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 from mustpass.random_graphs import random_geometric, random_instance  # noqa: E402
@@ -44,26 +45,28 @@ def _solve(cg, s, d, M, solver, limit, **opts):
     return time.perf_counter() - t, sol
 
 
-def _write(name, text, rows):
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"search_{name}.md").write_text(text)
+def _write(name, text, rows, args):
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"search_{name}.md").write_text(text)
     if rows:
-        with open(OUT / f"search_{name}.csv", "w", newline="") as f:
+        with open(out / f"search_{name}.csv", "w", newline="") as f:
+            f.write(csv_stamp(args.head))
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
     print(text, flush=True)
 
 
-def _header(cmd):
-    return f"Machine: {machine()}\n\nCommand: `{cmd}`\n\n"
+def _header(args):
+    return f"{args.head}\n\n"
 
 
 def section_geo(args):
     solvers = [s for s in ("bnb", "ilp", "cpsat") if s in mustpass.solver_names()]
     if args.from_csv:  # re-make the table from a previous run's per-instance rows
-        with open(OUT / "search_geo.csv") as f:
-            rows = [dict(r, k=int(r["k"]), seed=int(r["seed"]), time_s=float(r["time_s"])) for r in csv.DictReader(f)]
+        rows = [dict(r, k=int(r["k"]), seed=int(r["seed"]), time_s=float(r["time_s"]))
+                for r in read_csv(Path(args.out) / "search_geo.csv")]
         args.ks = sorted({r["k"] for r in rows})
         args.seeds = len({r["seed"] for r in rows})
         return _geo_table(rows, solvers, args)
@@ -107,11 +110,10 @@ def _geo_table(rows, solvers, args):
                       *(f"{med[s]:.3f}" if math.isfinite(med[s]) else f">{args.limit:g}" for s in solvers),
                       *(f"{proved[s]}/{len(times[s])}" for s in solvers), ratio])
     hdr = ["|M|", "inst", *(f"{s} median s" for s in solvers), *(f"{s} proved" for s in solvers), "CP-SAT / best"]
-    text = _header(f".venv/bin/python benchmarks/search.py geo --seeds {args.seeds} --limit {args.limit:g} "
-                   f"--ks {' '.join(map(str, args.ks))}")
+    text = _header(args)
     text += ("Random geometric graph, 1,000 nodes (seed 1000); median wall time to a proved optimum "
              "(closure included; an unproved instance counts as the limit; CP-SAT with one worker).\n\n")
-    _write("geo", text + markdown_table(hdr, table) + "\n", rows)
+    _write("geo", text + markdown_table(hdr, table) + "\n", rows, args)
 
 
 def _sttsp_best(shared: Path) -> dict[str, int]:
@@ -151,10 +153,10 @@ def section_sttsp(args):
         print(f"  {name} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
     n_ok = sum(r[6] == "yes" for r in table)
     hdr = ["instance", "nodes", "required", "status", "cost", "published", "= published", "time s", "solver"]
-    text = _header(f".venv/bin/python benchmarks/search.py sttsp --solver {args.solver} --limit {args.limit:g}")
+    text = _header(args)
     text += (f"Closed walk from the first required node through all required nodes; {n_ok}/{len(table)} "
              f"proved at the published value, limit {args.limit:g} s each. rome99 read with duplicates='first'.\n\n")
-    _write("sttsp", text + markdown_table(hdr, table) + "\n", rows)
+    _write("sttsp", text + markdown_table(hdr, table) + "\n", rows, args)
 
 
 def section_tsplib(args):
@@ -183,10 +185,10 @@ def section_tsplib(args):
         print(f"  {r['name']} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
     hdr = ["instance", "kind", "n", "status", "cost", "published", "= published", "time s", "solver"]
     n_ok = sum(x[6] != "no" for x in table)
-    text = _header(f".venv/bin/python benchmarks/search.py tsplib --solver {args.solver} --limit {args.limit:g}")
+    text = _header(args)
     text += (f"Tour = closed walk from node 1 through all nodes; {n_ok}/{len(table)} proved "
              "(a walk may beat the tour where the matrix breaks the triangle inequality).\n\n")
-    _write("tsplib", text + markdown_table(hdr, table) + "\n", rows)
+    _write("tsplib", text + markdown_table(hdr, table) + "\n", rows, args)
 
 
 def section_paper(args):
@@ -210,22 +212,36 @@ def section_paper(args):
                           f"{np.mean(bts):.0f}" if bts else "-", f"{np.mean(ts) * 1000:.0f}" if ts else "-"])
             print(f"  n={n} k={k}: {proved}/{args.seeds}", flush=True)
     hdr = ["nodes", "|M|", "instances", "proved", "share", "mean backtracks (proved)", "mean ms (proved)"]
-    text = _header(f".venv/bin/python benchmarks/search.py paper --seeds {args.seeds}")
+    text = _header(args)
     text += "The paper's CP planner (Dijkstra probe, 3 s time-out) on random terrain-like graphs.\n\n"
-    _write("paper", text + markdown_table(hdr, table) + "\n", rows)
+    _write("paper", text + markdown_table(hdr, table) + "\n", rows, args)
+
+
+SECTIONS = {"geo": section_geo, "sttsp": section_sttsp, "tsplib": section_tsplib, "paper": section_paper}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sections", nargs="*", default=["geo", "sttsp", "tsplib", "paper"])
+    ap.add_argument("sections", nargs="*", metavar="SECTION",
+                    help="geo, sttsp, tsplib, paper (default: all four; geo and paper with --quick)")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--solver", default="auto", help="solver for sttsp and tsplib")
     ap.add_argument("--ks", type=int, nargs="*", default=[20, 25, 30, 40])
     ap.add_argument("--from-csv", action="store_true", help="geo: re-make the table from the last run's CSV")
+    ap.add_argument("--quick", action="store_true", help="geo at |M| = 20 and paper, 2 seeds, 10 s limit")
+    ap.add_argument("--out", default=str(OUT), help="folder of the result files (default benchmarks/results)")
     args = ap.parse_args(argv)
+    if not args.sections:
+        args.sections = ["geo", "paper"] if args.quick else list(SECTIONS)
+    unknown = [s for s in args.sections if s not in SECTIONS]
+    if unknown:
+        ap.error(f"unknown section(s) {', '.join(unknown)}: choose among {', '.join(SECTIONS)}")
+    if args.quick:
+        args.seeds, args.ks, args.limit = min(args.seeds, 2), [20], min(args.limit, 10.0)
+    args.head = stamp(None if argv is None else command([__file__, *argv]))
     for sec in args.sections:
-        {"geo": section_geo, "sttsp": section_sttsp, "tsplib": section_tsplib, "paper": section_paper}[sec](args)
+        SECTIONS[sec](args)
     return 0
 
 

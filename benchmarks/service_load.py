@@ -14,7 +14,6 @@ request has a 10 s timeout; only 127.0.0.1 is contacted.
 from __future__ import annotations
 
 import argparse
-import os
 import random
 import signal
 import socket
@@ -28,7 +27,7 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, machine, markdown_table  # noqa: E402
+from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 import mustpass  # noqa: E402
 
@@ -103,8 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-requests", type=int, default=200_000, help="cap per client count")
     ap.add_argument("--workers", type=int, default=2, help="the server's solver threads")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="a short run: 2 s per client count")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "service_load.md"))
     args = ap.parse_args(argv)
+    if args.quick:
+        args.seconds = min(args.seconds, 2.0)
+    head = stamp(None if argv is None else command([__file__, *argv]))
     G = mustpass.scenario(args.graph)
     rng = random.Random(args.seed)
     nodes = [str(v) for v in G]
@@ -113,7 +116,6 @@ def main(argv: list[str] | None = None) -> int:
         s, d, *M = rng.sample(nodes, args.k + 2)
         bodies.append({"graph": args.graph, "start": s, "end": d, "mandatory": M})
     port = free_port()
-    load = os.getloadavg()[0]
     proc = start_server(args.graph, port, args.workers)
     try:
         url = f"http://127.0.0.1:{port}"
@@ -128,11 +130,11 @@ def main(argv: list[str] | None = None) -> int:
         ["clients", "requests", "errors", "solves/s", "p50 ms", "p99 ms", "mean ms"],
         [[r["clients"], r["requests"], r["errors"], f"{r['rps']:.0f}", f"{1000 * r['p50']:.1f}",
           f"{1000 * r['p99']:.1f}", f"{1000 * r['mean']:.1f}"] for r in rows])
-    text = [f"# Service load: `python benchmarks/service_load.py --seconds {args.seconds:g}`", "",
-            f"{machine()}; load average {load:.1f} at the start. `mustpass serve {args.graph} --workers "
+    text = [head, "", "# Service load", "",
+            f"`mustpass serve {args.graph} --workers "
             f"{args.workers}` in its own process on 127.0.0.1, the clients (threads, one httpx keep-alive "
             "connection each) in this one, both on "
-            f"the same 2 cores. `POST /solve` on {args.graph}, |M| = {args.k}, random instances, "
+            "the same cores. `POST /solve` on {args.graph}, |M| = {args.k}, random instances, "
             f"{args.seconds:g} s per client count.", "", table, ""]
     for r in rows:
         if r["samples"]:
