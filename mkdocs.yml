@@ -57,8 +57,6 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.highlight
   - pymdownx.inlinehilite
-  - pymdownx.arithmatex:
-      generic: true
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: false
