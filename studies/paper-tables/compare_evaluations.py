@@ -6,7 +6,8 @@ Backtracks do not depend on machine load, so this separates a change of the sear
 from a change of the machine's speed under the wall-clock limit.
 
     .venv/bin/python studies/paper-tables/compare_evaluations.py \\
-        results/evaluation/maneuver-static-probe results/evaluation/maneuver
+        results/evaluation/maneuver-static-probe results/evaluation/maneuver \\
+        --out studies/paper-tables/results/compare_static_follow.md
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("a", type=Path, help="evaluation directory A")
     ap.add_argument("b", type=Path, help="evaluation directory B")
+    ap.add_argument("--out", type=Path, default=None, help="also write the table to this Markdown file")
     args = ap.parse_args()
     a, b = _rows(args.a), _rows(args.b)
     table = []
@@ -43,9 +45,14 @@ def main() -> None:
         pairs = [(int(a[k]["backtracks"]), int(b[k]["backtracks"])) for k in both]
         geo = f"{ratio_geometric_mean(pairs, floor=1):.3f}" if pairs else "-"
         table.append([cfg, len(proved_a), len(proved_b), len(both), geo])
-    print(f"{stamp()}\n\nA = {args.a}, B = {args.b}\n")
-    print(markdown_table(["configuration", "proved in A", "proved in B", "proved in both",
-                          "backtracks A / B (geometric mean)"], table))
+    text = (f"{stamp()}\n\n# Backtracks of two evaluations on the instances both proved\n\n"
+            f"A = `{args.a.as_posix()}`, B = `{args.b.as_posix()}`\n\n"
+            + markdown_table(["configuration", "proved in A", "proved in B", "proved in both",
+                              "backtracks A / B (geometric mean)"], table) + "\n")
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
 
 
 if __name__ == "__main__":
