@@ -58,6 +58,7 @@ import networkx as nx
 
 from mustpass._parallel import bounded_map
 from mustpass._tables import markdown_table
+from mustpass.api import solve
 from mustpass.data.generate import DatasetDirectory, DatasetError, load_directory
 from mustpass.errors import MustpassError, SolverError
 
@@ -89,7 +90,6 @@ def _json_limit(time_limit: float | None) -> float | str | None:
 def _label_chunk(graph: nx.Graph | None, digest: str, chunk: Sequence[tuple[str, str, str, list[str]]],
                  solver: str, time_limit: float | None, options: dict[str, Any]) -> list[dict[str, Any]]:
     """Solve ``chunk`` of ``(id, s, d, M)``; runs in a worker (local process or Dask)."""
-    import mustpass
 
     if digest not in _GRAPHS:
         if graph is None:
@@ -100,7 +100,7 @@ def _label_chunk(graph: nx.Graph | None, digest: str, chunk: Sequence[tuple[str,
     for iid, s, d, M in chunk:
         rec: dict[str, Any] = {"id": iid}
         try:
-            sol = mustpass.solve(cg, s, d, M, solver=solver, time_limit=time_limit, **options)
+            sol = solve(cg, s, d, M, solver=solver, time_limit=time_limit, **options)
         except MustpassError as exc:  # e.g. beyond the solver's reach: a label, not a crash
             rec.update(status="error", cost=None, lower_bound=None, path=[], nodes=0, backtracks=0,
                        time_s=0.0, solver=solver, message=str(exc))

@@ -38,7 +38,9 @@ import numpy as np
 
 from mustpass._parallel import bounded_map
 from mustpass._tables import markdown_table, ratio_geometric_mean
+from mustpass.api import solve
 from mustpass.errors import MustpassError
+from mustpass.graph import compile_graph
 
 __all__ = ["evaluate", "evaluation_instances", "write_tables", "CONFIGS", "PAPER_SIZES"]
 
@@ -206,10 +208,9 @@ def _model_digest(model_dir: Path) -> str:
 
 def _init(graph: nx.Graph, model_dir: Path, probe_path: str, backtrack_limit: int | None = None) -> None:
     """Per process: the compiled graph and the model, loaded once."""
-    import mustpass
     from mustpass.learn import GCNRootOrdering, load_model
 
-    _WORKER["cg"] = mustpass.compile_graph(graph)
+    _WORKER["cg"] = compile_graph(graph)
     gcn = GCNRootOrdering(load_model(model_dir, graph))
     paper = dict(solver="paper", probe_path=probe_path, backtrack_limit=backtrack_limit)
     _WORKER["setups"] = {"reference": dict(paper, ordering="dijkstra"), "probing": dict(paper, ordering=gcn),
@@ -217,11 +218,9 @@ def _init(graph: nx.Graph, model_dir: Path, probe_path: str, backtrack_limit: in
 
 
 def _solve_one(job: tuple, time_limit: float) -> dict[str, Any]:
-    import mustpass
-
     iid, card, s, d, M, config = job
     t = time.perf_counter()
-    sol = mustpass.solve(_WORKER["cg"], s, d, list(M), time_limit=time_limit, **_WORKER["setups"][config])
+    sol = solve(_WORKER["cg"], s, d, list(M), time_limit=time_limit, **_WORKER["setups"][config])
     return {"id": iid, "cardinality": card, "config": config, "status": sol.status.value, "cost": sol.cost,
             "time_s": round(time.perf_counter() - t, 6), "backtracks": sol.stats.backtracks,
             "nodes": sol.stats.nodes, "solver": sol.solver}
