@@ -76,13 +76,23 @@ def _code_dir() -> Path:
     return Path(mustpass.__file__).resolve().parent
 
 
-def commit() -> str:
+#: What a run executes, as git pathspecs from the repository root: a change there makes
+#: a result irreproducible from its commit. Result files are left out, so that a script
+#: run after another one of the same checkout still names a clean commit.
+CODE_PATHS = ("src", "benchmarks", "studies", "tests", "pyproject.toml",
+              ":(exclude,glob)**/results/**")
+
+
+def commit(where: Path | None = None) -> str:
     """``<short hash>`` of the checkout whose ``mustpass`` this process imports, or
-    ``<short hash> (uncommitted changes)`` when a tracked file there differs from that
-    commit (a loud warning goes to stderr: such a result names no reproducible code)."""
-    where = _code_dir()
+    ``<short hash> (uncommitted changes)`` when a tracked file of its code
+    (:data:`CODE_PATHS`) differs from that commit (a loud warning goes to stderr: such a
+    result names no reproducible code). ``where``: a folder of another checkout."""
+    where = _code_dir() if where is None else where
     head = _git("rev-parse", "--short", "HEAD", cwd=where) or "unknown"
-    if head != "unknown" and _git("status", "--porcelain", "--untracked-files=no", cwd=where):
+    top = _git("rev-parse", "--show-toplevel", cwd=where)
+    if head != "unknown" and top and _git("status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS,
+                                          cwd=Path(top)):
         print(f"WARNING: the checkout of commit {head} has uncommitted changes; the result file will say "
               "'(uncommitted changes)'. Run on a clean checkout (git worktree add) for a result to keep.",
               file=sys.stderr, flush=True)
