@@ -5,12 +5,13 @@ from __future__ import annotations
 import difflib
 import math
 import time
-from typing import Any, Hashable, Iterable
+from typing import Any, Hashable, Iterable, Mapping
 
 import networkx as nx
 
 from mustpass.errors import GraphError, SolverError, WeightError
-from mustpass.graph import CompiledGraph
+from mustpass.graph import CompiledGraph, compile_graph
+from mustpass.missions import check_mission, has_constraints, solve_mission
 from mustpass.problem import Instance, make_instance, node_list
 from mustpass.solvers.portfolio import choose_solver
 from mustpass.solvers.registry import get_solver
@@ -49,9 +50,18 @@ def solve(
     weight: str | None = "weight",
     *,
     check: bool = True,
+    time_windows: Mapping[Hashable, tuple[float, float]] | None = None,
+    service_time: Mapping[Hashable, float] | None = None,
+    start_time: float = 0.0,
+    precedence: Iterable[tuple[Hashable, Hashable]] | None = None,
+    optional: Mapping[Hashable, float] | None = None,
+    objective: str = "cost",
+    budget: float | None = None,
+    legs: str = "shortest",
     **options: Any,
 ) -> Solution:
-    """Cheapest walk from ``start`` to ``end`` through every node of ``mandatory``.
+    """Cheapest walk from ``start`` to ``end`` through every node of ``mandatory``,
+    meeting a mission's clock, order and choices when they are given.
 
     Parameters
     ----------
@@ -59,7 +69,8 @@ def solve(
         networkx graph (directed or not, multigraphs collapse to the cheapest
         parallel edge) or a :class:`~mustpass.CompiledGraph` for repeated queries.
     start, end:
-        Node ids; equal for a closed walk.
+        Node ids; equal for a closed walk. ``end=None`` is an open end: the walk
+        ends at its last served waypoint (at ``start`` when nothing is served).
     mandatory:
         Nodes to visit at least once, any order; may contain ``start``/``end``.
     solver:
@@ -73,6 +84,28 @@ def solve(
         with: any value here but that one or the default is an error.
     check:
         Re-check the returned walk with :func:`mustpass.verify` (on by default).
+    time_windows:
+        ``{node: (earliest, latest)}``: service at the node starts in ``[earliest,
+        latest]``; arriving early waits; a window on ``end`` bounds the arrival there.
+        Travel time is the weight.
+    service_time:
+        ``{node: t >= 0}``: time spent serving before leaving (default 0).
+    start_time:
+        Departure time from ``start``.
+    precedence:
+        ``[(a, b), ...]``: if ``b`` is served, ``a`` is served before ``b`` (an optional
+        pick-up makes its delivery optional too).
+    optional:
+        ``{node: reward >= 0}``: waypoints the walk may serve (not in ``mandatory``).
+    objective:
+        ``"cost"``: the walk's cost plus the rewards of the optional waypoints left
+        unserved; ``"arrival"``: the arrival time at ``end``; ``"reward"``: the reward
+        served, maximised with the walk's cost at most ``budget`` (ties: lower cost).
+    budget:
+        The walk's cost may not exceed it (required by ``"reward"``).
+    legs:
+        ``"shortest"``: legs between served waypoints are cheapest paths (walks);
+        ``"direct"``: a leg is the single arc ``u -> v`` as given (tour semantics).
     **options:
         Options of the solver: the keyword parameters of its engine (for example
         ``workers=`` and ``hint=`` for ``cpsat``; ``get_solver(name).accepted_options``).
@@ -104,9 +137,41 @@ def solve(
         raise SolverError(f"this CompiledGraph was compiled with weight={G.weight!r}, not {weight!r}: "
                           "compile the graph again with that attribute")
     mandatory = node_list(mandatory)  # read once: any iterable
+    keywords = {"time_windows": time_windows, "service_time": service_time, "start_time": start_time,
+                "precedence": precedence, "optional": optional, "objective": objective, "budget": budget,
+                "legs": legs}
+    if has_constraints(end, keywords):
+        return solve_mission_keywords(G, start, end, mandatory, solver, time_limit, weight, check, t0,
+                                      keywords, options)
     inst = make_instance(G, start, end, mandatory, weight)
     requested = [inst.graph.node_index(v, "mandatory node") for v in dict.fromkeys(mandatory)]
     return solve_instance(inst, solver, time_limit, requested=requested, check=check, t0=t0, **options)
+
+
+def solve_mission_keywords(
+    G: nx.Graph | CompiledGraph,
+    start: Hashable,
+    end: Hashable | None,
+    mandatory: list[Hashable],
+    solver: str,
+    time_limit: float | None,
+    weight: str | None,
+    check: bool,
+    t0: float,
+    keywords: dict[str, Any],
+    options: dict[str, Any],
+) -> Solution:
+    """:func:`solve` for a mission (constraints given or an open end)."""
+    cg = compile_graph(G, weight)
+    cg.node_index(start, "start node")
+    if end is not None:
+        cg.node_index(end, "end node")
+    for v in mandatory:
+        cg.node_index(v, "mandatory node")
+    mission = check_mission(cg.index, start, end, mandatory, **keywords)
+    deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
+    return solve_mission(cg, start, end, mandatory, mission, solver=solver, deadline=deadline, check=check,
+                         t0=t0, **options)
 
 
 def solve_instance(
@@ -149,7 +214,8 @@ def solve_instance(
 
 
 #: solve()'s own keyword parameters (suggested when an option looks like a typo of one).
-_SOLVE_PARAMETERS = ("solver", "time_limit", "weight", "check")
+_SOLVE_PARAMETERS = ("solver", "time_limit", "weight", "check", "time_windows", "service_time", "start_time",
+                     "precedence", "optional", "objective", "budget", "legs")
 
 
 def check_options(spec: SolverSpec, options: dict[str, Any], *, chosen_by_auto: bool = False) -> None:

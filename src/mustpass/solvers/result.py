@@ -127,6 +127,21 @@ class Solution:
         ``(time_s, cost)`` of each improving walk found, for anytime solvers.
     message:
         A human explanation (why infeasible, which limit stopped the search).
+    objective:
+        The objective's value (see :func:`mustpass.solve`'s ``objective``): the walk's
+        cost for a bare instance; ``None`` without a walk.
+    objective_bound:
+        A proved bound on the optimal objective: a lower bound for ``"cost"`` and
+        ``"arrival"``, an upper bound for ``"reward"``; equals :attr:`objective` when
+        optimal.
+    objective_kind:
+        ``"cost"``, ``"arrival"`` or ``"reward"``.
+    served:
+        The waypoints served, in service order (missions only; the mandatory order
+        otherwise).
+    schedule:
+        One entry per served waypoint and one for the end: ``{"node", "index"`` (its
+        position in :attr:`path`), ``"arrival", "start", "departure"}``.
     """
 
     status: Status
@@ -139,17 +154,37 @@ class Solution:
     solver_reason: str = ""
     incumbents: list[tuple[float, float]] = field(default_factory=list)
     message: str = ""
+    objective: float | None = None
+    objective_bound: float | None = None
+    objective_kind: str = "cost"
+    served: list[Hashable] | None = None
+    schedule: list[dict[str, Any]] = field(default_factory=list)
+    mission: Any = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.mission is None:  # a bare instance: the objective is the cost
+            if self.objective is None:
+                self.objective = self.cost
+            if self.objective_bound is None:
+                self.objective_bound = self.lower_bound
+            if self.served is None:
+                self.served = list(self.mandatory_order)
+        elif self.served is None:
+            self.served = []
 
     @property
     def gap(self) -> float | None:
-        """Relative optimality gap ``(cost - bound) / cost``; 0 when proved, ``None`` when unknown."""
+        """Relative optimality gap of the objective, ``|value - bound| / |value|``; 0 when
+        proved, ``None`` when unknown."""
         if self.status is Status.OPTIMAL:
             return 0.0
-        if self.cost is None or self.lower_bound is None or not math.isfinite(self.lower_bound):
+        value, bound = self.objective, self.objective_bound
+        if value is None or bound is None or not math.isfinite(bound):
             return None
-        if self.cost == 0:
-            return 0.0 if self.lower_bound >= 0 else None
-        return max(0.0, (self.cost - self.lower_bound) / abs(self.cost))
+        if value == 0:
+            return 0.0 if (bound >= 0 if self.objective_kind != "reward" else bound <= 0) else None
+        diff = value - bound if self.objective_kind != "reward" else bound - value
+        return max(0.0, diff / abs(value))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object the CLI prints with ``--json``."""
@@ -165,4 +200,11 @@ class Solution:
             "message": self.message,
             "stats": self.stats.to_dict(),
             "incumbents": [[t, _plain(c)] for t, c in self.incumbents],
+            "objective": _plain(self.objective),
+            "objective_bound": _plain(self.objective_bound),
+            "objective_kind": self.objective_kind,
+            "served": [str(v) for v in self.served or ()],
+            "schedule": [{"node": str(e["node"]), "index": e["index"], "arrival": _plain(e["arrival"]),
+                          "start": _plain(e["start"]), "departure": _plain(e["departure"])}
+                         for e in self.schedule],
         }

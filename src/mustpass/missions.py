@@ -1,0 +1,512 @@
+"""Missions with a clock, an order and choices: the constrained form of :func:`mustpass.solve`.
+
+A *mission* adds to the bare instance ``(G, s, d, M)`` any of: time windows and service
+times on waypoints, a start time, precedences (pick-up before delivery), optional
+waypoints with rewards, a budget on the walk's cost, an open end (``end=None``), and one
+of three objectives. This module validates those keywords (one-line errors naming the
+node and the field), builds the index-based :class:`~mustpass.solvers.missions.problem.MissionProblem`
+on the metric closure (``legs="shortest"``) or on the arcs as given (``legs="direct"``),
+runs an engine that takes the constraints, and turns its answer into a
+:class:`~mustpass.Solution` with ``objective``, ``served`` and ``schedule``.
+
+Semantics
+---------
+* Travel time is the weight: a leg takes as long as it costs. Arriving early at a
+  waypoint waits for its window to open; service starts in ``[earliest, latest]`` and
+  lasts ``service_time``. A window on the end bounds the arrival there.
+* A waypoint is *served* at one occurrence of the walk; passing through it without
+  serving is allowed. A mandatory node equal to the start is served at the start (its
+  window and service apply before departure); one equal to the end is served on arrival.
+* ``precedence=[(a, b)]``: if ``b`` is served, ``a`` is served before ``b``. A pick-up
+  that is optional therefore makes its delivery optional too: the delivery can only be
+  served after the pick-up.
+* ``objective="cost"``: the walk's cost plus the rewards of the optional waypoints left
+  unserved; ``"arrival"``: the arrival time at the end; ``"reward"``: the reward served,
+  maximised, with the walk's cost at most ``budget`` (ties: the cheaper walk).
+* ``legs="shortest"``: a leg between two served waypoints is a cheapest path of the
+  graph. ``legs="direct"``: a leg is the single arc ``u -> v`` (tour semantics on a
+  matrix that need not satisfy the triangle inequality).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from typing import Any, Hashable, Iterable, Mapping
+
+import numpy as np
+
+from mustpass.errors import MustpassError, SolverError, UnknownNodeError
+
+__all__ = [
+    "MISSION_KEYWORDS",
+    "ConstraintError",
+    "MissionSpec",
+    "check_mission",
+    "has_constraints",
+    "mission_solvers",
+]
+
+#: The keywords of :func:`mustpass.solve` that make an instance a mission, with their defaults.
+MISSION_KEYWORDS: dict[str, Any] = {
+    "time_windows": None,
+    "service_time": None,
+    "start_time": 0.0,
+    "precedence": None,
+    "optional": None,
+    "objective": "cost",
+    "budget": None,
+    "legs": "shortest",
+}
+
+OBJECTIVES = ("cost", "arrival", "reward")
+LEGS = ("shortest", "direct")
+
+#: Engines that take mission constraints, by solver name.
+_ENGINES = ("dp", "cpsat")
+
+
+class ConstraintError(MustpassError):
+    """A mission constraint is malformed: a bad window, service time, precedence, reward,
+    objective, budget or leg kind; the message names the node and the field."""
+
+
+def has_constraints(end: Hashable | None, keywords: Mapping[str, Any]) -> bool:
+    """Whether any mission keyword differs from its default, or the end is open."""
+    if end is None:
+        return True
+    for name, default in MISSION_KEYWORDS.items():
+        value = keywords.get(name, default)
+        if name == "start_time":
+            if value is not None and value != 0:
+                return True
+        elif value is not None and value != default:
+            return True
+    return False
+
+
+def mission_solvers() -> tuple[str, ...]:
+    """Names of the solvers that take mission constraints."""
+    return _ENGINES
+
+
+@dataclass
+class MissionSpec:
+    """Validated mission keywords, by node id (see the module docstring).
+
+    ``windows``: node -> ``(earliest, latest)``; ``service``: node -> seconds;
+    ``precedence``: ``(a, b)`` pairs; ``optional``: node -> reward.
+    """
+
+    windows: dict[Hashable, tuple[float, float]] = field(default_factory=dict)
+    service: dict[Hashable, float] = field(default_factory=dict)
+    start_time: float = 0.0
+    precedence: list[tuple[Hashable, Hashable]] = field(default_factory=list)
+    optional: dict[Hashable, float] = field(default_factory=dict)
+    objective: str = "cost"
+    budget: float | None = None
+    legs: str = "shortest"
+
+    def constraints(self) -> list[str]:
+        """Names of the constraints this mission uses (for solver capability checks)."""
+        out = []
+        if self.windows:
+            out.append("time_windows")
+        if self.service:
+            out.append("service_time")
+        if self.start_time:
+            out.append("start_time")
+        if self.precedence:
+            out.append("precedence")
+        if self.optional:
+            out.append("optional")
+        if self.objective != "cost":
+            out.append(f"objective={self.objective!r}")
+        if self.budget is not None:
+            out.append("budget")
+        if self.legs != "shortest":
+            out.append("legs='direct'")
+        return out
+
+
+def _number(value: Any, what: str) -> float:
+    """``value`` as a float, or :class:`ConstraintError` naming ``what``."""
+    if isinstance(value, bool):
+        raise ConstraintError(f"{what} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConstraintError(f"{what} must be a number, got {value!r}") from None
+    if math.isnan(x):
+        raise ConstraintError(f"{what} is NaN")
+    return x
+
+
+def _node(index: Mapping[Hashable, int], v: Hashable, field_name: str) -> Hashable:
+    try:
+        ok = v in index
+    except TypeError:  # unhashable
+        ok = False
+    if not ok:
+        raise UnknownNodeError(f"{field_name}: node {v!r} is not in the graph")
+    return v
+
+
+def _mapping(value: Any, field_name: str) -> Mapping[Hashable, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConstraintError(f"{field_name} must be a mapping {{node: ...}}, got {type(value).__name__}")
+    return value
+
+
+def check_mission(
+    index: Mapping[Hashable, int],
+    start: Hashable,
+    end: Hashable | None,
+    mandatory: Iterable[Hashable],
+    *,
+    time_windows: Any = None,
+    service_time: Any = None,
+    start_time: Any = 0.0,
+    precedence: Any = None,
+    optional: Any = None,
+    objective: Any = "cost",
+    budget: Any = None,
+    legs: Any = "shortest",
+) -> MissionSpec:
+    """Validate the mission keywords of :func:`mustpass.solve` against the graph's nodes.
+
+    ``index`` maps node ids to graph indices (``CompiledGraph.index``). Raises
+    :class:`ConstraintError` or :class:`~mustpass.UnknownNodeError` naming the node and
+    the field.
+    """
+    mandatory = list(mandatory)
+    mset = set(mandatory)
+    if objective not in OBJECTIVES:
+        raise ConstraintError(f"objective must be one of {', '.join(map(repr, OBJECTIVES))}, got {objective!r}")
+    if legs not in LEGS:
+        raise ConstraintError(f"legs must be one of {', '.join(map(repr, LEGS))}, got {legs!r}")
+    if objective == "arrival" and end is None:
+        raise ConstraintError("objective='arrival' needs an end node (the arrival time is taken there), got end=None")
+    t0 = _number(0.0 if start_time is None else start_time, "start_time")
+    if math.isinf(t0):
+        raise ConstraintError(f"start_time must be finite, got {start_time!r}")
+    m = MissionSpec(start_time=t0, objective=objective, legs=legs)
+    for v, win in _mapping(time_windows, "time_windows").items():
+        _node(index, v, "time_windows")
+        try:
+            e, l = win
+        except (TypeError, ValueError):
+            raise ConstraintError(f"time_windows[{v!r}] must be a pair (earliest, latest), got {win!r}") from None
+        e = _number(-math.inf if e is None else e, f"time_windows[{v!r}] earliest")
+        l = _number(math.inf if l is None else l, f"time_windows[{v!r}] latest")
+        if e > l:
+            raise ConstraintError(f"time_windows[{v!r}]: earliest {e:g} is after latest {l:g}")
+        m.windows[v] = (e, l)
+    for v, s in _mapping(service_time, "service_time").items():
+        _node(index, v, "service_time")
+        x = _number(s, f"service_time[{v!r}]")
+        if x < 0 or math.isinf(x):
+            raise ConstraintError(f"service_time[{v!r}] must be a finite number >= 0, got {s!r}")
+        if x:
+            m.service[v] = x
+    for v, r in _mapping(optional, "optional").items():
+        _node(index, v, "optional")
+        x = _number(r, f"optional[{v!r}] reward")
+        if x < 0 or math.isinf(x):
+            raise ConstraintError(f"optional[{v!r}]: the reward must be a finite number >= 0, got {r!r}")
+        if v in mset:
+            raise ConstraintError(f"optional: node {v!r} is also mandatory")
+        if v == start:
+            raise ConstraintError(f"optional: node {v!r} is the start node (it is always visited)")
+        m.optional[v] = x
+    waypoints = mset | set(m.optional) | {start} | ({end} if end is not None else set())
+    if precedence is not None:
+        if isinstance(precedence, (str, bytes)) or not isinstance(precedence, Iterable):
+            raise ConstraintError(f"precedence must be a list of (a, b) pairs, got {precedence!r}")
+        for pair in precedence:
+            try:
+                a, b = pair
+            except (TypeError, ValueError):
+                raise ConstraintError(f"precedence: each entry must be a pair (a, b), got {pair!r}") from None
+            for v in (a, b):
+                _node(index, v, "precedence")
+                if v not in waypoints:
+                    raise ConstraintError(f"precedence: node {v!r} is neither mandatory nor optional "
+                                          "(nor the start or the end)")
+            if a == b:
+                raise ConstraintError(f"precedence: ({a!r}, {b!r}) asks a node to precede itself")
+            m.precedence.append((a, b))
+    if budget is not None:
+        x = _number(budget, "budget")
+        if x < 0:
+            raise ConstraintError(f"budget must be >= 0, got {budget!r}")
+        m.budget = x
+    if objective == "reward" and m.budget is None:
+        raise ConstraintError("objective='reward' needs a budget (the walk's cost may not exceed it)")
+    return m
+
+
+def choose_engine(solver: str, mission: MissionSpec) -> str:
+    """The engine for ``mission``: ``auto`` takes ``dp``; a named solver must take missions."""
+    if solver == "auto":
+        return "dp"
+    if solver not in _ENGINES:
+        used = ", ".join(mission.constraints()) or "an open end"
+        raise SolverError(f"solver {solver!r} does not take mission constraints ({used}); "
+                          f"the solvers that do: {', '.join(_ENGINES)}")
+    return solver
+
+
+def run_engine(name: str, problem: Any, deadline: float | None, options: Mapping[str, Any]) -> Any:
+    """Run mission engine ``name`` on ``problem`` (a ``MissionProblem``)."""
+    if name == "dp":
+        from mustpass.solvers.missions.dp import solve_mission_dp
+
+        allowed = {"memory_limit"}
+        fn = solve_mission_dp
+    else:
+        from mustpass.solvers.missions.cpsat import solve_mission_cpsat
+
+        allowed = {"workers"}
+        fn = solve_mission_cpsat
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise SolverError(f"solver {name!r} with mission constraints does not take option(s) "
+                          f"{', '.join(map(repr, unknown))}; it takes: {', '.join(sorted(allowed))}")
+    return fn(problem, deadline=deadline, **options)
+
+
+@dataclass(eq=False)
+class Terminals:
+    """The terminals of a mission on a compiled graph: ``nodes[0]`` the start, ``nodes[-1]``
+    the end (the start again, as a placeholder, for an open end), the waypoints between."""
+
+    nodes: list[Hashable]
+    indices: list[int]
+    open_end: bool
+    closure: Any = None  # a Closure for legs="shortest"
+    constant_reward: float = 0.0  # rewards of optional nodes the walk always visits (the end)
+    infeasible: str = ""  # a reason found while building, if any
+
+
+def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: list[Hashable],
+                  mission: MissionSpec) -> tuple[Any, Terminals]:
+    """The :class:`~mustpass.solvers.missions.problem.MissionProblem` of a mission on the
+    compiled graph ``cg``, with its :class:`Terminals`."""
+    from mustpass.closure import Closure
+    from mustpass.solvers.missions.problem import MissionProblem
+
+    open_end = end is None
+    fixed = {start} if open_end else {start, end}
+    way = [v for v in dict.fromkeys(mandatory) if v not in fixed]
+    mset = set(way)
+    opt = [v for v in mission.optional if v not in fixed and v not in mset]
+    constant = sum(r for v, r in mission.optional.items() if not open_end and v == end)
+    nodes = [start, *way, *opt, start if open_end else end]
+    T = len(nodes)
+    idx = [cg.index[v] for v in nodes]
+    term = Terminals(nodes, idx, open_end, constant_reward=constant)
+    if mission.legs == "shortest":
+        term.closure = Closure.build(cg, idx)
+        cost = term.closure.dist.copy()
+    else:
+        sub = cg.csr[idx][:, idx].tocoo()
+        cost = np.full((T, T), math.inf)
+        cost[sub.row, sub.col] = sub.data
+        same = np.asarray(idx)[:, None] == np.asarray(idx)[None, :]
+        cost[same] = 0.0
+    if open_end:
+        cost[:, T - 1] = 0.0
+    np.fill_diagonal(cost, 0.0)
+    mand = np.zeros(T, dtype=bool)
+    mand[1 : 1 + len(way)] = True
+    optional = np.zeros(T, dtype=bool)
+    reward = np.zeros(T)
+    for i, v in enumerate(opt, start=1 + len(way)):
+        optional[i] = True
+        reward[i] = mission.optional[v]
+    earliest = np.full(T, -math.inf)
+    latest = np.full(T, math.inf)
+    service = np.zeros(T)
+    for i, v in enumerate(nodes):
+        if open_end and i == T - 1:
+            continue
+        if v in mission.windows:
+            earliest[i], latest[i] = mission.windows[v]
+        if i < T - 1:
+            service[i] = mission.service.get(v, 0.0)
+    position = {v: i for i, v in enumerate(nodes[:-1])}
+    if not open_end:
+        position[end] = T - 1  # the end is served last, also when it is the start
+    pairs = []
+    for a, b in mission.precedence:
+        if b == start and (open_end or b != end):
+            term.infeasible = f"precedence ({a!r}, {b!r}): nothing can be served before the start node"
+            continue
+        if not open_end and a == end and a != start:
+            if mand[position[b]]:
+                term.infeasible = f"precedence ({a!r}, {b!r}): nothing can be served after the end node"
+            else:  # b is optional: it can never be served
+                optional[position[b]] = False
+                reward[position[b]] = 0.0
+            continue
+        ia = 0 if a == start else position[a]
+        if ia == 0:
+            continue  # the start precedes everything
+        pairs.append((ia, position[b]))
+    problem = MissionProblem(
+        cost=cost, time=cost, mandatory=mand, optional=optional, reward=reward, earliest=earliest,
+        latest=latest, service=service, start_time=mission.start_time, precedence=tuple(pairs),
+        objective=mission.objective, budget=mission.budget, open_end=open_end,
+    )
+    return problem, term
+
+
+def _expand(term: Terminals, order: list[int]) -> tuple[list[int], list[int]]:
+    """The walk (graph indices) of a terminal order, and the walk position of each terminal."""
+    served = order[:-1] if term.open_end else order
+    walk = [term.indices[served[0]]]
+    where = [0]
+    for a, b in zip(served, served[1:]):
+        if term.closure is not None:
+            walk.extend(term.closure.leg(a, b)[1:])
+        elif term.indices[b] != walk[-1]:
+            walk.append(term.indices[b])
+        where.append(len(walk) - 1)
+    if term.open_end:
+        where.append(len(walk) - 1)
+    return walk, where
+
+
+#: "terminal N" in an engine's message, renamed to the node it stands for.
+_TERMINAL = re.compile(r"\bterminal (\d+)\b")
+
+_STATUS = {"optimal": "OPTIMAL", "feasible": "FEASIBLE", "infeasible": "INFEASIBLE", "unknown": "UNKNOWN"}
+
+
+def solve_mission(
+    cg: Any,
+    start: Hashable,
+    end: Hashable | None,
+    mandatory: list[Hashable],
+    mission: MissionSpec,
+    *,
+    solver: str = "auto",
+    deadline: float | None = None,
+    check: bool = True,
+    t0: float | None = None,
+    **options: Any,
+) -> Any:
+    """Solve a validated mission on the compiled graph ``cg``; a :class:`~mustpass.Solution`.
+
+    ``deadline`` is an absolute ``time.perf_counter()`` value or ``None``.
+    """
+    from mustpass.solvers.missions.problem import MissionResult, evaluate_order
+    from mustpass.solvers.result import Solution, Stats, Status
+
+    t0 = time.perf_counter() if t0 is None else t0
+    engine = choose_engine(solver, mission)
+    label = f"auto:{engine}" if solver == "auto" else engine
+    problem, term = build_problem(cg, start, end, mandatory, mission)
+    if term.infeasible:
+        res = MissionResult("infeasible", message=term.infeasible)
+    else:
+        why = _unreachable(problem, term)
+        res = MissionResult("infeasible", message=why) if why else run_engine(engine, problem, deadline, options)
+    status = Status[_STATUS[res.status]]
+    message = _TERMINAL.sub(lambda m: f"node {term.nodes[int(m.group(1))]!r}"
+                            if int(m.group(1)) < len(term.nodes) else m.group(0), res.message)
+    path: list[Hashable] = []
+    served: list[Hashable] = []
+    schedule: list[dict[str, Any]] = []
+    cost = value = None
+    if status.has_path:
+        if not res.order:
+            raise SolverError(f"engine {engine!r} answered {res.status!r} without a walk")
+        got = evaluate_order(problem, res.order)
+        if not got.feasible:
+            raise SolverError(f"engine {engine!r} returned a walk that breaks a constraint: {got.reason}")
+        walk, where = _expand(term, res.order)
+        path = [cg.nodes[i] for i in walk]
+        cost = cg.walk_cost(walk)
+        bonus = term.constant_reward if mission.objective == "reward" else 0.0
+        value = float(got.value) + bonus
+        mset = set(mandatory)
+        at = {t: k for k, t in enumerate(res.order)}
+        for terminal, arrival, begin, departure in got.schedule:
+            last = terminal == problem.T - 1
+            node = path[-1] if (last and term.open_end) else term.nodes[terminal]
+            if terminal == 0 and node not in mset:
+                continue  # the start is a waypoint only when it is listed
+            schedule.append({"node": node, "index": where[at[terminal]], "arrival": float(arrival),
+                             "start": float(begin), "departure": float(departure)})
+            if not last or (not term.open_end and (node in mset or node in mission.optional)):
+                served.append(node)
+        if check and cg.source is not None:
+            from mustpass.verify import verify
+
+            now = verify(cg.source, start, end, mandatory, path, weight=cg.weight,
+                         time_windows=mission.windows, service_time=mission.service,
+                         start_time=mission.start_time, precedence=mission.precedence,
+                         optional=mission.optional, budget=mission.budget, schedule=schedule)
+            if not math.isclose(now, cost, rel_tol=1e-9, abs_tol=1e-9):
+                raise MustpassError(f"the graph changed after compile_graph: the walk costs {cost:g} as compiled "
+                                    f"but {now:g} in the graph now; compile the graph again")
+    first: dict[Hashable, int] = {}
+    for pos, v in enumerate(path):
+        first.setdefault(v, pos)
+    order = sorted((v for v in dict.fromkeys(mandatory) if v in first), key=lambda v: first[v])
+    bound = res.bound
+    if status is Status.OPTIMAL:
+        bound = value
+    elif status is Status.INFEASIBLE:
+        bound = -math.inf if mission.objective == "reward" else math.inf
+    elif bound is not None and mission.objective == "reward":
+        bound = float(bound) + term.constant_reward
+    stats = Stats(nodes=res.nodes, time_s=time.perf_counter() - t0,
+                  extra={"k": int(problem.mandatory.sum()), "optional": int(problem.optional.sum()),
+                         "legs": mission.legs, **res.extra})
+    if term.closure is not None:
+        stats.extra["closure_time_s"] = term.closure.time_s
+    return Solution(
+        status=status,
+        cost=cost,
+        path=path,
+        mandatory_order=order,
+        lower_bound=(cost if status is Status.OPTIMAL else (math.inf if status is Status.INFEASIBLE else None)),
+        solver=label,
+        stats=stats,
+        message=message,
+        objective=value,
+        objective_bound=bound,
+        objective_kind=mission.objective,
+        served=served,
+        schedule=schedule,
+        mission=mission,
+    )
+
+
+def _unreachable(problem: Any, term: Terminals) -> str:
+    """A cheap reason why no walk exists: a mandatory waypoint (or the end) the start cannot
+    reach, or one from which the end cannot be reached (pairwise, on the closure), or, for
+    direct legs, one with no leg into it."""
+    T = problem.T
+    cost = problem.cost
+    names = term.nodes
+    if term.closure is None:
+        for j in range(1, T):
+            if (problem.mandatory[j] or j == T - 1) and not np.isfinite(np.delete(cost[:, j], j)).any():
+                what = "end node" if j == T - 1 else "mandatory node"
+                return f"{what} {names[j]!r} has no direct leg into it from the start or a waypoint"
+        return ""
+    for j in range(1, T):
+        if (problem.mandatory[j] or j == T - 1) and not math.isfinite(cost[0, j]):
+            what = "end node" if j == T - 1 else "mandatory node"
+            return f"{what} {names[j]!r} is not reachable from start node {names[0]!r}"
+        if problem.mandatory[j] and not math.isfinite(cost[j, T - 1]):
+            return f"end node {names[T - 1]!r} is not reachable from mandatory node {names[j]!r}"
+    return ""
