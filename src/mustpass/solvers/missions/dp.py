@@ -354,6 +354,7 @@ class _Sweep:
         self.created = 0
         self.best_order: list[int] | None = None
         self.tmp = np.zeros(P.W, dtype=np.uint64)
+        self.unm = np.zeros(_KCAP + 1, dtype=np.int64)
 
     def _root(self) -> _Stage:
         P = self.P
@@ -413,7 +414,7 @@ class _Sweep:
                     nxt.need, nxt.par, nxt.alive, nxt.nxt, nxt.head, cnt, table, P.C, P.Tm, P.tmin,
                     P.cclos_end, P.early, P.late, P.serv, P.cand, P.premask, P.mandeff, P.isopt, P.reward,
                     P.minin, P.optlb, P.mord, P.rowmax, P.T - 1, P.budget, P.btol, P.rlost, P.objective,
-                    P.use_cost, P.use_time, _KCAP, self.inc, self.inc_idx, self.tmp,
+                    P.use_cost, P.use_time, _KCAP, self.inc, self.inc_idx, self.tmp, self.unm,
                 )
                 if self.inc_idx[0] >= 0:
                     self.best_order = self._order(int(self.inc_idx[0]))

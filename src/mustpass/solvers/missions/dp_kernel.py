@@ -52,7 +52,7 @@ def expand(
     isopt: np.ndarray, reward: np.ndarray, minin: np.ndarray, optlb: np.ndarray, mord: np.ndarray,
     rowmax: np.ndarray, end: int, budget: float, btol: float, rlost: float, objective: int,
     use_cost: bool, use_time: bool, kcap: int, inc: np.ndarray, inc_idx: np.ndarray,
-    tmp: np.ndarray,
+    tmp: np.ndarray, unm: np.ndarray,
 ) -> int:
     """Complete and extend labels ``lo..hi-1`` of the current stage; return the first one not done.
 
@@ -99,6 +99,15 @@ def expand(
                         inc[2] = cRew[i]
                         inc[3] = 1.0
                         inc_idx[0] = i
+        # the first kcap + 1 unserved mandatory waypoints, earliest closing first
+        nun = 0
+        for r in range(nmord):
+            m = mord[r]
+            if not (cS[i, m >> 6] & (np.uint64(1) << np.uint64(m & 63))):
+                unm[nun] = m
+                nun += 1
+                if nun > kcap:
+                    break
         for q in range(ncand):
             j = cand[q]
             wj = j >> 6
@@ -124,19 +133,15 @@ def expand(
                 continue
             # a mandatory waypoint left unserved must stay reachable before it closes
             dead = False
-            k = 0
             rm = rowmax[j]
-            for r in range(nmord):
-                m = mord[r]
-                if m == j or (cS[i, m >> 6] & (np.uint64(1) << np.uint64(m & 63))):
+            for r in range(nun):
+                m = unm[r]
+                if m == j:
                     continue
                 if late[m] - t2 >= rm:
                     break
                 if t2 + tmin[j, m] > late[m]:
                     dead = True
-                    break
-                k += 1
-                if k >= kcap:
                     break
             if dead:
                 continue
