@@ -12,6 +12,7 @@ import ast
 import math
 import time
 from pathlib import Path
+from unittest import mock
 
 import networkx as nx
 import numpy as np
@@ -22,6 +23,7 @@ from hypothesis import strategies as st
 from _mission_build import build_mission
 from _mission_oracle import mission_oracle
 from mustpass.errors import MustpassError, SolverLimitError
+from mustpass.solvers.missions import dp
 from mustpass.solvers.missions.dp import solve_mission_dp
 from mustpass.solvers.missions.problem import MissionProblem, evaluate_order, problem_from_matrix
 
@@ -142,6 +144,8 @@ def _agree(case: dict) -> None:
     ref = evaluate_order(problem, _terminal_order(nodes, order, case["end"] is None))
     assert ref.feasible, (ref.reason, order, case)
     assert math.isclose(ref.value, value, rel_tol=1e-9, abs_tol=1e-9)
+    if case["objective"] == "reward":  # ties go to the cheaper walk
+        assert math.isclose(check.cost, ref.cost, rel_tol=1e-9, abs_tol=1e-9), (res, order, case)
 
 
 @_settings(1500)
@@ -160,6 +164,14 @@ def test_dp_matches_oracle_with_rewards(case: dict) -> None:
 @given(missions().filter(lambda c: bool(c["precedence"]) or c["end"] is None))
 def test_dp_matches_oracle_precedence_open_end(case: dict) -> None:
     _agree(case)
+
+
+@_settings(500)
+@given(missions())
+def test_dp_matches_oracle_with_a_beam_incumbent(case: dict) -> None:
+    # the beam search runs on every mission, so its incumbent prunes the exact sweep
+    with mock.patch.object(dp, "_BEAM_MIN", 0), mock.patch.object(dp, "BEAM_WIDTH", 2):
+        _agree(case)
 
 
 # ---- hand-made cases -------------------------------------------------------------------------------
@@ -302,6 +314,19 @@ def test_deadline_gives_a_valid_bound() -> None:
     assert r.bound is not None and r.bound <= opt.value + 1e-9
     if r.status == "feasible":
         assert evaluate_order(p, r.order).value == r.value >= opt.value
+
+
+def test_deadline_after_the_beam_returns_its_walk() -> None:
+    solve_mission_dp(_ring(5))  # the kernel loaded before the clock starts
+    p = _ring(40)  # no windows: the exact sweep cannot finish in time
+    r = solve_mission_dp(p, deadline=time.perf_counter() + 0.5)
+    assert r.status == "feasible" and r.message == "deadline reached"
+    assert 0 < r.bound <= r.value == evaluate_order(p, r.order).value
+    q = problem_from_matrix(p.cost, optional={i: 10.0 for i in range(1, 39)}, objective="reward",
+                            budget=400)
+    r = solve_mission_dp(q, deadline=time.perf_counter() + 0.5)
+    assert r.status == "feasible"
+    assert r.bound >= r.value == evaluate_order(q, r.order).value > 0
 
 
 def test_memory_limit_raises() -> None:
