@@ -289,7 +289,6 @@ class Terminals:
     indices: list[int]
     open_end: bool
     closure: Any = None  # a Closure for legs="shortest"
-    constant_reward: float = 0.0  # rewards of optional nodes the walk always visits (the end)
     infeasible: str = ""  # a reason found while building, if any
 
 
@@ -301,15 +300,13 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
     from mustpass.solvers.missions.problem import MissionProblem
 
     open_end = end is None
-    fixed = {start} if open_end else {start, end}
-    way = [v for v in dict.fromkeys(mandatory) if v not in fixed]
+    way = [v for v in dict.fromkeys(mandatory) if v != start]
     mset = set(way)
-    opt = [v for v in mission.optional if v not in fixed and v not in mset]
-    constant = sum(r for v, r in mission.optional.items() if not open_end and v == end)
+    opt = [v for v in mission.optional if v not in mset]
     nodes = [start, *way, *opt, start if open_end else end]
     T = len(nodes)
     idx = [cg.index[v] for v in nodes]
-    term = Terminals(nodes, idx, open_end, constant_reward=constant)
+    term = Terminals(nodes, idx, open_end)
     if mission.legs == "shortest":
         term.closure = Closure.build(cg, idx)
         cost = term.closure.dist.copy()
@@ -339,25 +336,24 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
             earliest[i], latest[i] = mission.windows[v]
         if i < T - 1:
             service[i] = mission.service.get(v, 0.0)
-    position = {v: i for i, v in enumerate(nodes[:-1])}
-    if not open_end:
-        position[end] = T - 1  # the end is served last, also when it is the start
+    position = {v: i for i, v in enumerate(nodes[1:-1], start=1)}
+
+    def terminal(v: Hashable) -> int:  # the start, else the waypoint, else the end
+        return 0 if v == start else position.get(v, T - 1)
+
     pairs = []
     for a, b in mission.precedence:
-        if b == start and (open_end or b != end):
+        ia, ib = terminal(a), terminal(b)
+        if ib == 0:
             term.infeasible = f"precedence ({a!r}, {b!r}): nothing can be served before the start node"
-            continue
-        if not open_end and a == end and a != start:
-            if mand[position[b]]:
+        elif ia == T - 1:  # a is the end: b can never be served
+            if ib == T - 1 or mand[ib]:
                 term.infeasible = f"precedence ({a!r}, {b!r}): nothing can be served after the end node"
-            else:  # b is optional: it can never be served
-                optional[position[b]] = False
-                reward[position[b]] = 0.0
-            continue
-        ia = 0 if a == start else position[a]
-        if ia == 0:
-            continue  # the start precedes everything
-        pairs.append((ia, position[b]))
+            else:
+                optional[ib] = False
+                reward[ib] = 0.0
+        elif ia != 0:
+            pairs.append((ia, ib))
     problem = MissionProblem(
         cost=cost, time=cost, mandatory=mand, optional=optional, reward=reward, earliest=earliest,
         latest=latest, service=service, start_time=mission.start_time, precedence=tuple(pairs),
@@ -433,8 +429,7 @@ def solve_mission(
         walk, where = _expand(term, res.order)
         path = [cg.nodes[i] for i in walk]
         cost = cg.walk_cost(walk)
-        bonus = term.constant_reward if mission.objective == "reward" else 0.0
-        value = float(got.value) + bonus
+        value = float(got.value)
         mset = set(mandatory)
         at = {t: k for k, t in enumerate(res.order)}
         for terminal, arrival, begin, departure in got.schedule:
@@ -444,7 +439,7 @@ def solve_mission(
                 continue  # the start is a waypoint only when it is listed
             schedule.append({"node": node, "index": where[at[terminal]], "arrival": float(arrival),
                              "start": float(begin), "departure": float(departure)})
-            if not last or (not term.open_end and (node in mset or node in mission.optional)):
+            if not last:
                 served.append(node)
         if check and cg.source is not None:
             from mustpass.verify import verify
@@ -465,8 +460,6 @@ def solve_mission(
         bound = value
     elif status is Status.INFEASIBLE:
         bound = -math.inf if mission.objective == "reward" else math.inf
-    elif bound is not None and mission.objective == "reward":
-        bound = float(bound) + term.constant_reward
     stats = Stats(nodes=res.nodes, time_s=time.perf_counter() - t0,
                   extra={"k": int(problem.mandatory.sum()), "optional": int(problem.optional.sum()),
                          "legs": mission.legs, **res.extra})

@@ -80,8 +80,8 @@ def verify(
         window on the end bounds the arrival there.
     schedule:
         Where each waypoint is served: entries with ``"node"`` and ``"index"`` (its
-        position in ``path``), as in :attr:`mustpass.Solution.schedule`; an entry for
-        the end is allowed and ignored. Without one, each mandatory node is taken as
+        position in ``path``), as in :attr:`mustpass.Solution.schedule`, whose last
+        entry, at the end, is the end's own (not a service). Without one, each mandatory node is taken as
         served at its first occurrence and no optional node as served.
 
     Returns
@@ -143,15 +143,15 @@ def _served_positions(path: list[Hashable], start: Hashable, end: Hashable | Non
         for m in mandatory:
             at[m] = 0 if m == start else (last if m == end and m not in path[1:last] else path.index(m, 1))
         return at
-    for entry in schedule:
+    for k, entry in enumerate(schedule):
         try:
             v, i = entry["node"], int(entry["index"])
         except (KeyError, TypeError, ValueError):
             raise InvalidPathError(f"schedule entry {entry!r} needs a node and an index") from None
         if not 0 <= i <= last or path[i] != v:
             raise InvalidPathError(f"schedule: node {v!r} is not at position {i} of the path")
-        if i == last and (end is None or v == end) and v not in mandatory and v not in optional:
-            continue  # the end's own entry
+        if k == len(schedule) - 1 and i == last and (end is None or v == end):
+            continue  # the end's own entry closes the schedule
         if v in at and at[v] != i:
             raise InvalidPathError(f"schedule: waypoint {v!r} is served twice (positions {at[v]} and {i})")
         if v not in mandatory and v not in optional:
@@ -192,20 +192,16 @@ def _check_mission(path: list[Hashable], steps: list[float], start: Hashable, en
     for i in range(1, last + 1):
         t += steps[i - 1]
         for v in by_pos.get(i, ()):
-            if v == start and i == 0:
-                continue
-            if i == last and end is not None and v == end:
-                continue  # served on arrival: the end's window below
             t = serve(v, t, "service starts") + service.get(v, 0.0)
     if end is not None:
         serve(end, t, "arrival")
     for a, b in precedence:
-        if b not in at and not (end is not None and b == end):
-            continue
-        ib = last if (end is not None and b == end and b not in at) else at[b]
-        ia = 0 if a == start else at.get(a)
-        if b == start and (end is None or b != end):
+        if b == start:
             raise InvalidPathError(f"precedence ({a!r}, {b!r}) broken: {b!r} is the start")
-        if ia is None or ia > ib or (ia == ib and a != start):
+        ib = at.get(b, last if b == end else None)
+        if ib is None:
+            continue  # b is not served
+        ia = 0 if a == start else at.get(a)
+        if ia is None or ia >= ib:
             raise InvalidPathError(f"precedence ({a!r}, {b!r}) broken: {b!r} is served"
                                    f"{' without' if ia is None else ' before'} {a!r}")

@@ -140,8 +140,9 @@ class Solution:
         The waypoints served, in service order (missions only; the mandatory order
         otherwise).
     schedule:
-        One entry per served waypoint and one for the end: ``{"node", "index"`` (its
-        position in :attr:`path`), ``"arrival", "start", "departure"}``.
+        Missions only (empty for a bare instance): one entry per served waypoint and
+        one for the end, ``{"node", "index"`` (its position in :attr:`path`),
+        ``"arrival", "start", "departure"}``.
     """
 
     status: Status

@@ -1,0 +1,244 @@
+"""Missions through the public interface: :func:`mustpass.solve` with time windows, service
+times, precedence, optional rewards, budgets, open ends, the three objectives and both leg
+kinds, against the independent brute-force oracle of ``tests/_mission_oracle.py``.
+
+Every answer must agree with the oracle on the status and the objective, and every walk must
+pass :func:`mustpass.verify` with the mission's constraints and its schedule.
+"""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import mustpass
+from _mission_oracle import mission_oracle
+from mustpass.errors import MustpassError, UnknownNodeError
+
+SETTINGS = settings(max_examples=1500, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+def _graph(rnd: np.random.Generator) -> nx.Graph:
+    n = int(rnd.integers(3, 9))
+    G: nx.Graph = nx.DiGraph() if rnd.random() < 0.5 else nx.Graph()
+    G.add_nodes_from(range(n))
+    density = float(rnd.choice([0.3, 0.6, 1.0]))
+    for u in range(n):
+        for v in range(n):
+            if u != v and (G.is_directed() or u < v) and rnd.random() < density:
+                G.add_edge(u, v, weight=int(rnd.integers(0, 12)))
+    return G
+
+
+def _mission(seed: int) -> tuple[nx.Graph, int, int | None, list[int], dict]:
+    """A random mission: windows, service, precedence, optional rewards, budget, objective, legs."""
+    rnd = np.random.default_rng(seed)
+    G = _graph(rnd)
+    n = G.number_of_nodes()
+    start = int(rnd.integers(n))
+    end = [None, start, int(rnd.integers(n))][int(rnd.integers(3))]
+    perm = [int(v) for v in rnd.permutation(n)]
+    mandatory = perm[: int(rnd.integers(0, min(n, 6) + 1))]
+    rest = [v for v in perm if v not in mandatory and v != start]
+    optional = {v: int(rnd.integers(0, 15)) for v in rest[: int(rnd.integers(0, 4))]} if rnd.random() < 0.5 else {}
+    kw: dict = {"legs": str(rnd.choice(["shortest", "direct"]))}
+    if optional:
+        kw["optional"] = optional
+    if rnd.random() < 0.6:
+        width = float(rnd.choice([3, 10, 30, 100]))
+        kw["time_windows"] = {v: (float(e), float(e + width * rnd.random()))
+                              for v in rnd.choice(n, size=int(rnd.integers(1, n + 1)), replace=False)
+                              for e in [rnd.integers(0, 40)]}
+    if rnd.random() < 0.4:
+        kw["service_time"] = {int(v): int(rnd.integers(0, 5)) for v in rnd.choice(n, size=2)}
+    if rnd.random() < 0.3:
+        kw["start_time"] = int(rnd.integers(0, 10))
+    ways = [v for v in dict.fromkeys([*mandatory, *optional, start] + ([end] if end is not None else []))]
+    if rnd.random() < 0.5 and len(ways) >= 2:
+        kw["precedence"] = [tuple(int(x) for x in rnd.choice(ways, size=2, replace=False))
+                            for _ in range(int(rnd.integers(1, 4)))]
+    objective = str(rnd.choice(["cost", "cost", "arrival", "reward"]))
+    if objective == "arrival" and end is None:
+        objective = "cost"
+    kw["objective"] = objective
+    if objective == "reward" or rnd.random() < 0.3:
+        kw["budget"] = int(rnd.integers(0, 60))
+    return G, start, end, mandatory, kw
+
+
+def _check(G: nx.Graph, start: int, end: int | None, mandatory: list[int], kw: dict, solver: str) -> str:
+    value, _ = mission_oracle(G, start, end, mandatory, **kw)
+    sol = mustpass.solve(G, start, end, mandatory, solver=solver, **kw)
+    if value is None:
+        assert sol.status is mustpass.Status.INFEASIBLE, (sol.status, sol.message, sol.path)
+        assert not sol.path
+        return "infeasible"
+    assert sol.status is mustpass.Status.OPTIMAL, (sol.status, sol.message, value)
+    assert math.isclose(sol.objective, value, rel_tol=1e-9, abs_tol=1e-9), (sol.objective, value, sol.path)
+    assert sol.objective_bound == sol.objective
+    cost = mustpass.verify(G, start, end, mandatory, sol.path, schedule=sol.schedule,
+                           time_windows=kw.get("time_windows"), service_time=kw.get("service_time"),
+                           start_time=kw.get("start_time", 0.0), precedence=kw.get("precedence"),
+                           optional=kw.get("optional"), budget=kw.get("budget"))
+    assert math.isclose(cost, sol.cost, abs_tol=1e-9)
+    if kw["objective"] == "cost" and not kw.get("optional"):
+        assert math.isclose(sol.objective, sol.cost, abs_tol=1e-9)
+    if sol.schedule:  # missions; a bare instance (no constraint, fixed end) has none
+        assert sol.schedule[-1]["index"] == len(sol.path) - 1
+        assert set(mandatory) - {start} <= set(sol.served)
+    return "optimal"
+
+
+@SETTINGS
+@given(st.integers(0, 2**32 - 1))
+def test_solve_matches_the_oracle_with_dp(seed: int) -> None:
+    G, start, end, mandatory, kw = _mission(seed)
+    _check(G, start, end, mandatory, kw, "auto")
+
+
+@settings(SETTINGS, max_examples=300)
+@given(st.integers(0, 2**32 - 1))
+def test_solve_matches_the_oracle_with_cpsat(seed: int) -> None:
+    G, start, end, mandatory, kw = _mission(seed)
+    _check(G, start, end, mandatory, kw, "cpsat")
+
+
+def test_the_random_missions_reach_the_engines_and_mix_outcomes() -> None:
+    """The generator is not trivial: both outcomes occur, with every constraint kind."""
+    outcomes = {"optimal": 0, "infeasible": 0}
+    for seed in range(300):
+        G, start, end, mandatory, kw = _mission(seed)
+        outcomes[_check(G, start, end, mandatory, kw, "dp")] += 1
+    assert outcomes["optimal"] >= 100 and outcomes["infeasible"] >= 30, outcomes
+
+
+def _line() -> nx.Graph:
+    G = nx.path_graph(5)
+    nx.set_edge_attributes(G, 1, "weight")
+    return G
+
+
+def test_window_waits_and_schedule() -> None:
+    sol = mustpass.solve(_line(), 0, 4, [2], time_windows={2: (5, 6)}, service_time={2: 1})
+    assert sol.status is mustpass.Status.OPTIMAL and sol.cost == 4
+    first = sol.schedule[0]
+    assert first == {"node": 2, "index": 2, "arrival": 2.0, "start": 5.0, "departure": 6.0}
+    assert sol.schedule[-1]["node"] == 4 and sol.schedule[-1]["arrival"] == 8.0
+    assert sol.served == [2]
+    d = sol.to_dict()
+    assert d["schedule"][0]["start"] == 5 and d["objective"] == 4 and d["served"] == ["2"]
+
+
+def test_window_on_the_end_bounds_the_arrival() -> None:
+    G = _line()
+    assert mustpass.solve(G, 0, 4, [], time_windows={4: (0, 3)}).status is mustpass.Status.INFEASIBLE
+    sol = mustpass.solve(G, 0, 4, [], time_windows={4: (9, 10)}, objective="arrival")
+    assert sol.objective == 9.0 and sol.cost == 4
+
+
+def test_precedence_cycle_and_impossible_window_are_infeasible_with_a_reason() -> None:
+    G = _line()
+    sol = mustpass.solve(G, 0, 4, [1, 3], precedence=[(1, 3), (3, 1)])
+    assert sol.status is mustpass.Status.INFEASIBLE and "cycle" in sol.message
+    sol = mustpass.solve(G, 0, 4, [3], time_windows={3: (0, 2)})
+    assert sol.status is mustpass.Status.INFEASIBLE and "3" in sol.message
+
+
+def test_precedence_orders_the_visits() -> None:
+    G = _line()
+    sol = mustpass.solve(G, 2, 2, [1, 3], precedence=[(3, 1)])
+    assert sol.served == [3, 1] and sol.cost == 4
+
+
+def test_direct_legs_equal_shortest_legs_on_a_metric_graph() -> None:
+    rnd = np.random.default_rng(3)
+    pts = rnd.random((7, 2)) * 100
+    G = nx.complete_graph(7)
+    for u, v in G.edges:
+        G[u][v]["weight"] = float(np.hypot(*(pts[u] - pts[v])))
+    windows = {v: (0.0, 400.0) for v in range(7)}
+    a = mustpass.solve(G, 0, 0, range(1, 7), time_windows=windows, legs="shortest")
+    b = mustpass.solve(G, 0, 0, range(1, 7), time_windows=windows, legs="direct")
+    assert a.status is b.status is mustpass.Status.OPTIMAL
+    assert math.isclose(a.cost, b.cost)
+
+
+def test_open_end_and_optional_rewards() -> None:
+    G = _line()
+    sol = mustpass.solve(G, 0, None, [2])
+    assert sol.path == [0, 1, 2] and sol.cost == 2
+    sol = mustpass.solve(G, 0, None, [2], optional={4: 10}, objective="cost")
+    assert sol.path[-1] == 4 and sol.objective == 4  # serving 4 (cost 2 more) beats its penalty 10
+    sol = mustpass.solve(G, 0, None, [], optional={1: 1, 4: 5}, objective="reward", budget=3)
+    assert sol.objective == 1 and sol.served == [1]
+    sol = mustpass.solve(G, 0, None, [], optional={1: 1, 4: 5}, objective="reward", budget=4)
+    assert sol.objective == 6
+
+
+def test_budget_below_the_cheapest_walk_is_infeasible() -> None:
+    assert mustpass.solve(_line(), 0, 4, [2], budget=3).status is mustpass.Status.INFEASIBLE
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"time_windows": {2: (5, 1)}}, ["time_windows[2]", "earliest"]),
+        ({"time_windows": {9: (0, 1)}}, ["time_windows", "9"]),
+        ({"time_windows": {2: "soon"}}, ["time_windows[2]"]),
+        ({"service_time": {2: -1}}, ["service_time[2]"]),
+        ({"service_time": {2: float("nan")}}, ["service_time[2]", "NaN"]),
+        ({"precedence": [(1, 3)]}, ["precedence", "1", "neither mandatory nor optional"]),
+        ({"precedence": [(2, 2)]}, ["precedence"]),
+        ({"optional": {2: 1}}, ["optional", "2", "mandatory"]),
+        ({"optional": {0: 1}}, ["optional", "start"]),
+        ({"optional": {3: -1}}, ["optional[3]", "reward"]),
+        ({"objective": "reward"}, ["budget"]),
+        ({"objective": "fastest"}, ["objective"]),
+        ({"legs": "straight"}, ["legs"]),
+        ({"budget": "lots"}, ["budget"]),
+    ],
+)
+def test_bad_mission_input_is_one_line_naming_the_field(kw: dict, words: list[str]) -> None:
+    with pytest.raises(MustpassError) as e:
+        mustpass.solve(_line(), 0, 4, [2], **kw)
+    text = str(e.value)
+    assert "\n" not in text
+    for w in words:
+        assert w in text, (w, text)
+
+
+def test_arrival_objective_needs_an_end() -> None:
+    with pytest.raises(MustpassError, match="end"):
+        mustpass.solve(_line(), 0, None, [2], objective="arrival")
+
+
+def test_unknown_node_in_a_constraint() -> None:
+    with pytest.raises(UnknownNodeError, match="service_time"):
+        mustpass.solve(_line(), 0, 4, [2], service_time={"x": 1})
+
+
+def test_a_solver_without_mission_support_is_refused_by_name() -> None:
+    with pytest.raises(MustpassError, match="bnb.*time_windows"):
+        mustpass.solve(_line(), 0, 4, [2], solver="bnb", time_windows={2: (0, 9)})
+
+
+def test_direct_legs_need_the_arcs() -> None:
+    sol = mustpass.solve(_line(), 0, 4, [2], legs="direct")
+    assert sol.status is mustpass.Status.INFEASIBLE
+
+
+def test_verify_names_the_broken_constraint() -> None:
+    G = _line()
+    sol = mustpass.solve(G, 0, 4, [2], time_windows={2: (0, 5)})
+    with pytest.raises(mustpass.InvalidPathError, match="time window of 2"):
+        mustpass.verify(G, 0, 4, [2], sol.path, time_windows={2: (0, 1)}, schedule=sol.schedule)
+    with pytest.raises(mustpass.InvalidPathError, match="precedence"):
+        mustpass.verify(G, 0, 4, [1, 3], [0, 1, 2, 3, 4], precedence=[(3, 1)])
+    with pytest.raises(mustpass.InvalidPathError, match="budget"):
+        mustpass.verify(G, 0, 4, [2], [0, 1, 2, 3, 4], budget=3)
