@@ -18,6 +18,14 @@ def run(capsys, *argv):
     return code, out, err
 
 
+def usage_error(capsys, *argv) -> str:
+    """The one stderr line of a command that exits 2 for bad usage."""
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
 def test_dataset_general_writes_the_card_it_prints(tmp_path, capsys):
     out = tmp_path / "general"
     code, text, err = run(capsys, "dataset", "--general", "--out", out, "--count", "1", "--nodes", "8-10",
@@ -60,10 +68,7 @@ def test_dataset_general_families_flag(tmp_path, capsys):
 )
 def test_dataset_general_bad_usage_one_line(tmp_path, capsys, monkeypatch, argv, needle):
     monkeypatch.chdir(tmp_path)
-    code, _, err = run(capsys, "dataset", *argv)
-    assert code == 2
-    assert needle in err and "Traceback" not in err
-    assert len(err.strip().splitlines()) == 1
+    assert needle in usage_error(capsys, "dataset", *argv)
     assert not (tmp_path / "X").exists()
 
 
@@ -84,10 +89,7 @@ def test_dataset_general_default_families_in_the_help_are_the_library_ones(capsy
 )
 def test_train_flags_of_the_general_model_bad_usage(tmp_path, capsys, monkeypatch, argv, needle):
     monkeypatch.chdir(tmp_path)
-    code, _, err = run(capsys, "train", *argv)
-    assert code == 2
-    assert needle in err and "Traceback" not in err
-    assert len(err.strip().splitlines()) == 1
+    assert needle in usage_error(capsys, "train", *argv)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import networkx as nx
 from mustpass.errors import MustpassError
 from mustpass.scenarios import resolve_graph, scenario_names
 
-__all__ = ["Parser", "UsageError", "VersionAction", "package_version", "graph_args", "read_graph",
+__all__ = ["Parser", "UsageError", "VersionAction", "graph_args", "read_graph",
            "check_png", "plot", "reject"]
 
 
@@ -35,24 +35,6 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def package_version() -> str:
-    """The installed package's version (the one of ``pyproject.toml``)."""
-    try:
-        from mustpass._files import package_version as files_version
-    except ImportError:
-        pass
-    else:
-        return str(files_version())
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("mustpass")
-    except PackageNotFoundError:  # run from a source tree that was never installed
-        import mustpass
-
-        return mustpass.__version__
-
-
 class VersionAction(argparse.Action):
     """``--version``: prints ``mustpass <version>`` and exits 0; the version is read only then."""
 
@@ -61,6 +43,8 @@ class VersionAction(argparse.Action):
         super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
 
     def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001, ANN204
+        from mustpass._files import package_version
+
         print(f"mustpass {package_version()}", file=sys.stdout)
         parser.exit(0)
 
@@ -104,6 +88,7 @@ def plot(G: nx.Graph, out: str | Path, **kwargs: object) -> None:
 
 def reject(args: argparse.Namespace, flags: dict[str, str], reason: str, prog: str) -> None:
     """Refuse the flags of ``flags`` (attribute -> flag) that were given (not None, not False): ``FLAG reason``."""
-    given = [flag for attr, flag in flags.items() if getattr(args, attr) is not None and getattr(args, attr) is not False]
+    values = {flag: getattr(args, attr) for attr, flag in flags.items()}
+    given = [flag for flag, value in values.items() if value is not None and value is not False]
     if given:
         raise UsageError(f"{', '.join(given)} {reason}", prog)

@@ -29,7 +29,12 @@ import json
 import sys
 from typing import Any
 
-from mustpass.cli._argtypes import fraction, non_negative_float, non_negative_int, positive_int
+from mustpass.cli._argtypes import (
+    fraction,
+    non_negative_float,
+    non_negative_int,
+    positive_int,
+)
 from mustpass.cli._common import UsageError, reject
 from mustpass.data.generate import DEFAULT_CARDINALITIES, DatasetError
 
@@ -169,9 +174,9 @@ def _general_dataset(args: argparse.Namespace) -> int:
     families = [f.strip() for f in (args.families or ",".join(TRAIN_FAMILIES)).split(",") if f.strip()]
     if not families:
         raise UsageError("--families: give at least one family", prog)
-    card = general_dataset(args.out, families=families, count=args.count if args.count is not None else 500,
-                           n_range=_size_range(args.nodes or "10-80"), roots=args.roots if args.roots is not None else 40,
-                           child_share=args.child_share if args.child_share is not None else 1.0, seed=args.seed,
+    card = general_dataset(args.out, families=families, count=500 if args.count is None else args.count,
+                           n_range=_size_range(args.nodes or "10-80"), roots=40 if args.roots is None else args.roots,
+                           child_share=1.0 if args.child_share is None else args.child_share, seed=args.seed,
                            progress=True)
     print(json.dumps(card, indent=1))
     return 0

@@ -10,7 +10,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mustpass.cli._argtypes import non_negative_float, non_negative_int, positive_float, positive_int
+from mustpass.cli._argtypes import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from mustpass.cli._common import UsageError, graph_args, read_graph, reject
 
 __all__ = ["register", "cmd_train", "cmd_evaluate", "ARCHS", "LOSSES", "ARCH_DEFAULTS"]
@@ -67,22 +72,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _general_api() -> tuple[Any, Any, Path]:
-    """``train_general``, ``training_report`` and the shipped model's directory."""
-    try:
-        from mustpass.learn import GENERAL_DIR, train_general, training_report
-    except ImportError:  # the names the general module itself gives
-        from mustpass.learn.general import GENERAL_DIR, train_general, training_report
-    return train_general, training_report, Path(GENERAL_DIR)
-
-
 def _train_general(args: argparse.Namespace) -> int:
     """``mustpass train --general``: :func:`mustpass.learn.train_general` on general datasets."""
-    train_general, training_report, general_dir = _general_api()
+    from mustpass.learn import GENERAL_DIR, train_general, training_report
+
     if args.arch != "mpnn" or args.loss != "set":
         raise UsageError("--general trains the mpnn with the tie-aware loss: --arch paper and --loss label are "
                          "bound to one graph's node list")
-    out = Path(args.out) if args.out is not None else general_dir
+    out = Path(args.out if args.out is not None else GENERAL_DIR)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a directory")
     for d in args.dataset:
@@ -164,7 +161,8 @@ def register(sub: Any) -> None:
                         "then counts validations")
     q.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's)")
     q.add_argument("--time-limit", type=positive_float, default=None,
-                   help="seconds of fitting; training stops after the step that passes it (best validated weights kept)")
+                   help="seconds of fitting; training stops after the step that passes it (best validated weights "
+                        "kept)")
     q.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),
                    help="where to train (default cpu; auto: CUDA when available)")
     q.add_argument("--no-progress", action="store_true", help="no progress bar")
