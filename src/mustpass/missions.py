@@ -38,7 +38,7 @@ from typing import Any, Hashable, Iterable, Mapping
 
 import numpy as np
 
-from mustpass.errors import MustpassError, SolverError, UnknownNodeError
+from mustpass.errors import MustpassError, SolverError, SolverLimitError, UnknownNodeError
 
 __all__ = [
     "MISSION_KEYWORDS",
@@ -64,8 +64,8 @@ MISSION_KEYWORDS: dict[str, Any] = {
 OBJECTIVES = ("cost", "arrival", "reward")
 LEGS = ("shortest", "direct")
 
-#: Engines that take mission constraints, by solver name.
-_ENGINES = ("dp", "cpsat")
+#: The engines ``auto`` tries for a mission, in order (the next when one is beyond its memory guard).
+_AUTO_ORDER = ("dp", "cpsat")
 
 
 class ConstraintError(MustpassError):
@@ -87,9 +87,11 @@ def has_constraints(end: Hashable | None, keywords: Mapping[str, Any]) -> bool:
     return False
 
 
-def mission_solvers() -> tuple[str, ...]:
-    """Names of the solvers that take mission constraints."""
-    return _ENGINES
+def mission_solvers() -> list[str]:
+    """Names of the registered solvers that take mission constraints."""
+    from mustpass.solvers.registry import solver_specs
+
+    return [s.name for s in solver_specs() if s.constraints]
 
 
 @dataclass
@@ -123,11 +125,11 @@ class MissionSpec:
         if self.optional:
             out.append("optional")
         if self.objective != "cost":
-            out.append(f"objective={self.objective!r}")
+            out.append("objective")
         if self.budget is not None:
             out.append("budget")
         if self.legs != "shortest":
-            out.append("legs='direct'")
+            out.append("legs")
         return out
 
 
@@ -250,34 +252,47 @@ def check_mission(
     return m
 
 
-def choose_engine(solver: str, mission: MissionSpec) -> str:
-    """The engine for ``mission``: ``auto`` takes ``dp``; a named solver must take missions."""
-    if solver == "auto":
-        return "dp"
-    if solver not in _ENGINES:
-        used = ", ".join(mission.constraints()) or "an open end"
-        raise SolverError(f"solver {solver!r} does not take mission constraints ({used}); "
-                          f"the solvers that do: {', '.join(_ENGINES)}")
-    return solver
+def _needs(mission: MissionSpec, open_end: bool) -> dict[str, str]:
+    """The constraint names a mission uses (:data:`~mustpass.solvers.spec.MISSION_CONSTRAINTS`),
+    each with how to say it."""
+    out = {name: name for name in mission.constraints()}
+    if "objective" in out:
+        out["objective"] = f"objective={mission.objective!r}"
+    if "legs" in out:
+        out["legs"] = f"legs={mission.legs!r}"
+    if open_end:
+        out["open_end"] = "an open end (end=None)"
+    return out
 
 
-def run_engine(name: str, problem: Any, deadline: float | None, options: Mapping[str, Any]) -> Any:
-    """Run mission engine ``name`` on ``problem`` (a ``MissionProblem``)."""
-    if name == "dp":
-        from mustpass.solvers.missions.dp import solve_mission_dp
+def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any]:
+    """The solver specs to try for ``mission``, in order: ``auto`` tries ``dp`` then, when
+    the instance is beyond dp's memory guard, ``cpsat``; a named solver must declare every
+    constraint the mission uses (:attr:`~mustpass.solvers.spec.SolverSpec.constraints`)."""
+    from mustpass.solvers.registry import get_solver, solver_specs
 
-        allowed = {"memory_limit"}
-        fn = solve_mission_dp
-    else:
-        from mustpass.solvers.missions.cpsat import solve_mission_cpsat
+    needs = _needs(mission, open_end)
+    if solver != "auto":
+        spec = get_solver(solver)
+        missing = [say for name, say in needs.items() if name not in spec.constraints]
+        if missing:
+            able = [s.name for s in solver_specs() if set(needs) <= s.constraints]
+            raise SolverError(f"solver {spec.name!r} does not take {', '.join(missing)}; "
+                              f"solvers that do: {', '.join(able) or 'none'}")
+        return [spec]
+    return [get_solver(name) for name in _AUTO_ORDER]
 
-        allowed = {"workers"}
-        fn = solve_mission_cpsat
-    unknown = sorted(set(options) - allowed)
+
+def run_engine(spec: Any, problem: Any, deadline: float | None, options: Mapping[str, Any]) -> Any:
+    """Run the mission engine of ``spec`` on ``problem`` (a ``MissionProblem``)."""
+    import inspect
+
+    allowed = [p for p in list(inspect.signature(spec.mission_run).parameters)[1:] if p != "deadline"]
+    unknown = sorted(set(options) - set(allowed))
     if unknown:
-        raise SolverError(f"solver {name!r} with mission constraints does not take option(s) "
-                          f"{', '.join(map(repr, unknown))}; it takes: {', '.join(sorted(allowed))}")
-    return fn(problem, deadline=deadline, **options)
+        raise SolverError(f"solver {spec.name!r} with mission constraints does not take option(s) "
+                          f"{', '.join(map(repr, unknown))}; it takes: {', '.join(allowed) or 'no options'}")
+    return spec.mission_run(problem, deadline=deadline, **options)
 
 
 @dataclass(eq=False)
@@ -405,14 +420,25 @@ def solve_mission(
     from mustpass.solvers.result import Solution, Stats, Status
 
     t0 = time.perf_counter() if t0 is None else t0
-    engine = choose_engine(solver, mission)
-    label = f"auto:{engine}" if solver == "auto" else engine
+    specs = choose_engine(solver, mission, end is None)
+    engine = specs[0].name
     problem, term = build_problem(cg, start, end, mandatory, mission)
+    reason = ""
     if term.infeasible:
         res = MissionResult("infeasible", message=term.infeasible)
+    elif why := _unreachable(problem, term):
+        res = MissionResult("infeasible", message=why)
     else:
-        why = _unreachable(problem, term)
-        res = MissionResult("infeasible", message=why) if why else run_engine(engine, problem, deadline, options)
+        for i, spec in enumerate(specs):
+            engine = spec.name
+            try:
+                res = run_engine(spec, problem, deadline, options if solver != "auto" else {})
+                break
+            except SolverLimitError as e:
+                if i == len(specs) - 1:
+                    raise
+                reason = f"{spec.name}: {e}"
+    label = f"auto:{engine}" if solver == "auto" else engine
     status = Status[_STATUS[res.status]]
     message = _TERMINAL.sub(lambda m: f"node {term.nodes[int(m.group(1))]!r}"
                             if int(m.group(1)) < len(term.nodes) else m.group(0), res.message)
@@ -472,6 +498,7 @@ def solve_mission(
         mandatory_order=order,
         lower_bound=(cost if status is Status.OPTIMAL else (math.inf if status is Status.INFEASIBLE else None)),
         solver=label,
+        solver_reason=reason,
         stats=stats,
         message=message,
         objective=value,

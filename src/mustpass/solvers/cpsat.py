@@ -36,7 +36,7 @@ from mustpass.search.costs import integer_costs
 from mustpass.search.heuristics import heuristic_order
 from mustpass.search.ordering import HintOrdering
 from mustpass.solvers.calibration import estimator
-from mustpass.solvers.spec import SolverSpec
+from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.backends import BACKENDS, backend, run_until
 from mustpass.solvers.result import REPORT_MARGIN, walk_result
@@ -204,9 +204,18 @@ def _model(cp_model: Any, D: np.ndarray, C: np.ndarray, hint: list[int] | None) 
     return model, tails, heads
 
 
+def solve_mission(problem: Any, *, deadline: float | None = None, workers: int = 1) -> Any:
+    """The mission engine of ``cpsat``: :func:`mustpass.solvers.missions.cpsat.solve_mission_cpsat`."""
+    from mustpass.solvers.missions.cpsat import solve_mission_cpsat
+
+    return solve_mission_cpsat(problem, deadline=deadline, workers=workers)
+
+
 SPEC = SolverSpec(
     name="cpsat",
     run=solve_cpsat,
+    constraints=MISSION_CONSTRAINTS,
+    mission_run=solve_mission,
     exact=True,
     anytime=True,
     max_k=None,

@@ -35,7 +35,7 @@ import numpy as np
 from mustpass.errors import SolverLimitError
 from mustpass.problem import Instance
 from mustpass.solvers.calibration import DEFAULT_MEMORY_LIMIT, dp_memory_bytes, estimator
-from mustpass.solvers.spec import SolverSpec
+from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
@@ -160,9 +160,18 @@ def _heuristic_walk(inst: Instance, stop: float, masks: int, size: int) -> Solve
                        nodes=masks)
 
 
+def solve_mission(problem: Any, *, deadline: float | None = None, memory_limit: int | None = None) -> Any:
+    """The mission engine of ``dp``: :func:`mustpass.solvers.missions.dp.solve_mission_dp`."""
+    from mustpass.solvers.missions.dp import solve_mission_dp
+
+    return solve_mission_dp(problem, deadline=deadline, memory_limit=memory_limit)
+
+
 SPEC = SolverSpec(
     name="dp",
     run=solve_dp,
+    constraints=MISSION_CONSTRAINTS,
+    mission_run=solve_mission,
     exact=True,
     anytime=False,
     max_k=23,

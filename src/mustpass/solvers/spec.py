@@ -16,7 +16,13 @@ from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.solvers.result import SolverResult
 
-__all__ = ["SolverFn", "SolverSpec"]
+__all__ = ["MISSION_CONSTRAINTS", "SolverFn", "SolverSpec"]
+
+#: The mission constraints a solver may declare (:attr:`SolverSpec.constraints`).
+MISSION_CONSTRAINTS = frozenset({
+    "time_windows", "service_time", "start_time", "precedence", "optional", "objective", "budget", "legs",
+    "open_end",
+})
 
 #: Keyword parameters of a solver engine that are the driver's, not options.
 _DRIVER_PARAMETERS = frozenset({"deadline"})
@@ -62,6 +68,13 @@ class SolverSpec:
     raw_graph:
         Works on the raw graph rather than the closure: the driver then hands it
         every instance with a walk, the trivial ones (no mandatory node) included.
+    constraints:
+        The mission constraints it takes (names of :data:`MISSION_CONSTRAINTS`);
+        empty for a solver of the bare problem only.
+    mission_run:
+        ``mission_run(problem, *, deadline, **options) -> MissionResult``: its engine
+        for missions (a :class:`~mustpass.solvers.missions.problem.MissionProblem`),
+        required when :attr:`constraints` is not empty.
     options:
         Deprecated declaration of option names; each must be a keyword parameter
         of :attr:`run`. The accepted options are those parameters in any case
@@ -78,8 +91,15 @@ class SolverSpec:
     default_time_limit: float | None = None
     raw_graph: bool = False
     options: tuple[str, ...] | None = None
+    constraints: frozenset[str] = frozenset()
+    mission_run: Callable[..., Any] | None = None
 
     def __post_init__(self) -> None:
+        if not self.constraints <= MISSION_CONSTRAINTS:
+            raise SolverError(f"solver {self.name!r} declares unknown constraints "
+                              f"{sorted(self.constraints - MISSION_CONSTRAINTS)}")
+        if self.constraints and self.mission_run is None:
+            raise SolverError(f"solver {self.name!r} declares constraints but no mission_run engine")
         if self.options is not None and not set(self.options) <= set(self.accepted_options):
             raise SolverError(
                 f"solver {self.name!r} declares options {sorted(self.options)} but its run function "
