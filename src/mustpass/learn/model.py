@@ -15,6 +15,6 @@ from mustpass.learn.inputs import GraphInputs, batch_logits, paper_inputs
 from mustpass.learn.nets import PRIOR_INIT, GraphConv, ProbeGCN, ProbeMPNN, TerminalAttention, build_net
 from mustpass.learn.probe import ProbeModel
 
-__all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "ProbeGCN", "TerminalAttention", "ProbeMPNN",
-           "GraphInputs", "paper_inputs", "batch_logits", "build_net", "model_config_from_dict", "ProbeModel",
-           "PRIOR_INIT"]
+__all__ = ["ModelError", "ModelConfig", "MPNNConfig", "ARCHS", "GraphConv", "ProbeGCN", "TerminalAttention",
+           "ProbeMPNN", "GraphInputs", "paper_inputs", "batch_logits", "build_net", "model_config_from_dict",
+           "ProbeModel", "PRIOR_INIT"]

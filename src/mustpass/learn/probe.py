@@ -35,7 +35,8 @@ class ProbeModel:
     Attributes
     ----------
     net:
-        The network (kept in eval mode): :class:`~mustpass.learn.nets.ProbeGCN` or :class:`~mustpass.learn.nets.ProbeMPNN`.
+        The network (kept in eval mode): :class:`~mustpass.learn.nets.ProbeGCN` or
+        :class:`~mustpass.learn.nets.ProbeMPNN`.
     node_ids:
         The training graph's node ids (as strings) in the network's row order.
     graph_hash, graph_id:
