@@ -36,6 +36,9 @@ of stage ``k`` (or of an earlier stage, already completed), so the bound is the 
 combined with the best label bound of stage ``k``: ``min c + togo'`` (``"cost"``), ``min
 max(t + tmin[j, end], earliest[end])`` (``"arrival"``), ``max reward(S) + rewards still servable``
 (``"reward"``).
+
+The extension runs in :mod:`mustpass.solvers.missions.dp_kernel`, compiled with numba and cached on
+disk; importing this module loads it (:func:`mustpass._kernels.load_kernels`), before any clock starts.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mustpass._kernels import load_kernels
 from mustpass.errors import MustpassError, SolverLimitError
 from mustpass.solvers.missions import dp_kernel
 from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, evaluate_order
@@ -258,8 +262,6 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
     for v in list(why):
         servable[v] = False
     mand_only = servable & mandeff
-    if not math.isfinite(cclos[0, end]) and not (dep0 + tmin[0, end] <= late[end]):
-        pass  # the sweep finds nothing; no separate message needed
     for a, b in problem.precedence:
         if a != 0 and 0 < b < end and servable[b] and not (0 < a < end and servable[a]):
             servable[b] = False
@@ -541,3 +543,15 @@ def solve_mission_dp(
         bound = min(float(bound), float(check.value)) if bound is not None else None
     return MissionResult("feasible", order=best, value=check.value, bound=bound,
                          message="deadline reached", nodes=created, extra=extra)
+
+
+def _warm() -> None:
+    """One solve of a 3-terminal mission and one rehash: both kernels, with the engine's types."""
+    from mustpass.solvers.missions.problem import problem_from_matrix
+
+    solve_mission_dp(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1]))
+    dp_kernel.rehash(np.zeros((1, 1), dtype=np.uint64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.bool_),
+                     1, np.full(2, -1, dtype=np.int64))
+
+
+load_kernels("missions_dp", _warm)
