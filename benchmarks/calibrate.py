@@ -20,7 +20,7 @@
    gaps and what ``auto`` now picks at each limit) and writes the calibration JSON
    with its provenance, and the tables as Markdown beside it.
 
-Run: ``.venv/bin/python benchmarks/calibrate.py`` (about 4 min on the 2-core
+Run: ``.venv/bin/python benchmarks/calibrate.py`` (about 4 min on a 2-core
 machine; writes ``src/mustpass/solvers/calibration.json`` and
 ``benchmarks/results/calibration.md``). ``--quick``: a short run (under a minute,
 no shared data). ``--out FILE``: write ``FILE`` and ``FILE`` with ``.md`` instead

@@ -23,7 +23,7 @@ the process, the status, whether a walk came back, the gap and the closure's sha
 Target: ``stats.time_s <= 1.1 * limit + 50 ms``, and a walk from every solver that
 has one in hand (all but ``paper``, whose search may end a limit without one).
 
-Run: ``.venv/bin/python benchmarks/clocks.py`` (about 10 min on the 2-core machine;
+Run: ``.venv/bin/python benchmarks/clocks.py`` (about 10 min on a 2-core machine;
 ``--quick``: two instances, two limits); ``--out FILE`` writes the Markdown there
 (default ``benchmarks/results/clocks.md``). To measure another checkout, point
 ``PYTHONPATH`` at its ``src``: the runs import ``mustpass`` from there.

@@ -33,7 +33,7 @@ reference / probing ratio that guidance which finds the optimum at once could re
     .venv/bin/python studies/general-probe/probing_general.py maneuver exploration --per-cardinality 40 \
         --configs "reference,probing (per-graph),probing (general)" --time-limit 60 --backtrack-limit 40000 \
         --out studies/general-probe/results/probing_general_backtracks
-        # the same comparison under a backtrack limit (about 3 s of this search on the 2-core machine):
+        # the same comparison under a backtrack limit (about 3 s of this search on a 2-core machine):
         # proved counts that do not depend on the machine's load
 
 ``--terrain G`` adds G ``terrain`` graphs of 40-100 nodes (``mustpass.families``, a suite
