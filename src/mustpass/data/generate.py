@@ -1,4 +1,7 @@
-"""Instance generator (paper, section 5.2) and the dataset directory format.
+"""The pipeline's first stage: instances generated (paper, section 5.2) into a dataset directory.
+
+The instance generator and the directory it writes go together: the directory's
+format is the generator's output, which every later stage reads.
 
 A *dataset directory* is what the data pipeline passes from one stage to the next::
 
