@@ -79,7 +79,7 @@ class MPNNConfig:
     dropout:
         Drop probability inside the residual blocks and the head.
     attention:
-        Blocks of :class:`TerminalAttention` (every node attends to the remaining
+        Blocks of :class:`~mustpass.learn.nets.TerminalAttention` (every node attends to the remaining
         terminals with a bias learnt from their distances), spread evenly between the
         rounds; 0: message passing only.
     tour:

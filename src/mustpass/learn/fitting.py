@@ -31,7 +31,7 @@ import torch
 
 from mustpass.errors import ModelError
 from mustpass.learn.inputs import GraphInputs, batch_logits
-from mustpass.learn.metrics import LOSSES, batch_loss, batch_slices, evaluate_general_sides, evaluate_samples, set_loss
+from mustpass.learn.metrics import LOSSES, batch_loss, batch_slices, evaluate_general_sides, evaluate_samples
 from mustpass.learn.samples import GraphSamples, Samples
 
 __all__ = ["TrainConfig", "FitResult", "CURVE_ROWS_PER_EPOCH", "fit", "fit_general"]
@@ -298,8 +298,7 @@ def fit_general(net: torch.nn.Module, train: Sequence[GraphSamples], val: Sequen
                 for g, ix in group:
                     gs, t = train[g], tensors[g]
                     logits = batch_logits(net, gs.inputs, t["start"][ix], t["end"][ix], t["mandatory"][ix])
-                    loss = set_loss(logits, t["optimal"][ix]) if tc.loss == "set" else \
-                        torch.nn.functional.cross_entropy(logits, t["target"][ix])
+                    loss = batch_loss(tc.loss, logits, t["optimal"][ix], t["target"][ix])
                     (loss * (len(ix) / total)).backward()
                     loss_sum += float(loss.detach()) * len(ix)
                     with torch.no_grad():

@@ -23,7 +23,8 @@ from mustpass.errors import ModelError
 from mustpass.graph import compile_graph
 from mustpass.learn.inputs import GraphInputs
 
-__all__ = ["Samples", "node_indices", "node_mask", "read_samples", "GraphSamples", "dataset_dirs", "read_general"]
+__all__ = ["Samples", "node_indices", "node_mask", "table_samples", "read_samples", "GraphSamples", "dataset_dirs",
+           "read_general"]
 
 
 @dataclass
@@ -94,6 +95,24 @@ def node_mask(lists: Any, index: dict[Hashable, int], n: int, what: str) -> np.n
     return m
 
 
+def table_samples(table: Any, index: dict[Hashable, int], n: int) -> Samples:
+    """The :class:`Samples` of the rows of a dataset table (columns ``start``, ``end``,
+    ``target``, ``mandatory``, ``optimal``, ``root_id``) on a graph of ``n`` nodes, nodes
+    by ``index``: the start and the end are no mandatory nodes of theirs, the target is
+    always optimal."""
+    start = node_indices(table["start"], index, "start")
+    end = node_indices(table["end"], index, "end")
+    target = node_indices(table["target"], index, "target")
+    mand = node_mask(table["mandatory"], index, n, "mandatory")
+    rows = np.arange(len(start))
+    mand[rows, start] = False
+    mand[rows, end] = False
+    opt = node_mask(table["optimal"], index, n, "optimal")
+    opt[rows, target] = True
+    root = np.asarray(table["root_id"].to_numpy(zero_copy_only=False)).astype(str)
+    return Samples(start, end, mand, opt, target, root)
+
+
 def read_samples(dataset_path: str | os.PathLike[str], index: dict[Hashable, int], *, val_share: float = 0.15,
                  seed: int = 0) -> tuple[dict[str, Samples], dict[str, Any]]:
     """``({"train", "val", "test"}: Samples, info)`` of a dataset, by the ``split`` column.
@@ -109,20 +128,9 @@ def read_samples(dataset_path: str | os.PathLike[str], index: dict[Hashable, int
     from mustpass.data import read_card, read_dataset
 
     table = read_dataset(dataset_path)  # format-1 files come with optimal = [target]
-    n = len(index)
-    start = node_indices(table["start"], index, "start")
-    end = node_indices(table["end"], index, "end")
-    target = node_indices(table["target"], index, "target")
-    mand = node_mask(table["mandatory"], index, n, "mandatory")
-    rows = np.arange(len(start))
-    mand[rows, start] = False
-    mand[rows, end] = False
-    opt = node_mask(table["optimal"], index, n, "optimal")
-    opt[rows, target] = True
+    allv = table_samples(table, index, len(index))
     has_opt = "optimal" in (read_card(dataset_path).get("columns") or [])
-    root = np.asarray(table["root_id"].to_numpy(zero_copy_only=False)).astype(str)
     split = np.asarray(pc.cast(table["split"], "string").to_numpy(zero_copy_only=False)).astype(str)
-    allv = Samples(start, end, mand, opt, target, root)
     info: dict[str, Any] = {"optimal_sets": "dataset column 'optimal'" if has_opt
                             else "{target} (the dataset has no 'optimal' column)"}
     sides = {s: allv.take(np.nonzero(split == s)[0]) for s in ("train", "val", "test")}
@@ -211,17 +219,6 @@ def _read_one(d: Path, device: str | torch.device, sides: Sequence[str]) -> dict
         cg = compile_graph(G)
         index: dict[Hashable, int] = {str(v): i for i, v in enumerate(cg.nodes)}
         t = table.take(rows)
-        start = node_indices(t["start"], index, "start")
-        end = node_indices(t["end"], index, "end")
-        target = node_indices(t["target"], index, "target")
-        mand = node_mask(t["mandatory"], index, cg.n, "mandatory")
-        r = np.arange(len(start))
-        mand[r, start] = False
-        mand[r, end] = False
-        opt = node_mask(t["optimal"], index, cg.n, "optimal")
-        opt[r, target] = True
-        root = np.asarray(t["root_id"].to_numpy(zero_copy_only=False)).astype(str)
-        out[s].append(GraphSamples(g, fam.get(g, ""), G, GraphInputs.of(cg, device),
-                                   Samples(start, end, mand, opt, target, root),
+        out[s].append(GraphSamples(g, fam.get(g, ""), G, GraphInputs.of(cg, device), table_samples(t, index, cg.n),
                                    np.asarray(t["depth"].to_numpy())))
     return out
