@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['repaired']:.1f} / {r['computed']:.1f}", f"{r['agree']}/{r['trials']}"] for r in rows])
     cmd = "python benchmarks/planner.py" + (" --cold" if args.cold else "")
     text = [head, "", f"# Replanning after a block: `{cmd}`", "",
-            "Medians over {args.trials} missions a graph; "
+            f"Medians over {args.trials} missions a graph; "
             "replan = `block` + `replan(sol, at=i)` from the vehicle's step; fresh = `mustpass.solve` from the same "
             "step on the changed graph.", "", table, ""]
     print("\n".join(text))

@@ -130,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     msf = (lambda x: f"{1000 * x:.2f}")
     mc = model.config
     lines = [head, "", "# Inference cost of the general probe, one CPU core", "",
-             "`torch.set_num_threads(1)`. Each of {args.count} instances timed "
+             f"`torch.set_num_threads(1)`. Each of {args.count} instances timed "
              f"{args.repeats} times, interleaved; medians over instances of each one's fastest run (in brackets: "
              "the median of all runs).", "",
              f"Model: hidden {mc.hidden}, {mc.layers} message-passing rounds, {mc.attention} attention blocks, walk "
