@@ -216,6 +216,16 @@ def test_window_forces_a_costlier_order():
     assert r.status == "optimal" and r.order == [0, 2, 1, 3] and r.value == 5
 
 
+def test_window_met_exactly_keeps_the_order():
+    # 0 -> 1 -> 2 reaches 2 exactly at its latest time 2: the only feasible order
+    C = np.array([[0, 1, 5, 9], [9, 0, 1, 1], [9, 1, 0, 1], [9, 9, 9, 0]], dtype=float)
+    p = problem_from_matrix(C, mandatory=[1, 2], windows={2: (0, 2)})
+    r = solve_mission_cpsat(p)
+    assert r.status == "optimal" and r.order == [0, 1, 2, 3] and r.value == 3
+    p = problem_from_matrix(C, mandatory=[1, 2], windows={2: (0, 1.999)})
+    assert solve_mission_cpsat(p).status == "infeasible"
+
+
 def test_precedence_with_zero_time_legs():
     C = np.zeros((4, 4))
     p = problem_from_matrix(C, mandatory=[1, 2], precedence=[(2, 1)], objective="arrival")

@@ -2,20 +2,30 @@
 
 Notes
 -----
-One Boolean per leg ``u -> v`` (finite cost and time, not into the start, not out of the end, not
-reversing a precedence, not ruled out by the windows: ``earliest[u] + service[u] + time[u, v] >
-latest[v]``), the closing arc ``end -> start`` fixed true, and for every optional waypoint a
-self-loop literal meaning *not served*; ``AddCircuit`` over these is a walk ``start -> end`` that
-serves each mandatory waypoint once and each optional one at most once. Waypoints neither mandatory
-nor optional get a self-loop fixed true.
+Reductions first, all valid for every feasible walk: with ``A`` the quickest times between terminals
+(leg time plus the service at its tail, Floyd-Warshall), a window becomes ``[max(earliest[v], S0 +
+A[0, v]), min(latest[v], latest[end] - A[v, end])]`` (``S0 = max(start_time, earliest[0])``); two
+always-served waypoints with ``earliest[v] + A[v, u] > latest[u]`` must come ``u`` first, a derived
+precedence; the precedence relation is closed transitively, a cycle among always-served terminals
+is infeasible, and a leg ``u -> v`` goes when ``v`` must precede ``u`` or some terminal is forced
+between them. With a budget, a leg goes when the cheapest walk through it exceeds the budget.
+
+One Boolean per remaining leg ``u -> v`` (finite cost and time, not into the start, not out of the
+end, not ruled out by the windows: ``earliest[u] + service[u] + time[u, v] > latest[v]``), the closing
+arc ``end -> start`` fixed true, and for every optional waypoint a self-loop literal meaning *not
+served*; ``AddCircuit`` over these is a walk ``start -> end`` that serves each mandatory waypoint once
+and each optional one at most once. Waypoints neither mandatory nor optional get a self-loop fixed
+true. A terminal that must be served but keeps no leg in or out makes the mission infeasible (CP-SAT
+would leave a node without arcs out of the circuit).
 
 Time (only when a window is finite or the objective is ``"arrival"``): an integer ``S[v]``, the start
-of service at ``v``, within ``[earliest[v], latest[v]]``, and ``S[v] >= S[u] + service[u] + time[u, v]``
-enforced by the leg's literal (arriving early waits, so ``>=``). The start's service begins at or after
-``max(start_time, earliest[0])``; the end's ``S`` is the arrival there. Precedence ``(a, b)``: a served
-``b`` implies a served ``a``, and a rank variable per terminal (``rank[v] = rank[u] + 1`` on each leg)
-orders them, ``rank[a] < rank[b]``, which also holds where legs take no time; with time variables
-``S[a] <= S[b]`` is added as a redundant cut. The budget is a row over the leg literals.
+of service at ``v``, within the tightened window, and ``S[v] >= S[u] + service[u] + time[u, v]``
+enforced by the leg's literal (arriving early waits, so ``>=``); the end's ``S`` is the arrival there.
+Precedence ``(a, b)``: a served ``b`` implies a served ``a``, and a rank variable per terminal
+(``rank[v] = rank[u] + 1`` on each leg) orders them, ``rank[a] < rank[b]``, which also holds where legs
+take no time; with time variables ``S[a] <= S[b]`` is added as a redundant cut, and the derived
+precedences are rank rows too. The budget is a row over the leg literals. CP-SAT's linearization level
+is 2 with a budget (the circuit's LP relaxation pays there) and 1 otherwise.
 
 Objectives: ``"cost"`` minimises the leg costs plus the rewards of the optional waypoints left out;
 ``"arrival"`` minimises ``S[end]``; ``"reward"`` maximises ``reward * M - cost`` with ``M`` one more
@@ -60,6 +70,11 @@ _MAX_DIGITS = 6
 _MAX_SCALED = 1e9
 #: Relative slack under which a scaled value counts as integral (float noise of ``x * 10**k``).
 _INTEGRAL_EPS = 1e-9
+#: CP-SAT's linearization level with a budget row (2: the circuit's LP relaxation with cuts, which
+#: proves orienteering instances of 21-33 points in seconds where level 1 times out) and without
+#: (1: on windows and precedence alone level 2 was slower on every instance tried).
+_LINEARIZATION_BUDGET = 2
+_LINEARIZATION = 1
 
 
 def _values(p: MissionProblem) -> np.ndarray:
@@ -152,32 +167,72 @@ def solve_mission_cpsat(
     s, exact = _choose_scale(p)
     extra: dict[str, Any] = {"scale": s, "exact": exact, "tolerance": 0.0 if exact else T / (2 * s)}
 
-    prec = [(int(a), int(b)) for a, b in p.precedence if int(a) != 0]
-    before = {(b, a) for a, b in prec if a != b}  # an arc b -> a would serve b right before a
-    timed = p.objective == "arrival" or bool(np.isfinite(p.earliest).any() or np.isfinite(p.latest).any())
-
-    # integer data
     lb0 = max(float(p.start_time), float(p.earliest[0]))
+    timed = p.objective == "arrival" or bool(np.isfinite(p.earliest).any() or np.isfinite(p.latest).any())
+    always = np.zeros(T, dtype=bool)
+    always[[0, end]] = True
+    always |= p.mandatory
+    usable = always | p.optional
+    leg = np.isfinite(p.cost) & np.isfinite(p.time)
+    leg[:, 0] = False
+    leg[end, :] = False
+    np.fill_diagonal(leg, False)
+    leg &= usable[:, None] & usable[None, :]
+
+    # windows tightened by the quickest way from the start and to the end (service included)
+    E, L = p.earliest.astype(float).copy(), p.latest.astype(float).copy()
+    E[0] = lb0
+    if timed:
+        A = _shortest(np.where(leg, p.service[:, None] + p.time, np.inf))
+        E = np.maximum(E, lb0 + A[0])
+        E[0] = lb0
+        with np.errstate(invalid="ignore"):
+            L = np.minimum(L, np.where(np.isfinite(A[:, end]), L[end] - A[:, end], -np.inf))
+        L[end] = p.latest[end]
+    dead = E > L
+    if np.any(dead & always):
+        v = int(np.flatnonzero(dead & always)[0])
+        return _infeasible(t0, extra, f"terminal {v} cannot be reached within its window")
+    usable &= ~dead
+    leg &= usable[:, None] & usable[None, :]
+
+    # precedence: the given pairs, and among always-served terminals the orders the windows force
+    prec = [(int(a), int(b)) for a, b in p.precedence if int(a) != 0]
+    P = np.zeros((T, T), dtype=bool)
+    for a, b in prec:
+        P[a, b] = True
+    derived: list[tuple[int, int]] = []
+    if timed:
+        for v in np.flatnonzero(always[1:end]) + 1:
+            late = E[v] + A[v] > L  # v cannot come before these
+            for u in np.flatnonzero(late & always):
+                if 0 < u < end and u != v and not P[u, v]:
+                    P[u, v] = True
+                    derived.append((int(u), int(v)))
+    if P.any():
+        P = _closure(P)
+        if np.any(np.diag(P) & always):
+            return _infeasible(t0, extra, "the precedence pairs (with the windows) form a cycle")
+        usable &= ~np.diag(P)
+        leg &= usable[:, None] & usable[None, :]
+        Pi = P.astype(np.int32)
+        leg &= ~P.T  # u -> v with v before u
+        leg &= ~((Pi @ Pi) > 0)  # u -> v with some terminal forced between them
+    extra["derived_precedence"] = len(derived)
+
+    # a leg that cannot fit the budget on the cheapest way from the start and to the end goes
+    if p.budget is not None and math.isfinite(p.budget):
+        D = _shortest(np.where(leg, p.cost, np.inf))
+        slack = float(p.budget) * (1 + 1e-12) + 1e-12
+        leg &= (D[0][:, None] + np.where(leg, p.cost, np.inf) + D[:, end][None, :]) <= slack
+    if timed:  # a leg that breaks the window of its head even when leaving as early as possible
+        with np.errstate(invalid="ignore"):
+            leg &= (E[:, None] + p.service[:, None] + p.time) <= L[None, :]
+
     lo = np.full(T, 0, dtype=np.int64)
     hi = np.full(T, 0, dtype=np.int64)
     serv = np.array([_scaled(p.service[v], s, "up") if v != end else 0 for v in range(T)], dtype=np.int64)
-
-    arcs: list[tuple[int, int]] = []
-    for u in range(T - 1):
-        if u != 0 and not (p.mandatory[u] or p.optional[u]):
-            continue
-        for v in range(1, T):
-            if v == u or (v != end and not (p.mandatory[v] or p.optional[v])):
-                continue
-            if not (math.isfinite(p.cost[u, v]) and math.isfinite(p.time[u, v])):
-                continue
-            if (u, v) in before:
-                continue
-            if timed:
-                e_u = max(float(p.earliest[u]), lb0)
-                if e_u + float(p.service[u]) + float(p.time[u, v]) > float(p.latest[v]):
-                    continue
-            arcs.append((u, v))
+    arcs = [(int(u), int(v)) for u, v in zip(*np.nonzero(leg))]
 
     # CP-SAT leaves a node without arcs out of the circuit: a terminal that must be served needs both
     has_out = {u for u, _ in arcs}
@@ -188,7 +243,7 @@ def solve_mission_cpsat(
                                f"{'out of' if v != end and v not in has_out else 'into'} it")
 
     if timed:
-        finite_e = [float(e) for e in p.earliest if math.isfinite(e)]
+        finite_e = [float(e) for e in E if math.isfinite(e)]
         out_time = np.zeros(T)
         for u, v in arcs:
             out_time[u] = max(out_time[u], float(p.time[u, v]))
@@ -197,9 +252,9 @@ def solve_mission_cpsat(
         h = _scaled(horizon, s, "up") + 2 * T + 2
         floor0 = _scaled(lb0, s, "up")
         for v in range(T):
-            e = _scaled(p.earliest[v], s, "up") if math.isfinite(p.earliest[v]) else floor0
+            e = _scaled(E[v], s, "up") if math.isfinite(E[v]) else floor0
             lo[v] = max(e, floor0)
-            hi[v] = min(_scaled(p.latest[v], s, "down"), h) if math.isfinite(p.latest[v]) else h
+            hi[v] = min(_scaled(L[v], s, "down"), h) if math.isfinite(L[v]) else h
         if np.any(lo[[0, end]] > hi[[0, end]]):
             return _infeasible(t0, extra, "the start or the end has no feasible service time")
 
@@ -238,11 +293,13 @@ def solve_mission_cpsat(
             d = int(serv[u]) + _scaled(p.time[u, v], s, "up")
             m.add(S[v] >= S[u] + d).only_enforce_if(x)
 
-    if prec:
+    if prec or derived:
         rank = [m.new_int_var(0, end, f"r{v}") for v in range(T)]
         m.add(rank[0] == 0)
         for (u, v), x in lit.items():
             m.add(rank[v] == rank[u] + 1).only_enforce_if(x)
+        for a, b in derived:
+            m.add(rank[a] + 1 <= rank[b])
         for a, b in prec:
             enf = [x for x in (is_served(b),) if x is not None]
             if is_served(a) is not None:
@@ -283,6 +340,8 @@ def solve_mission_cpsat(
 
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = int(workers)
+    budgeted = p.budget is not None and math.isfinite(p.budget)
+    solver.parameters.linearization_level = _LINEARIZATION_BUDGET if budgeted else _LINEARIZATION
     if deadline is not None:
         left = deadline - time.perf_counter()
         if left <= 0:
@@ -328,3 +387,20 @@ def solve_mission_cpsat(
 def _infeasible(t0: float, extra: dict[str, Any], why: str) -> MissionResult:
     extra["seconds"] = time.perf_counter() - t0
     return MissionResult("infeasible", message=why, extra=extra)
+
+
+def _shortest(W: np.ndarray) -> np.ndarray:
+    """All-pairs shortest distances over the finite entries of ``W`` (Floyd-Warshall, zero diagonal)."""
+    D = np.array(W, dtype=float)
+    np.fill_diagonal(D, 0.0)
+    for k in range(D.shape[0]):
+        np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
+    return D
+
+
+def _closure(P: np.ndarray) -> np.ndarray:
+    """The transitive closure of the relation ``P`` (``P[a, b]``: ``a`` before ``b``)."""
+    P = P.copy()
+    for k in range(P.shape[0]):
+        P |= P[:, k:k + 1] & P[k:k + 1, :]
+    return P
