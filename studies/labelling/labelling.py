@@ -12,7 +12,8 @@ For each scenario (``maneuver``, ``exploration``) and each solver (``paper`` wit
 
 Run: ``.venv/bin/python studies/labelling/labelling.py [--quick]``. ``--quick`` labels a
 small sample (a few dozen instances, ``paper`` at 0.5 s) to check the script works.
-Prints a Markdown table and writes ``studies/labelling/results/labelling.md``.
+Prints a Markdown table and writes ``studies/labelling/results/labelling.md`` (``--out``
+elsewhere).
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ def plans(quick: bool) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a small sample, to check the script")
+    ap.add_argument("--out", type=Path, default=OUT / "labelling.md", help="Markdown output")
     args = ap.parse_args(argv)
     head = stamp(None if argv is None else command([__file__, *argv]))
     from distributed import LocalCluster
@@ -101,8 +103,8 @@ def main(argv: list[str] | None = None) -> int:
         "dask: 2-worker LocalCluster (processes), warm, via its tcp address.\n\n"
         + markdown_table(header, rows) + "\n"
     )
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "labelling.md").write_text(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
     print(text)
     return 0
 
