@@ -59,7 +59,7 @@ markdown_extensions:
   - pymdownx.inlinehilite
   - pymdownx.snippets:
       base_path: ["."]
-      check_paths: false
+      check_paths: true
 
 plugins:
   - search
