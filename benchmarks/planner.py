@@ -160,11 +160,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cold", action="store_true", help="also time the CLI's cold start")
     ap.add_argument("--cold-runs", type=int, default=5)
     ap.add_argument("--graphs", nargs="*", default=None, help="only these graphs (default: all)")
-    ap.add_argument("--quick", action="store_true", help="a short run: 5 missions a graph, 2 cold runs")
+    ap.add_argument("--quick", action="store_true", help="a short run: 5 missions on each scenario (no cal), 2 cold runs")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "planner.md"))
     args = ap.parse_args(argv)
     if args.quick:
         args.trials, args.cold_runs = min(args.trials, 5), min(args.cold_runs, 2)
+        args.graphs = args.graphs or ["maneuver", "exploration"]
     head = stamp(None if argv is None else command([__file__, *argv]))
     rows = [run_graph(name, G, k, args.trials, args.seed) for name, G, k in graphs(args.k, args.k_cal)
             if args.graphs is None or name in args.graphs]
