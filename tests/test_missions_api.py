@@ -242,3 +242,41 @@ def test_verify_names_the_broken_constraint() -> None:
         mustpass.verify(G, 0, 4, [1, 3], [0, 1, 2, 3, 4], precedence=[(3, 1)])
     with pytest.raises(mustpass.InvalidPathError, match="budget"):
         mustpass.verify(G, 0, 4, [2], [0, 1, 2, 3, 4], budget=3)
+
+
+def test_planner_mission_replans_with_the_clock_carried_on() -> None:
+    G = mustpass.scenario("exploration")
+    planner = mustpass.Planner(G)
+    windows = {"3": (0, 400), "5": (0, 900), "9": (100, 2000)}
+    kw = {"time_windows": windows, "service_time": {"5": 10}}
+    sol = planner.solve("0", "21", ["3", "5", "9"], **kw)
+    direct = mustpass.solve(G, "0", "21", ["3", "5", "9"], **kw)
+    assert sol.status is mustpass.Status.OPTIMAL and sol.objective == direct.objective
+    at = next(e["index"] for e in sol.schedule if e["node"] == sol.served[1])
+    rest = planner.replan(sol, at=at)
+    assert rest.path[0] == sol.path[at] and rest.served == sol.served[2:]
+    # the clock carried on: the rest arrives when the whole plan said it would
+    assert math.isclose(rest.schedule[-1]["arrival"], sol.schedule[-1]["arrival"])
+    # the vehicle's own clock replaces the plan's, and late it can break a window
+    late = planner.replan(sol, at=at, start_time=windows["9"][1] + 1)
+    assert late.status is mustpass.Status.INFEASIBLE
+    # a blocked edge of the rest: a dearer walk that still meets every window, checked on the changed graph
+    k = rest.schedule[0]["index"]
+    u, v = rest.path[max(k - 1, 0)], rest.path[max(k - 1, 0) + 1]
+    planner.block(u, v)
+    again = planner.replan(sol, at=at)
+    assert again.status in (mustpass.Status.OPTIMAL, mustpass.Status.INFEASIBLE)
+    if again.path:
+        assert (u, v) not in zip(again.path, again.path[1:]) and again.cost >= rest.cost
+        H = planner.current_graph()
+        mustpass.verify(H, again.path[0], "21", ["9"], again.path, schedule=again.schedule, time_windows=windows,
+                        start_time=again.mission.start_time)
+
+
+def test_planner_mission_budget_shrinks_with_the_cost_driven() -> None:
+    G = _line()
+    planner = mustpass.Planner(G)
+    sol = planner.solve(0, None, [], optional={2: 5, 4: 1}, objective="reward", budget=4)
+    assert sol.objective == 6 and sol.path == [0, 1, 2, 3, 4]
+    rest = planner.replan(sol, at=2)
+    assert rest.mission.budget == 2 and rest.objective == 1 and rest.served == [4]

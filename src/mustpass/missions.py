@@ -34,7 +34,7 @@ import math
 import re
 import time
 from dataclasses import dataclass, field
-from typing import Any, Hashable, Iterable, Mapping
+from typing import Any, Callable, Hashable, Iterable, Mapping
 
 import numpy as np
 
@@ -110,6 +110,15 @@ class MissionSpec:
     objective: str = "cost"
     budget: float | None = None
     legs: str = "shortest"
+    mandatory: list[Hashable] = field(default_factory=list)
+    end: Hashable | None = None
+
+    def keywords(self) -> dict[str, Any]:
+        """The mission as keyword arguments of :func:`mustpass.solve`."""
+        return {"time_windows": dict(self.windows), "service_time": dict(self.service),
+                "start_time": self.start_time, "precedence": list(self.precedence),
+                "optional": dict(self.optional), "objective": self.objective, "budget": self.budget,
+                "legs": self.legs}
 
     def constraints(self) -> list[str]:
         """Names of the constraints this mission uses (for solver capability checks)."""
@@ -196,7 +205,8 @@ def check_mission(
     t0 = _number(0.0 if start_time is None else start_time, "start_time")
     if math.isinf(t0):
         raise ConstraintError(f"start_time must be finite, got {start_time!r}")
-    m = MissionSpec(start_time=t0, objective=objective, legs=legs)
+    m = MissionSpec(start_time=t0, objective=objective, legs=legs, mandatory=list(dict.fromkeys(mandatory)),
+                    end=end)
     for v, win in _mapping(time_windows, "time_windows").items():
         _node(index, v, "time_windows")
         try:
@@ -308,9 +318,14 @@ class Terminals:
 
 
 def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: list[Hashable],
-                  mission: MissionSpec) -> tuple[Any, Terminals]:
+                  mission: MissionSpec, closure: Callable[[list[int]], Any] | None = None,
+                  start_window: bool = True) -> tuple[Any, Terminals]:
     """The :class:`~mustpass.solvers.missions.problem.MissionProblem` of a mission on the
-    compiled graph ``cg``, with its :class:`Terminals`."""
+    compiled graph ``cg``, with its :class:`Terminals`. ``closure(indices)`` builds the
+    metric closure over those graph indices (default: :meth:`Closure.build`; a
+    :class:`~mustpass.Planner` passes its cached rows). ``start_window=False``: the start's
+    window and service do not apply at departure unless the start is mandatory (a vehicle
+    replanning mid-walk from a node it only passes)."""
     from mustpass.closure import Closure
     from mustpass.solvers.missions.problem import MissionProblem
 
@@ -323,7 +338,7 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
     idx = [cg.index[v] for v in nodes]
     term = Terminals(nodes, idx, open_end)
     if mission.legs == "shortest":
-        term.closure = Closure.build(cg, idx)
+        term.closure = Closure.build(cg, idx) if closure is None else closure(idx)
         cost = term.closure.dist.copy()
     else:
         sub = cg.csr[idx][:, idx].tocoo()
@@ -345,7 +360,7 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
     latest = np.full(T, math.inf)
     service = np.zeros(T)
     for i, v in enumerate(nodes):
-        if open_end and i == T - 1:
+        if (open_end and i == T - 1) or (i == 0 and not start_window and start not in mandatory):
             continue
         if v in mission.windows:
             earliest[i], latest[i] = mission.windows[v]
@@ -410,11 +425,14 @@ def solve_mission(
     deadline: float | None = None,
     check: bool = True,
     t0: float | None = None,
+    closure: Callable[[list[int]], Any] | None = None,
+    start_window: bool = True,
     **options: Any,
 ) -> Any:
     """Solve a validated mission on the compiled graph ``cg``; a :class:`~mustpass.Solution`.
 
-    ``deadline`` is an absolute ``time.perf_counter()`` value or ``None``.
+    ``deadline`` is an absolute ``time.perf_counter()`` value or ``None``; ``closure`` and
+    ``start_window`` as in :func:`build_problem`.
     """
     from mustpass.solvers.missions.problem import MissionResult, evaluate_order
     from mustpass.solvers.result import Solution, Stats, Status
@@ -422,7 +440,7 @@ def solve_mission(
     t0 = time.perf_counter() if t0 is None else t0
     specs = choose_engine(solver, mission, end is None)
     engine = specs[0].name
-    problem, term = build_problem(cg, start, end, mandatory, mission)
+    problem, term = build_problem(cg, start, end, mandatory, mission, closure, start_window)
     reason = ""
     if term.infeasible:
         res = MissionResult("infeasible", message=term.infeasible)
@@ -530,3 +548,32 @@ def _unreachable(problem: Any, term: Terminals) -> str:
         if problem.mandatory[j] and not math.isfinite(cost[j, T - 1]):
             return f"end node {names[T - 1]!r} is not reachable from mandatory node {names[j]!r}"
     return ""
+
+
+def rest_of_mission(sol: Any, at: int, steps: list[float], clock: float | None = None) -> dict[str, Any]:
+    """The rest of ``sol``'s mission once the vehicle is at ``sol.path[at]``.
+
+    ``steps[i]`` is the cost (and time) of step ``sol.path[i] -> sol.path[i + 1]``. Waypoints
+    served at positions up to ``at`` are done and their precedences hold; windows carry on
+    (absolute times); the clock is ``clock`` when given, else the schedule's last departure at
+    or before ``at`` plus the steps driven since; the budget shrinks by the cost driven. Returns
+    ``mandatory`` (still to serve) with the keywords of :func:`mustpass.solve`; solve it with
+    ``start_window=False`` (the vehicle is passing ``sol.path[at]``; if that node is still to
+    serve, it is served there, as a mandatory start is).
+    """
+    m: MissionSpec = sol.mission
+    here = sol.path[at]
+    past = [e for e in sol.schedule[:-1] if e["index"] <= at]
+    done = {e["node"] for e in past}
+    kw = m.keywords()
+    if clock is None:
+        last = max(past, key=lambda e: e["index"], default=None)
+        since = 0 if last is None else last["index"]
+        clock = (m.start_time if last is None else last["departure"]) + float(sum(steps[since:at]))
+    kw["start_time"] = float(clock)
+    kw["optional"] = {v: r for v, r in m.optional.items() if v not in done}
+    kw["precedence"] = [(a, b) for a, b in m.precedence if a not in done and b not in done]
+    mandatory = [v for v in m.mandatory if v not in done]
+    if m.budget is not None:
+        kw["budget"] = max(0.0, m.budget - float(sum(steps[:at])))
+    return {"mandatory": mandatory, **kw}

@@ -62,6 +62,7 @@ from mustpass.api import check_time_limit, solve_instance
 from mustpass.closure import Closure
 from mustpass.errors import GraphError, InvalidPathError, MustpassError, WeightError
 from mustpass.graph import CompiledGraph, compile_graph
+from mustpass.missions import MISSION_KEYWORDS, check_mission, has_constraints, rest_of_mission, solve_mission
 from mustpass.problem import make_instance, node_list
 from mustpass.solvers.result import Solution
 from mustpass.verify import verify
@@ -256,6 +257,11 @@ class Planner:
         time_limit = check_time_limit(time_limit)
         mandatory = node_list(mandatory)
         cg = self._compiled()
+        mission_kw = {k: options.pop(k) for k in MISSION_KEYWORDS if k in options}
+        start_window = options.pop("_start_window", True)
+        if has_constraints(end, mission_kw):
+            return self._solve_mission(cg, start, end, mandatory, solver, time_limit, check, t0, mission_kw,
+                                       start_window, options)
         inst = make_instance(cg, start, end, mandatory)
         requested = [cg.node_index(v, "mandatory node") for v in dict.fromkeys(mandatory)]
         closure, computed, reused = self._closure(cg, [inst.start, *inst.mandatory, inst.end])
@@ -267,6 +273,37 @@ class Planner:
         if check and self._changed and sol.path:
             self._verify(start, end, mandatory, sol)
         sol.stats.extra.update(rows_computed=computed, rows_reused=reused, rows_repaired=self._repaired)
+        self._repaired = 0
+        return sol
+
+    def _solve_mission(self, cg: CompiledGraph, start: Hashable, end: Hashable | None, mandatory: list[Hashable],
+                       solver: str, time_limit: float | None, check: bool, t0: float,
+                       keywords: dict[str, Any], start_window: bool, options: dict[str, Any]) -> Solution:
+        """:meth:`solve` for a mission: the closure from the cached rows, the walk checked
+        with the mission's constraints on the graph as changed so far."""
+        for v, role in ((start, "start node"), (end, "end node"), *((m, "mandatory node") for m in mandatory)):
+            if v is not None:
+                cg.node_index(v, role)
+        mission = check_mission(cg.index, start, end, mandatory, **keywords)
+        deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
+        rows: list[int] = []
+
+        def closure(idx: list[int]) -> Closure:
+            c, computed, reused = self._closure(cg, idx)
+            rows[:] = [computed, reused]
+            return c
+
+        # Unchanged, cg is the caller's graph compiled (solve_mission checks the walk on it);
+        # changed, it has no source and the walk is checked on the graph as changed below.
+        sol = solve_mission(cg, start, end, mandatory, mission, solver=solver, deadline=deadline,
+                            check=check and not self._changed, t0=t0, closure=closure, start_window=start_window,
+                            **options)
+        if check and self._changed and sol.path:
+            verify(self.current_graph(), start, end, mandatory, sol.path, weight=self.weight, cost=sol.cost,
+                   schedule=sol.schedule, **{k: v for k, v in mission.keywords().items()
+                                              if k not in ("objective", "legs")})
+        if rows:
+            sol.stats.extra.update(rows_computed=rows[0], rows_reused=rows[1], rows_repaired=self._repaired)
         self._repaired = 0
         return sol
 
@@ -286,6 +323,12 @@ class Planner:
         mandatory nodes of ``sol`` not yet driven through, plus ``add``, minus
         ``remove``, on the graph as changed so far.
 
+        A mission (``sol`` solved with constraints or an open end) carries on: the
+        waypoints served up to ``at`` are done, the windows keep their absolute times,
+        the clock at ``sol.path[at]`` is the schedule's (or ``start_time=`` when given:
+        the vehicle's own clock), the budget shrinks by the cost driven, and any mission
+        keyword given here replaces the mission's.
+
         Raises
         ------
         MustpassError
@@ -293,6 +336,8 @@ class Planner:
             a waypoint still to visit; :class:`~mustpass.UnknownNodeError` for an
             unknown node of ``add``.
         """
+        if sol.mission is not None:
+            return self._replan_mission(sol, at, add, remove, solver, time_limit, options)
         todo = remaining_waypoints(sol, at)
         drop = node_list(remove)
         stray = [r for r in drop if r not in todo]
@@ -301,6 +346,24 @@ class Planner:
                                 f"(still to visit: {', '.join(map(repr, todo)) or 'none'})")
         mandatory = [m for m in todo if m not in set(drop)] + node_list(add)
         return self.solve(sol.path[at], sol.path[-1], mandatory, solver, time_limit, **options)
+
+    def _replan_mission(self, sol: Solution, at: int, add: Iterable[Hashable], remove: Iterable[Hashable],
+                        solver: str, time_limit: float | None, options: dict[str, Any]) -> Solution:
+        remaining_waypoints(sol, at)  # validates sol and at
+        cg = self._compiled()
+        idx = [cg.index[v] for v in sol.path]
+        steps = [cg.arc_weight(a, b) for a, b in zip(idx, idx[1:])]
+        rest = rest_of_mission(sol, at, steps, options.pop("start_time", None))
+        todo = rest.pop("mandatory")
+        drop = node_list(remove)
+        stray = [r for r in drop if r not in todo]
+        if stray:
+            raise MustpassError(f"cannot remove {', '.join(map(repr, stray))}: not a waypoint still to visit "
+                                f"(still to visit: {', '.join(map(repr, todo)) or 'none'})")
+        mandatory = [m for m in todo if m not in set(drop)] + node_list(add)
+        rest.update({k: options.pop(k) for k in MISSION_KEYWORDS if k in options})
+        return self.solve(sol.path[at], sol.mission.end, mandatory, solver, time_limit, _start_window=False,
+                          **rest, **options)
 
     # ------------------------------------------------------------------ internals
 
