@@ -109,6 +109,8 @@ def missions(draw: st.DrawFn, max_waypoints: int = 7) -> dict:
         for _ in range(int(rnd.choice([0, 0, 1, 2, 3]))):
             a = ends[int(rnd.integers(len(ends)))]
             b = ends[int(rnd.integers(1, len(ends)))]
+            if a == b and rnd.random() < 0.9:
+                continue  # a node before itself: now and then
             if planted and rnd.random() < 0.8 and a in planted and b in planted \
                     and planted.index(a) > planted.index(b):
                 a, b = b, a  # mostly along the planted walk

@@ -311,8 +311,8 @@ class _Stage:
 
     FIELDS = (("S", np.uint64), ("last", np.int64), ("cost", np.float64), ("time", np.float64),
               ("lbm", np.float64), ("lbo", np.float64), ("orem", np.float64), ("rew", np.float64),
-              ("need", np.int64), ("par", np.int64), ("alive", np.bool_), ("nxt", np.int64),
-              ("head", np.bool_))
+              ("need", np.int64), ("par", np.int64),  # the labels; the next stage's table:
+              ("alive", np.bool_), ("nxt", np.int64), ("head", np.bool_))
 
     def __init__(self, cap: int, W: int) -> None:
         self.cap = cap
@@ -337,7 +337,7 @@ class _Stage:
         out = _Stage.__new__(_Stage)
         out.W = self.W
         out.cap = int(idx.size)
-        for name, _ in self.FIELDS:
+        for name, _ in self.FIELDS[:10]:  # the table's bookkeeping stays behind
             setattr(out, name, np.ascontiguousarray(getattr(self, name)[idx]))
         return out
 
