@@ -135,12 +135,58 @@ def _gcn_ordering(args: argparse.Namespace, G: nx.Graph, *, rollout: bool) -> An
     return GCNRolloutOrdering(model) if rollout else GCNRootOrdering(model)
 
 
+def _mission(args: argparse.Namespace, ids: dict[str, Hashable]) -> dict[str, Any]:
+    """The mission keywords of :func:`mustpass.solve` that the flags give (node ids mapped)."""
+    from mustpass.io import read_optional, read_precedence, read_service_times, read_time_windows
+
+    def node(text: str, flag: str) -> Hashable:
+        return _node(ids, text, f"{flag}: node")
+
+    kw: dict[str, Any] = {}
+    if args.time_windows:
+        kw["time_windows"] = {node(v, "--time-windows"): w for v, w in read_time_windows(args.time_windows).items()}
+    if args.service_time:
+        kw["service_time"] = {node(v, "--service-time"): t
+                              for v, t in read_service_times(args.service_time).items()}
+    if args.precedence:
+        kw["precedence"] = [(node(a, "--precedence"), node(b, "--precedence"))
+                            for a, b in read_precedence(args.precedence)]
+    if args.optional:
+        kw["optional"] = {node(v, "--optional"): r for v, r in read_optional(args.optional).items()}
+    if args.start_time is not None:
+        kw["start_time"] = args.start_time
+    if args.objective is not None:
+        kw["objective"] = args.objective
+    if args.budget is not None:
+        kw["budget"] = args.budget
+    if args.legs is not None:
+        kw["legs"] = args.legs
+    return kw
+
+
+def _schedule(sol: mustpass.Solution) -> list[str]:
+    """The summary's lines for a mission: the objective and the schedule."""
+    lines = [f"objective ({sol.objective_kind}): {_fmt(sol.objective)}   bound: {_fmt(sol.objective_bound)}"]
+    if sol.schedule:
+        lines.append("schedule: node  position  arrival  start  departure")
+        for e in sol.schedule[:40]:
+            lines.append(f"  {e['node']}  {e['index']}  {_fmt(e['arrival'])}  {_fmt(e['start'])}  "
+                         f"{_fmt(e['departure'])}")
+        if len(sol.schedule) > 40:
+            lines.append(f"  ... ({len(sol.schedule)} entries in all)")
+    return lines
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     G = read_graph(args)
     ids = _lookup(G)
     s = _node(ids, args.start, "start node")
-    d = _node(ids, args.end if args.end is not None else args.start, "end node")
+    if args.end == "any" and "any" not in ids:
+        d = None  # an open end
+    else:
+        d = _node(ids, args.end if args.end is not None else args.start, "end node")
     M = _mandatory(G, ids, args.mandatory, s, d)
+    mission = _mission(args, ids)
     if args.plot:
         check_png(args.plot, "--plot")
     options = _solve_options(args, G)
@@ -151,11 +197,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
             solver_specs()
         importlib.import_module("mustpass.solvers.dp_kernel")
     sol = mustpass.solve(G, s, d, M, solver=args.solver, time_limit=args.time_limit,
-                         weight=args.weight or "weight", **options)
+                         weight=args.weight or "weight", **mission, **options)
     if args.json:
         print(json.dumps(sol.to_dict()), flush=True)
     else:
         print(_summary(sol), flush=True)
+        if sol.mission is not None and sol.status.has_path:
+            print("\n".join(_schedule(sol)), flush=True)
     if args.plot:  # after the result is out: a failing plot never loses it
         plot(G, args.plot, start=s, end=d, mandatory=M, path=sol.path,
              title=f"{G.graph.get('name', '')} {sol.status.value} cost {_fmt(sol.cost)}")
@@ -178,7 +226,8 @@ def register(sub: Any) -> None:
     q = sub.add_parser("solve", help="solve one instance")
     graph_args(q)
     q.add_argument("--start", required=True, help="start node id")
-    q.add_argument("--end", help="end node id (default: the start, a closed walk)")
+    q.add_argument("--end", help="end node id (default: the start, a closed walk); any: an open end, the walk "
+                                 "ends at its last served waypoint")
     q.add_argument("--mandatory", default="", help="A,B,C | all | required | @FILE (one id a line)")
     q.add_argument("--solver", default="auto", help="solver name (see `mustpass solvers`)")
     q.add_argument("--time-limit", type=non_negative_float, default=None,
@@ -205,4 +254,18 @@ def register(sub: Any) -> None:
     q.add_argument("--every-node", action="store_true",
                    help="bnb with --ordering gcn: the network orders the children of every search node "
                         "(one batched pass before the search), not only the root's")
+    m = q.add_argument_group("mission constraints (see the docs' CLI page)")
+    m.add_argument("--time-windows", metavar="FILE", help="CSV node,earliest,latest: service starts in the window")
+    m.add_argument("--service-time", metavar="FILE", help="CSV node,time: time served before leaving")
+    m.add_argument("--precedence", metavar="FILE", help="CSV a,b lines: if b is served, a is served before it")
+    m.add_argument("--optional", metavar="FILE", help="CSV node,reward lines: waypoints the walk may serve")
+    m.add_argument("--start-time", type=non_negative_float, default=None, metavar="T",
+                   help="departure time from the start (default 0)")
+    m.add_argument("--objective", choices=("cost", "arrival", "reward"), default=None,
+                   help="cost (default; plus unserved rewards), arrival (time at the end), reward (maximised "
+                        "within --budget)")
+    m.add_argument("--budget", type=non_negative_float, default=None, metavar="B",
+                   help="the walk's cost may not exceed B")
+    m.add_argument("--legs", choices=("shortest", "direct"), default=None,
+                   help="shortest (default): legs are cheapest paths; direct: a leg is the single arc (tours)")
     q.set_defaults(func=cmd_solve)
