@@ -315,9 +315,9 @@ def test_a_loaded_model_has_its_inference_kernels_loaded() -> None:
 
 
 def test_the_module_command_runs_without_a_second_copy_of_itself() -> None:
-    """``python -m mustpass.learn.general`` (the README's dataset command) runs with no
-    runpy warning: ``mustpass.learn`` imports the module only when one of its names is
-    used."""
+    """``python -m mustpass.learn.general`` (the former dataset and train command) runs
+    with no runpy warning: ``mustpass.learn`` takes the general model's names from the
+    modules that define them, never importing this one."""
     import subprocess
     import sys
 

@@ -13,7 +13,9 @@ policy handed to a solver (:mod:`.policy`)::
     model = load_model("general", H)      # the shipped general model: any graph H
 
 Each module imports only those listed before it (features, config, nets, inputs,
-probe, samples, metrics, fitting, store, training, policy); :mod:`.model`,
+probe, samples, metrics, curves, fitting, store, training, policy; of the numba
+kernels, :mod:`.features_kernel` reads :mod:`.features` and :mod:`.mpnn_kernel` no
+module of mustpass.learn, nor torch); :mod:`.model`,
 :mod:`.train` and :mod:`.general` re-export names under their first import paths.
 
 Needs the ``learn`` extra: ``pip install -e '.[learn]'``.
