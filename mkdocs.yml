@@ -24,6 +24,7 @@ nav:
   - Python API: api.md
   - Command line: cli.md
   - File formats: formats.md
+  - Missions: missions.md
   - Replanning: replanning.md
   - HTTP service: service.md
   - The paper:
