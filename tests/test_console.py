@@ -216,3 +216,35 @@ def test_screenshot(console, tmp_path):
     out = Path(os.environ.get("MUSTPASS_CONSOLE_PNG") or tmp_path / "console.png")
     console.screenshot(path=str(out))
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_mission_with_windows_shows_the_schedule(console, server):
+    """Constraints typed in the console reach the service; the schedule table shows each
+    waypoint's arrival beside its window, as the API answers."""
+    console.click("[data-testid=constraints] summary")
+    console.fill("[data-testid=windows]", "3:0-400, 9:100-2000")
+    console.fill("[data-testid=service]", "5:10")
+    got = plan_by_typing(console, "0", "21", M)
+    plan = api_solve(server, start="0", end="21", mandatory=M, time_windows={"3": [0, 400], "9": [100, 2000]},
+                     service_time={"5": 10})
+    assert_shows(got, plan)
+    rows = console.locator("[data-testid=schedule] tbody tr")
+    assert rows.count() == len(plan["schedule"])
+    for i, entry in enumerate(plan["schedule"]):
+        cells = rows.nth(i).locator("td").all_inner_texts()
+        assert cells[0] == entry["node"] and float(cells[2]) == entry["arrival"]
+        assert cells[3] == {"3": "[0, 400]", "9": "[100, 2000]"}.get(entry["node"], "-")
+    assert console.inner_text("[data-testid=objective-value]") == f"{plan['objective']} (cost)"
+
+
+def test_open_end_with_optional_rewards(console, server):
+    console.click("[data-testid=constraints] summary")
+    console.fill("[data-testid=optional]", "9:100, 17:5")
+    console.select_option("[data-testid=objective]", "reward")
+    console.fill("[data-testid=budget]", "3000")
+    got = plan_by_typing(console, "0", "any", ["3"])
+    plan = api_solve(server, start="0", open_end=True, mandatory=["3"], optional={"9": 100, "17": 5},
+                     objective="reward", budget=3000)
+    assert_shows(got, plan)
+    served = [v for v in plan["served"] if v in ("9", "17")]
+    assert console.inner_text("[data-testid=optional-served]").startswith(", ".join(served))

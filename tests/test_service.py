@@ -189,7 +189,8 @@ def test_mission_lifecycle_matches_fresh_solves(client):
     assert r.status_code == 201
     m = r.json()
     assert set(m) == {"id", "graph", "position", "end", "waypoints", "driven", "blocked", "solver", "time_limit",
-                      "plan", "replans"}
+                      "plan", "replans", "clock", "constraints"}
+    assert m["clock"] == 0 and m["constraints"] == {}
     assert m["position"] == "0" and m["waypoints"] == M and m["driven"] == ["0"] and m["blocked"] == []
     assert m["plan"]["cost"] == mustpass.solve(G, "0", "21", M).cost
     events = f"/missions/{m['id']}/events"

@@ -220,6 +220,10 @@ class Planner:
                 out.append((nodes[a], nodes[b]))
         return out
 
+    def current_compiled(self) -> CompiledGraph:
+        """The graph as changed so far, compiled (shared: do not modify it)."""
+        return self._compiled()
+
     def current_graph(self) -> nx.Graph:
         """A networkx copy of the graph with every change applied (blocked edges
         removed, weights set; parallel edges collapsed to the cheapest)."""

@@ -116,6 +116,51 @@ class SolveRequest(_Body):
     solver: str = Field("auto", description="a solver name (`mustpass solvers`) or auto")
     time_limit: float | None = Field(None, ge=0, allow_inf_nan=False,
                                      description="seconds for the whole solve (capped by the server)")
+    time_windows: dict[str, tuple[float, float]] | None = Field(
+        None, description="node -> [earliest, latest]: service starts in the window; a window on the end bounds "
+                          "the arrival there (travel time is the weight)")
+    service_time: dict[str, float] | None = Field(None, description="node -> time served before leaving (>= 0)")
+    start_time: float = Field(0.0, ge=0, allow_inf_nan=False, description="departure time from the start")
+    precedence: list[tuple[NodeId, NodeId]] | None = Field(
+        None, description="[a, b] pairs: if b is served, a is served before b")
+    optional: dict[str, float] | None = Field(None, description="node -> reward: waypoints the walk may serve")
+    objective: Literal["cost", "arrival", "reward"] = Field(
+        "cost", description="cost (plus the rewards left unserved), arrival (time at the end) or reward "
+                            "(maximised within the budget)")
+    budget: float | None = Field(None, ge=0, allow_inf_nan=False, description="the walk's cost may not exceed it")
+    legs: Literal["shortest", "direct"] = Field(
+        "shortest", description="shortest: legs are cheapest paths; direct: a leg is the single arc")
+    open_end: bool = Field(False, description="the walk ends at its last served waypoint (end must be absent)")
+
+    def mission(self, g: _Graph) -> dict[str, Any]:
+        """The mission keywords of :func:`mustpass.solve`, node ids mapped (only those given)."""
+        kw: dict[str, Any] = {}
+        if self.time_windows:
+            kw["time_windows"] = {g.node(v, "time_windows: node"): tuple(w) for v, w in self.time_windows.items()}
+        if self.service_time:
+            kw["service_time"] = {g.node(v, "service_time: node"): t for v, t in self.service_time.items()}
+        if self.start_time:
+            kw["start_time"] = self.start_time
+        if self.precedence:
+            kw["precedence"] = [(g.node(a, "precedence: node"), g.node(b, "precedence: node"))
+                                for a, b in self.precedence]
+        if self.optional:
+            kw["optional"] = {g.node(v, "optional: node"): r for v, r in self.optional.items()}
+        if self.objective != "cost":
+            kw["objective"] = self.objective
+        if self.budget is not None:
+            kw["budget"] = self.budget
+        if self.legs != "shortest":
+            kw["legs"] = self.legs
+        return kw
+
+    def end_node(self, g: _Graph) -> Hashable | None:
+        """The end node id (``None`` for an open end)."""
+        if self.open_end:
+            if self.end is not None:
+                raise ServiceError(422, "invalid_request", "open_end takes no end node")
+            return None
+        return g.node(self.end if self.end is not None else self.start, "end node")
 
 
 class MissionRequest(SolveRequest):
@@ -139,6 +184,8 @@ class AdvanceEvent(_Body):
     type: Literal["advance"]
     at: int | None = Field(None, ge=0, description="the vehicle is at plan.path[at]")
     node: NodeId | None = Field(None, description="or: at the first visit of this node after the start")
+    time: float | None = Field(None, ge=0, allow_inf_nan=False,
+                               description="the vehicle's clock there (default: the plan's schedule)")
 
 
 class WaypointEvent(_Body):
@@ -156,6 +203,14 @@ class StatsOut(BaseModel):
     extra: dict[str, Any]
 
 
+class ScheduleOut(BaseModel):
+    node: str
+    index: int = Field(description="its position in path")
+    arrival: float | None
+    start: float | None
+    departure: float | None
+
+
 class SolutionOut(BaseModel):
     """The object ``mustpass solve --json`` prints."""
 
@@ -170,6 +225,11 @@ class SolutionOut(BaseModel):
     message: str
     stats: StatsOut
     incumbents: list[list[float | None]]
+    objective: float | None
+    objective_bound: float | None
+    objective_kind: Literal["cost", "arrival", "reward"]
+    served: list[str]
+    schedule: list[ScheduleOut]
 
 
 class ReplanOut(BaseModel):
@@ -185,7 +245,9 @@ class MissionOut(BaseModel):
     id: str
     graph: str
     position: str
-    end: str
+    end: str | None
+    clock: float = Field(description="the mission's time at the vehicle's position")
+    constraints: dict[str, Any] = Field(description="the mission keywords in force (node ids as text)")
     waypoints: list[str]
     driven: list[str]
     blocked: list[list[str]]
@@ -554,9 +616,10 @@ def create_app(
         g = state.graph(req.graph)
         time_limit = state.check(req)
         s = g.node(req.start, "start node")
-        d = g.node(req.end if req.end is not None else req.start, "end node")
+        d = req.end_node(g)
         M = [g.node(m, "mandatory node") for m in req.mandatory]
-        sol = await state.run(mustpass.solve, g.cg, s, d, M, solver=req.solver, time_limit=time_limit)
+        sol = await state.run(mustpass.solve, g.cg, s, d, M, solver=req.solver, time_limit=time_limit,
+                              **req.mission(g))
         return _json(sol.to_dict())
 
     @app.post("/missions", dependencies=api, response_model=MissionOut, status_code=201, response_class=JSONResponse,
@@ -569,9 +632,9 @@ def create_app(
             raise ServiceError(429, "too_many_missions", f"this server holds at most {state.limits.max_missions} "
                                "missions; DELETE /missions/{id} one that is over")
         s = g.node(req.start, "start node")
-        d = g.node(req.end if req.end is not None else req.start, "end node")
+        d = req.end_node(g)
         M = list(dict.fromkeys(g.node(m, "mandatory node") for m in req.mandatory))
-        mission = Mission(g.name, g.cg, g.ids, s, d, M, req.solver, time_limit)
+        mission = Mission(g.name, g.cg, g.ids, s, d, M, req.solver, time_limit, constraints=req.mission(g))
         await state.run(mission.start, [(str(u), str(v)) for u, v in req.blocked])
         state.missions[mission.id] = mission
         state.locks[mission.id] = asyncio.Lock()

@@ -16,6 +16,7 @@ from typing import Any, Hashable
 
 from mustpass.errors import MustpassError, UnknownNodeError
 from mustpass.graph import CompiledGraph
+from mustpass.missions import rest_of_mission
 from mustpass.planner import Planner, remaining_waypoints
 from mustpass.solvers.result import Solution
 
@@ -55,6 +56,12 @@ class Mission:
         Mandatory nodes still to visit, in the order given.
     solver, time_limit:
         As in :func:`mustpass.solve`, for every replan.
+    constraints:
+        The mission keywords of :func:`mustpass.solve` (time windows, service times,
+        start time, precedence, optional rewards, objective, budget, legs); with them
+        (or an open end, ``end=None``) the mission's clock moves with the vehicle: each
+        advance starts the rest at the schedule's time there (or the event's ``time``),
+        with the waypoints served so far done and the budget less the cost driven.
     max_replans:
         How many replans the mission keeps in :attr:`replans` (oldest dropped).
     """
@@ -67,6 +74,7 @@ class Mission:
     waypoints: list[Hashable]
     solver: str = "auto"
     time_limit: float | None = None
+    constraints: dict[str, Any] = field(default_factory=dict)
     max_replans: int = 200
     id: str = field(default_factory=lambda: uuid.uuid4().hex)
     planner: Planner = field(init=False, repr=False)
@@ -74,6 +82,7 @@ class Mission:
     driven: list[Hashable] = field(default_factory=list, init=False)
     replans: list[dict[str, Any]] = field(default_factory=list, init=False)
     touched: float = field(default_factory=time.monotonic, init=False)
+    passing: bool = field(default=False, init=False)  # the position is mid-walk: its window does not apply
 
     def __post_init__(self) -> None:
         self.planner = Planner(self.graph, self.graph.weight)
@@ -122,8 +131,18 @@ class Mission:
             at = self._advance_index(event)
             plan = self.plan
             assert plan is not None
-            position, waypoints = plan.path[at], remaining_waypoints(plan, at)
-            record = self._replan(event, position, waypoints)
+            if plan.mission is not None:
+                cg = self.planner.current_compiled()
+                idx = [cg.index[v] for v in plan.path]
+                steps = [cg.arc_weight(a, b) for a, b in zip(idx, idx[1:])]
+                rest = rest_of_mission(plan, at, steps, event.get("time"))
+                position, waypoints = plan.path[at], rest.pop("mandatory")
+                record = self._replan(event, position, waypoints, rest, passing=True)
+            else:
+                if event.get("time") is not None:
+                    raise MustpassError("advance: 'time' applies only to a mission with constraints")
+                position, waypoints = plan.path[at], remaining_waypoints(plan, at)
+                record = self._replan(event, position, waypoints)
             self.driven.extend(plan.path[1 : at + 1])
             return record
         node = self.node(event["node"], "waypoint")
@@ -153,14 +172,21 @@ class Mission:
         return int(at)
 
     def _replan(self, event: dict[str, Any], position: Hashable | None = None,
-                waypoints: list[Hashable] | None = None) -> dict[str, Any]:
-        """Plan from ``position`` through ``waypoints`` (default: the current ones) and
-        only then make them the mission's: an event whose plan fails changes nothing."""
+                waypoints: list[Hashable] | None = None, constraints: dict[str, Any] | None = None,
+                passing: bool | None = None) -> dict[str, Any]:
+        """Plan from ``position`` through ``waypoints`` under ``constraints`` (default: the
+        current ones) and only then make them the mission's: an event whose plan fails
+        changes nothing."""
         position = self.position if position is None else position
         waypoints = self.waypoints if waypoints is None else waypoints
+        constraints = self.constraints if constraints is None else constraints
+        passing = self.passing if passing is None else passing
         t0 = time.perf_counter()
-        plan = self.planner.solve(position, self.end, waypoints, self.solver, self.time_limit)
+        extra = {"_start_window": False} if passing else {}
+        plan = self.planner.solve(position, self.end, waypoints, self.solver, self.time_limit, **constraints,
+                                  **extra)
         self.plan, self.position, self.waypoints = plan, position, list(waypoints)
+        self.constraints, self.passing = dict(constraints), passing
         self.touched = time.monotonic()
         record = {
             "event": event,
@@ -180,7 +206,9 @@ class Mission:
             "id": self.id,
             "graph": self.graph_name,
             "position": str(self.position),
-            "end": str(self.end),
+            "end": None if self.end is None else str(self.end),
+            "clock": float(self.constraints.get("start_time", 0.0)),
+            "constraints": _constraints_json(self.constraints),
             "waypoints": [str(v) for v in self.waypoints],
             "driven": [str(v) for v in self.driven],
             "blocked": [[str(u), str(v)] for u, v in self.planner.blocked_edges()],
@@ -189,3 +217,16 @@ class Mission:
             "plan": self.plan.to_dict() if self.plan is not None else None,
             "replans": list(self.replans),
         }
+
+
+def _constraints_json(kw: dict[str, Any]) -> dict[str, Any]:
+    """Mission keywords as JSON: node ids as text, windows as ``[earliest, latest]``."""
+    out: dict[str, Any] = {}
+    for name, value in kw.items():
+        if name in ("time_windows", "service_time", "optional"):
+            out[name] = {str(v): (list(x) if isinstance(x, tuple) else x) for v, x in value.items()}
+        elif name == "precedence":
+            out[name] = [[str(a), str(b)] for a, b in value]
+        else:
+            out[name] = value
+    return out

@@ -280,7 +280,23 @@ async function plan() {
     blocked: [...currentBlocked()].map((k) => k.split(S.graph.directed ? ">" : "|")),
   };
   const end = $("end").value.trim();
-  if (end) body.end = end;
+  if (end === "any" && !S.nodes.has("any")) body.open_end = true;
+  else if (end) body.end = end;
+  try {
+    const windows = pairs($("windows").value, "time windows", (v) => {
+      const m = /^(-?[\d.]+)\s*-\s*(-?[\d.]+)$/.exec(v);
+      if (!m) throw new Error(`time windows: write earliest-latest, not ${JSON.stringify(v)}`);
+      return [Number(m[1]), Number(m[2])];
+    });
+    if (windows) body.time_windows = windows;
+    const service = pairs($("service").value, "service times", Number);
+    if (service) body.service_time = service;
+    const optional = pairs($("optional").value, "optional waypoints", Number);
+    if (optional) body.optional = optional;
+  } catch (e) { showError(e); return; }
+  if ($("objective").value !== "cost") body.objective = $("objective").value;
+  const budget = $("budget").value.trim();
+  if (budget) body.budget = Number(budget);
   const tl = $("time-limit").value.trim();
   if (tl) body.time_limit = Number(tl);
   if (!body.start) { showError("set a start node: type its id or click it"); return; }
@@ -301,6 +317,39 @@ async function event(ev) {
   }
 }
 
+// "a:x, b:y" -> {a: parse(x), b: parse(y)}; null when empty.
+function pairs(text, what, parse) {
+  const out = {};
+  for (const item of text.split(",").map((t) => t.trim()).filter(Boolean)) {
+    const i = item.indexOf(":");
+    if (i < 1) throw new Error(`${what}: write node:value, not ${JSON.stringify(item)}`);
+    const value = parse(item.slice(i + 1).trim());
+    if (typeof value === "number" && Number.isNaN(value)) throw new Error(`${what}: ${JSON.stringify(item)} is not a number`);
+    out[item.slice(0, i).trim()] = value;
+  }
+  return Object.keys(out).length ? out : null;
+}
+
+function showSchedule(m, p) {
+  const body = $("schedule").querySelector("tbody");
+  body.innerHTML = "";
+  const windows = (m && m.constraints && m.constraints.time_windows) || {};
+  const optional = (m && m.constraints && m.constraints.optional) || {};
+  for (const e of p ? p.schedule : []) {
+    const tr = document.createElement("tr");
+    const w = windows[e.node];
+    const cells = [e.node + (e.node in optional ? " (optional)" : ""), e.index, fmtNumber(e.arrival),
+      w ? `[${fmtNumber(w[0])}, ${fmtNumber(w[1])}]` : "-", fmtNumber(e.start), fmtNumber(e.departure)];
+    for (const c of cells) { const td = document.createElement("td"); td.textContent = c; tr.appendChild(td); }
+    body.appendChild(tr);
+  }
+  $("schedule").hidden = !(p && p.schedule.length);
+  $("objective-value").textContent = p && p.objective !== null ? `${fmtNumber(p.objective)} (${p.objective_kind})` : "-";
+  const opt = p ? p.served.filter((v) => v in optional) : [];
+  $("optional-served").textContent = opt.length ?
+    opt.join(", ") + " (reward " + opt.reduce((a, v) => a + optional[v], 0) + ")" : "-";
+}
+
 function fmtNumber(x) { return x === null || x === undefined ? "-" : String(x); }
 
 function showMission(m) {
@@ -317,6 +366,7 @@ function showMission(m) {
   $("path").textContent = p ? p.path.join(",") : "";
   $("message").textContent = p && p.message ? p.message : "";
   $("advance").disabled = !(p && p.path.length > 1);
+  showSchedule(m, p);
   const ol = $("replans");
   ol.innerHTML = "";
   for (const r of m ? m.replans : []) {
