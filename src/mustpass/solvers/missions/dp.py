@@ -26,10 +26,11 @@ improve the incumbent. A child is cut when
   servable`` below the incumbent's for ``"reward"`` (equal: its cost bound must be lower).
 
 Before the exact sweep two beam searches (the same extension, keeping the best labels of each stage by
-bound and by time) give an incumbent. Up front, waypoints that can never be served are found and
-removed: on or after a precedence cycle, a window that closes before the waypoint can be reached,
-one that closes before a precedence predecessor can be served and left, or no leg path to the end; a
-mandatory one among them makes the mission infeasible, with the reason in ``message``.
+bound and by time; then a wider one by time if neither reached the end) give an incumbent. Up front,
+waypoints that can never be served are found and removed: on or after a precedence cycle, a window that
+closes before the waypoint can be reached, one that closes before a precedence predecessor can be served
+and left, or no leg path to the end; a mandatory one among them makes the mission infeasible, with the
+reason in ``message``.
 
 When the deadline stops the sweep at stage ``k``, every walk better than the incumbent extends a label
 of stage ``k`` (or of an earlier stage, already completed), so the bound is the incumbent's value
@@ -421,6 +422,8 @@ class _Sweep:
                 if self.inc_idx[0] >= 0:
                     self.best_order = self._order(int(self.inc_idx[0]))
                     self.inc_idx[0] = -1
+                if self.deadline is not None and _time.perf_counter() >= self.deadline:
+                    return "deadline", self._bound(cur, L), stage
                 if pos < hi:  # the next stage's buffers are full
                     n = int(cnt[0])
                     if n + ncand > nxt.cap:
@@ -429,8 +432,6 @@ class _Sweep:
                     if 2 * (n + ncand) > table.size:
                         table = np.full(2 * table.size, -1, dtype=np.int64)
                         dp_kernel.rehash(nxt.S, nxt.last, nxt.head, n, table)
-                if self.deadline is not None and _time.perf_counter() >= self.deadline:
-                    return "deadline", self._bound(cur, L), stage
             self.created += int(cnt[0])
             idx = np.flatnonzero(nxt.alive[: int(cnt[0])])
             if beam and idx.size > beam:
@@ -511,12 +512,15 @@ def solve_mission_dp(
     source = ""
     created = 0
     if P.cand.size >= _BEAM_MIN:
-        for key in (0, 1):
+        # by bound, then by time; a wider beam by time when neither found a walk
+        for key, width in ((0, BEAM_WIDTH), (1, BEAM_WIDTH), (1, 8 * BEAM_WIDTH)):
+            if width > BEAM_WIDTH and best is not None:
+                break
             sw = _Sweep(P, inc, limit, deadline)
-            state, _, _ = sw.run(beam=BEAM_WIDTH, key=key)
+            state, _, _ = sw.run(beam=width, key=key)
             created += sw.created
             if sw.best_order is not None:
-                best, source = sw.best_order, f"beam{key}"
+                best, source = sw.best_order, f"beam{key}" + ("" if width == BEAM_WIDTH else "-wide")
             if state == "deadline":
                 break
     sw = _Sweep(P, inc, limit, deadline)
