@@ -146,3 +146,27 @@ def test_no_import_cycles():
             cycle = next(nx.simple_cycles(G.subgraph(comp)))
             lines.append(f"{len(comp)} modules: {', '.join(comp)}\n    e.g. {' -> '.join(cycle + cycle[:1])}")
         pytest.fail("import cycles in src/mustpass:\n  " + "\n  ".join(lines), pytrace=False)
+
+
+def test_moved_names_keep_their_old_import_paths():
+    """Names that moved to break cycles are still importable where they were, as the same objects."""
+    import mustpass
+    import mustpass.families as families
+    import mustpass.scenarios as scenarios
+    import mustpass.solvers.dp as dp
+    import mustpass.solvers.warmup as old_warmup
+    from mustpass import _files, _kernels, graph
+    from mustpass.families import generators, store
+    from mustpass.solvers import backends, calibration, result
+
+    assert scenarios.graph_hash is graph.graph_hash
+    assert dp.DEFAULT_MEMORY_LIMIT == calibration.DEFAULT_MEMORY_LIMIT and dp.dp_memory_bytes is calibration.dp_memory_bytes
+    assert mustpass.__version__ == _files.package_version()
+    assert (old_warmup.load_kernels, old_warmup.KERNEL_LOAD_S) == (_kernels.load_kernels, _kernels.KERNEL_LOAD_S)
+    assert (old_warmup.walk_result, old_warmup.REPORT_MARGIN) == (result.walk_result, result.REPORT_MARGIN)
+    for name in ("backend", "run_until", "BACKENDS", "IMPORT_GUARD", "IMPORT_S", "_loads"):
+        assert getattr(old_warmup, name) is getattr(backends, name)
+    for module in (generators, store):
+        for name in module.__all__:
+            assert getattr(families, name) is getattr(module, name), name
+    assert set(families.__all__) == set(generators.__all__) | set(store.__all__)

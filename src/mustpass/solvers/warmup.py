@@ -8,7 +8,6 @@ Kernel loading lives in :mod:`mustpass._kernels`, result building in
 
 from __future__ import annotations
 
-
 from mustpass._kernels import KERNEL_LOAD_S, load_kernels
 from mustpass.solvers.backends import (  # noqa: F401 - _loads: the import jobs, for tests
     BACKENDS,
