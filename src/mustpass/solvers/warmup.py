@@ -1,4 +1,4 @@
-"""Former home of the start-up helpers, kept so that old imports keep working.
+"""Former home of the start-up functions, kept so that old imports keep working.
 
 Kernel loading lives in :mod:`mustpass._kernels`, result building in
 :mod:`mustpass.solvers.result`, the background imports of the backends in
