@@ -176,6 +176,42 @@ def test_dp_matches_oracle_with_a_beam_incumbent(case: dict) -> None:
         _agree(case)
 
 
+class _Clock:
+    """A stand-in for the ``time`` module whose clock ticks once per reading."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        return self.now
+
+
+@_settings(400)
+@given(missions(), st.integers(1, 12), st.booleans())
+def test_deadline_bound_brackets_the_optimum(case: dict, ticks: int, beam: bool) -> None:
+    # the deadline passes after `ticks` clock readings: anywhere in the beams or the sweep
+    G = case.pop("G")
+    value, _ = mission_oracle(G, **case)
+    problem, _ = build_mission(G, **case)
+    with mock.patch.object(dp, "_time", _Clock()), mock.patch.object(dp, "_BEAM_MIN", 0 if beam else 99):
+        res = solve_mission_dp(problem, deadline=float(ticks))
+    tol = 1e-9 * max(1.0, abs(value or 0.0))
+    maximise = case["objective"] == "reward"
+    if value is None:
+        assert res.status in ("infeasible", "unknown"), res
+        return
+    assert res.status != "infeasible", (res, value, case)
+    if res.status in ("optimal", "feasible"):
+        check = evaluate_order(problem, res.order)
+        assert check.feasible and check.value == res.value
+        assert (res.value <= value + tol) if maximise else (res.value >= value - tol)
+    if res.status == "optimal":
+        assert math.isclose(res.value, value, rel_tol=1e-9, abs_tol=1e-9)
+    elif res.bound is not None:
+        assert (res.bound >= value - tol) if maximise else (res.bound <= value + tol), (res, value, case)
+
+
 # ---- hand-made cases -------------------------------------------------------------------------------
 
 def _line(n: int = 5) -> list[list[float]]:
