@@ -178,14 +178,13 @@ print("\n".join(bad))
     assert int(count) > 30 and bad == []
 
 
-def test_readme_cli_synopsis_names_every_flag():
-    """Every sub-command and every long flag of the parser is in the README's CLI section."""
+def test_cli_page_names_every_flag():
+    """Every sub-command and every long flag of the parser is on the documentation's CLI page."""
     from pathlib import Path
 
     from mustpass.cli import _parser
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("## CLI", 1)[1].split("\n## ", 1)[0]
+    section = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
     sub = next(a for a in _parser()._actions if a.__class__.__name__ == "_SubParsersAction")
     missing = []
     for name, parser in sub.choices.items():
