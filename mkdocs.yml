@@ -18,6 +18,9 @@ theme:
     - content.code.copy
     - search.suggest
 
+extra_css:
+  - stylesheets/extra.css
+
 nav:
   - Home: index.md
   - Solvers: solvers.md
