@@ -36,10 +36,28 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# The library's own benchmarks, each in its quick mode, into out/bench/ (every file
+# starts with its stamp line: commit, command, date, CPU). The committed full-size
+# results in benchmarks/results/ come from each script's documented command, run on a
+# clean checkout. Takes about 21 min on 2 cores that other work shared (exact 1,
+# search 2.7, incumbent 1.8, planner 1.9, service 1.6, calibrate 1.5, clocks 6.7,
+# crosscheck 0.8, fuzz 3.4 min; the fresh processes of clocks and planner --cold
+# cost most); less on idle cores.
+BENCH := out/bench
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	$(PY) -m pip install --quiet --no-deps 'python-tsp>=0.4,<1'
-	$(PY) benchmarks/exact.py
+	mkdir -p $(BENCH)
+	$(PY) benchmarks/exact.py --quick --seeds 2 --out $(BENCH)
+	$(PY) benchmarks/search.py --quick --out $(BENCH)
+	$(PY) benchmarks/incumbent.py --quick --out $(BENCH)/incumbent
+	$(PY) benchmarks/planner.py --quick --cold --out $(BENCH)/planner.md
+	$(PY) benchmarks/service_load.py --quick --out $(BENCH)/service_load.md
+	$(PY) benchmarks/calibrate.py --quick --out $(BENCH)/calibration.json
+	$(PY) benchmarks/clocks.py --quick --out $(BENCH)/clocks.md
+	$(PY) benchmarks/crosscheck.py --n 200 --out $(BENCH)/crosscheck.md
+	$(PY) benchmarks/fuzz_volume.py --scale 1 --out $(BENCH)/fuzz.md
+	@echo "results: $(BENCH)/"
 
 # The documentation site (mkdocs.yml, pages in docs/): built into site/ with
 # --strict, so a broken link or a missing API reference fails the build.
