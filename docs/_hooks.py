@@ -20,6 +20,7 @@ Two jobs:
 
 from __future__ import annotations
 
+import logging
 import os
 import posixpath
 import re
@@ -36,6 +37,8 @@ _INCLUDE = re.compile(r'^--8<--\s+"([^"]+)"\s*$', re.MULTILINE)
 #: Markdown links and images, ``[text](target)`` / ``![alt](target "title")``, outside code.
 _LINK = re.compile(r'(!?)\[((?:[^\]`]|`[^`]*`)*)\]\(\s*<?([^)\s>]+)>?(\s+"[^"]*")?\s*\)')
 _SCHEME = re.compile(r"^[a-z][a-z0-9+.-]*:", re.IGNORECASE)
+log = logging.getLogger("mkdocs.hooks.mustpass")
+
 #: Repository paths whose copies ``on_files`` added, for ``on_page_markdown``.
 _COPIED: set[str] = set()
 
@@ -132,7 +135,8 @@ def on_page_markdown(markdown: str, page: Any, **kwargs: Any) -> str:
     def include(match: re.Match[str]) -> str:
         source = match.group(1)
         if not (ROOT / source).is_file():
-            raise FileNotFoundError(f"{uri}: included file {source} does not exist")
+            log.warning(f"{uri}: the included file {source} does not exist")  # fails a strict build
+            return match.group(0)
         return _rewrite((ROOT / source).read_text(encoding="utf-8"), source, uri)
 
     return _INCLUDE.sub(include, markdown)
