@@ -10,7 +10,8 @@ node costs 0 and takes no time.
 from __future__ import annotations
 
 import math
-from typing import Any, Hashable
+from collections.abc import Hashable
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -56,9 +57,7 @@ def build_mission(
         for j, v in enumerate(nodes):
             if i == j or u is None:
                 continue
-            if v is None:
-                C[i, j] = Tm[i, j] = 0.0
-            elif u == v:
+            if v is None or u == v:
                 C[i, j] = Tm[i, j] = 0.0
             elif legs == "shortest":
                 if v in dc[u] and v in dt[u]:

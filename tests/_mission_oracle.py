@@ -41,7 +41,8 @@ Returns ``(value, order)``: ``order`` lists the nodes of the served terminals fr
 from __future__ import annotations
 
 import math
-from typing import Any, Hashable
+from collections.abc import Hashable
+from typing import Any
 
 import networkx as nx
 

@@ -115,9 +115,10 @@ def missions(draw: st.DrawFn, max_waypoints: int = 7) -> dict:
                     and planted.index(a) > planted.index(b):
                 a, b = b, a  # mostly along the planted walk
             precedence.append((a, b))
-    return dict(G=G, start=start, end=end, mandatory=mandatory, optional=optional, time_windows=windows,
-                service_time=service, start_time=start_time, precedence=precedence, objective=objective,
-                budget=budget, legs=legs, time_weight="time" if two_weights else None)
+    return {"G": G, "start": start, "end": end, "mandatory": mandatory, "optional": optional,
+            "time_windows": windows, "service_time": service, "start_time": start_time,
+            "precedence": precedence, "objective": objective, "budget": budget, "legs": legs,
+            "time_weight": "time" if two_weights else None}
 
 
 def _terminal_order(nodes: list, order: list, open_end: bool) -> list[int]:
@@ -373,10 +374,10 @@ def test_memory_limit_raises() -> None:
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(cost=[[0, -1], [1, 0]]), "negative"),
-    (dict(cost=[[0, 1, 2]]), "square"),
-    (dict(cost=[[0, 1], [1, 0]], objective="fastest"), "objective"),
-    (dict(cost=[[0, 1, 1], [1, 0, 1], [1, 1, 0]], mandatory=[2]), "not a waypoint"),
+    ({"cost": [[0, -1], [1, 0]]}, "negative"),
+    ({"cost": [[0, 1, 2]]}, "square"),
+    ({"cost": [[0, 1], [1, 0]], "objective": "fastest"}, "objective"),
+    ({"cost": [[0, 1, 1], [1, 0, 1], [1, 1, 0]], "mandatory": [2]}, "not a waypoint"),
 ])
 def test_bad_input(kwargs: dict, match: str) -> None:
     with pytest.raises(MustpassError, match=match):

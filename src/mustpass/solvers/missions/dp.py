@@ -210,7 +210,7 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
         if indeg[v] > 0:
             why.setdefault(v, f"terminal {v} lies on or after a precedence cycle")
     # the forced set: mandatory waypoints, the end's predecessors, and theirs
-    forced = set(int(v) for v in np.flatnonzero(mand)) | {end}
+    forced = {int(v) for v in np.flatnonzero(mand)} | {end}
     stack = list(forced)
     while stack:
         v = stack.pop()
@@ -554,8 +554,8 @@ def _warm() -> None:
     from mustpass.solvers.missions.problem import problem_from_matrix
 
     solve_mission_dp(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1]))
-    dp_kernel.rehash(np.zeros((1, 1), dtype=np.uint64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.bool_),
-                     1, np.full(2, -1, dtype=np.int64))
+    dp_kernel.rehash(np.zeros((1, 1), dtype=np.uint64), np.zeros(1, dtype=np.int64),
+                     np.ones(1, dtype=np.bool_), 1, np.full(2, -1, dtype=np.int64))
 
 
 load_kernels("missions_dp", _warm)
