@@ -79,3 +79,21 @@ def test_bad_mission_flags_exit_2_with_one_line(capsys, tmp_path, flags, words):
     assert "\n" not in line and "Traceback" not in line
     for w in words:
         assert w in line, (w, line)
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("fmt, rel", [("tsptw", "tsptw/instances/Dumas/n20w20.001.txt"), ("sop", "sop/ESC07.sop"),
+                                      ("orienteering", "orienteering/Tsiligirides_1/tsiligirides_problem_1_budget_05.txt")])
+def test_published_mission_files_solve_to_their_value(capsys, shared_data, fmt, rel):
+    path = shared_data / rel
+    assert path.is_file(), path
+    code, out, _ = run(capsys, "solve", path, "--format", fmt)
+    assert code == 0 and "status: optimal" in out
+    published = next(line for line in out.splitlines() if line.startswith("published value:")).split(":")[1]
+    objective = next(line for line in out.splitlines() if line.startswith("objective")).split(":")[1].split()[0]
+    assert float(objective) == float(published)
+
+
+def test_mission_files_name_their_own_ends(capsys, tmp_path):
+    code, _, err = run(capsys, "solve", tmp_path / "x.txt", "--format", "tsptw", "--start", "1")
+    assert code == 2 and "--start" in err and "\n" not in err.strip()

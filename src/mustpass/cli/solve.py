@@ -35,7 +35,7 @@ def _node(ids: dict[str, Hashable], text: str, role: str) -> Hashable:
 
 def _mandatory(G: nx.Graph, ids: dict[str, Hashable], spec: str, s: Hashable, d: Hashable) -> list[Hashable]:
     """The nodes ``--mandatory`` names: ``A,B,C``, ``all``, ``required`` or ``@FILE``."""
-    spec = spec.strip()
+    spec = (spec or "").strip()
     if spec == "":
         return []
     if spec == "all":
@@ -177,16 +177,39 @@ def _schedule(sol: mustpass.Solution) -> list[str]:
     return lines
 
 
+#: The published constrained formats ``--format`` reads as a whole mission (graph, ends, constraints).
+MISSION_FORMATS = ("tsptw", "sop", "orienteering")
+
+
+def _mission_file(args: argparse.Namespace) -> Any:
+    """The :class:`~mustpass.io.MissionData` of a ``--format tsptw|sop|orienteering`` file."""
+    from mustpass import io
+
+    reader = {"tsptw": io.read_tsptw, "sop": io.read_sop, "orienteering": io.read_orienteering}[args.format]
+    for flag, given in (("--start", args.start), ("--end", args.end), ("--mandatory", args.mandatory or None)):
+        if given is not None:
+            raise UsageError(f"{flag}: a --format {args.format} file names its own start, end and waypoints")
+    return reader(args.graph)
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
-    G = read_graph(args)
-    ids = _lookup(G)
-    s = _node(ids, args.start, "start node")
-    if args.end == "any" and "any" not in ids:
-        d = None  # an open end
+    data = None
+    if args.format in MISSION_FORMATS:
+        data = _mission_file(args)
+        G, s, d, M = data.graph, data.start, data.end, list(data.mandatory)
+        ids = _lookup(G)
     else:
-        d = _node(ids, args.end if args.end is not None else args.start, "end node")
-    M = _mandatory(G, ids, args.mandatory, s, d)
-    mission = _mission(args, ids)
+        if args.start is None:
+            raise UsageError("--start is required (the start node id)")
+        G = read_graph(args)
+        ids = _lookup(G)
+        s = _node(ids, args.start, "start node")
+        if args.end == "any" and "any" not in ids:
+            d = None  # an open end
+        else:
+            d = _node(ids, args.end if args.end is not None else args.start, "end node")
+        M = _mandatory(G, ids, args.mandatory, s, d)
+    mission = {**(data.kwargs if data is not None else {}), **_mission(args, ids)}
     if args.plot:
         check_png(args.plot, "--plot")
     options = _solve_options(args, G)
@@ -204,6 +227,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(_summary(sol), flush=True)
         if sol.mission is not None and sol.status.has_path:
             print("\n".join(_schedule(sol)), flush=True)
+        if data is not None and data.published is not None:
+            print(f"published value: {_fmt(data.published)}", flush=True)
     if args.plot:  # after the result is out: a failing plot never loses it
         plot(G, args.plot, start=s, end=d, mandatory=M, path=sol.path,
              title=f"{G.graph.get('name', '')} {sol.status.value} cost {_fmt(sol.cost)}")
@@ -225,10 +250,11 @@ def register(sub: Any) -> None:
     """Add ``solve`` to an argparse sub-parsers object."""
     q = sub.add_parser("solve", help="solve one instance")
     graph_args(q)
-    q.add_argument("--start", required=True, help="start node id")
+    q.add_argument("--start", help="start node id (required, except for --format tsptw|sop|orienteering files, "
+                                   "which name their own start, end and waypoints)")
     q.add_argument("--end", help="end node id (default: the start, a closed walk); any: an open end, the walk "
                                  "ends at its last served waypoint")
-    q.add_argument("--mandatory", default="", help="A,B,C | all | required | @FILE (one id a line)")
+    q.add_argument("--mandatory", default=None, help="A,B,C | all | required | @FILE (one id a line)")
     q.add_argument("--solver", default="auto", help="solver name (see `mustpass solvers`)")
     q.add_argument("--time-limit", type=non_negative_float, default=None,
                    help="seconds for the whole solve (default: none; the paper solver: 3)")
