@@ -280,3 +280,14 @@ def test_planner_mission_budget_shrinks_with_the_cost_driven() -> None:
     assert sol.objective == 6 and sol.path == [0, 1, 2, 3, 4]
     rest = planner.replan(sol, at=2)
     assert rest.mission.budget == 2 and rest.objective == 1 and rest.served == [4]
+
+
+def test_loose_windows_take_the_bare_optimum_and_binding_ones_the_mission_engine() -> None:
+    G = mustpass.scenario("exploration")
+    bare = mustpass.solve(G, "0", "21", ["3", "5", "9"])
+    loose = mustpass.solve(G, "0", "21", ["3", "5", "9"], time_windows={"9": (0, 1e9)})
+    assert "relaxation" in loose.stats.extra and loose.cost == bare.cost
+    first = bare.mandatory_order[0]
+    tight = mustpass.solve(G, "0", "21", ["3", "5", "9"], precedence=[(bare.mandatory_order[-1], first)])
+    assert "relaxation" not in tight.stats.extra and tight.served[0] != first
+    assert tight.cost >= bare.cost

@@ -446,6 +446,8 @@ def solve_mission(
         res = MissionResult("infeasible", message=term.infeasible)
     elif why := _unreachable(problem, term):
         res = MissionResult("infeasible", message=why)
+    elif solver == "auto" and (res := _relaxation(cg, term, problem, mission, deadline)) is not None:
+        engine = res.extra["engine"]
     else:
         for i, spec in enumerate(specs):
             engine = spec.name
@@ -526,6 +528,40 @@ def solve_mission(
         schedule=schedule,
         mission=mission,
     )
+
+
+def _relaxation(cg: Any, term: Terminals, problem: Any, mission: MissionSpec, deadline: float | None) -> Any:
+    """The bare problem's optimum, when it meets the mission's constraints; else ``None``.
+
+    With the cost objective, no optional waypoint, a fixed end and cheapest-path legs, a mission
+    only removes walks from the bare problem (same waypoints, same costs): so the bare optimum,
+    when its order meets every window, precedence and the budget, is the mission's optimum. The
+    exact core finds it in well under a millisecond at the paper's sizes; the mission engine
+    runs only when the constraints bind.
+    """
+    from mustpass.problem import Instance
+    from mustpass.solvers.missions.problem import MissionResult, evaluate_order
+    from mustpass.solvers.portfolio import choose_solver
+    from mustpass.solvers.result import Status
+
+    T = problem.T
+    if (mission.objective != "cost" or problem.optional.any() or term.open_end or term.closure is None
+            or term.indices[T - 1] in term.indices[1 : T - 1] or T < 3):
+        return None
+    inst = Instance(cg, term.indices[0], term.indices[T - 1], tuple(term.indices[1 : T - 1]))
+    inst.__dict__["closure"] = term.closure  # the same terminals, in the same order
+    spec, _ = choose_solver(inst, None)
+    try:
+        res = spec.run(inst, deadline=deadline)
+    except MustpassError:  # beyond its reach (a memory guard): let the mission engine try
+        return None
+    if res.status is not Status.OPTIMAL or not res.order:
+        return None
+    got = evaluate_order(problem, res.order)
+    if not got.feasible:
+        return None
+    return MissionResult("optimal", order=list(res.order), value=got.value, bound=got.value, nodes=res.nodes,
+                         extra={"engine": spec.name, "relaxation": "the bare optimum meets every constraint"})
 
 
 def _unreachable(problem: Any, term: Terminals) -> str:
