@@ -189,7 +189,8 @@ def test_mission_lifecycle_matches_fresh_solves(client):
     assert r.status_code == 201
     m = r.json()
     assert set(m) == {"id", "graph", "position", "end", "waypoints", "driven", "blocked", "solver", "time_limit",
-                      "plan", "replans", "clock", "constraints"}
+                      "plan", "replans", "clock", "constraints", "version", "state"}
+    assert m["version"] == 0 and m["state"] == "active"
     assert m["clock"] == 0 and m["constraints"] == {}
     assert m["position"] == "0" and m["waypoints"] == M and m["driven"] == ["0"] and m["blocked"] == []
     assert m["plan"]["cost"] == mustpass.solve(G, "0", "21", M).cost
@@ -291,6 +292,13 @@ def test_missions_expire_when_idle():
     with TestClient(create_app(graphs(), limits=Limits(max_missions=1, mission_ttl_s=0.0), warm=False)) as c:
         first = c.post("/missions", json=solve_body()).json()["id"]
         assert c.post("/missions", json=solve_body()).status_code == 201  # the idle one made room
+        # expired: out of the active set, its history kept until DELETE
+        assert c.get(f"/missions/{first}").json()["state"] == "expired"
+        assert [e["version"] for e in c.get(f"/missions/{first}/events").json()] == [0]
+        assert "expired" in error(c.post(f"/missions/{first}/events", json={"type": "advance", "at": 1}), 409,
+                                  "mission_expired")
+        assert {m["id"]: m["state"] for m in c.get("/missions").json()}[first] == "expired"
+        assert c.delete(f"/missions/{first}").status_code == 204
         error(c.get(f"/missions/{first}"), 404, "unknown_mission")
 
 
@@ -359,6 +367,7 @@ def test_cli_serve_loads_graphs_by_name(monkeypatch, tmp_path):
     seen = {}
     monkeypatch.setattr(mustpass.service, "serve", lambda graphs, **kw: seen.update(graphs=graphs, **kw))
     monkeypatch.setenv("MUSTPASS_TOKEN", "from-env")
+    monkeypatch.chdir(tmp_path)  # the default store is a file in the working directory
     path = tmp_path / "roads.json"
     mustpass.write_graph(mustpass.scenario("maneuver"), path)
     argv = ["serve", "exploration", str(path), f"other={path}", "--port", "8123", "--workers", "3",
@@ -367,7 +376,8 @@ def test_cli_serve_loads_graphs_by_name(monkeypatch, tmp_path):
     assert mustpass.cli.main(argv) == 0
     assert list(seen["graphs"]) == ["exploration", "roads", "other"]
     assert seen["host"] == "127.0.0.1" and seen["port"] == 8123 and seen["token"] == "from-env"
-    assert seen["warm"] is False
+    assert seen["warm"] is False and seen["processes"] == 1
+    assert seen["store"] == "mustpass-missions.db" and (tmp_path / "mustpass-missions.db").is_file()
     assert seen["limits"] == Limits(max_body_bytes=4096, max_mandatory=9, max_time_limit=5.0, max_missions=4, workers=3)
     assert mustpass.cli.main(["serve", "--token", "flag"]) == 0
     assert list(seen["graphs"]) == mustpass.scenario_names() and seen["token"] == "flag"

@@ -37,8 +37,25 @@ def cmd_serve(args: argparse.Namespace) -> int:
               file=sys.stderr)
     limits = Limits(max_body_bytes=args.max_body_bytes, max_mandatory=args.max_mandatory,
                     max_time_limit=args.max_time_limit, max_missions=args.max_missions, workers=args.workers)
-    serve(graphs, host=args.host, port=args.port, token=token, limits=limits, warm=not args.no_warm)
+    store = check_store(args.store, args.processes)
+    serve(graphs, host=args.host, port=args.port, token=token, limits=limits, warm=not args.no_warm, store=store,
+          processes=args.processes)
     return 0
+
+
+def check_store(spec: str | None, processes: int) -> str:
+    """Open the store ``spec`` names once (creating or migrating its tables) and close
+    it; its spec. A store that cannot be used is a one-line error (exit 2)."""
+    from mustpass.service.store import DEFAULT_STORE, StoreError, open_store
+
+    spec = DEFAULT_STORE if spec is None else spec
+    if processes > 1 and spec == "memory":
+        raise UsageError("--processes above 1 needs a shared store (--store FILE or postgresql://...), not memory")
+    try:
+        open_store(spec).close()
+    except StoreError as e:
+        raise UsageError(str(e)) from None
+    return spec
 
 
 def register(sub: Any) -> None:
@@ -62,6 +79,12 @@ def register(sub: Any) -> None:
     q.add_argument("--max-missions", type=positive_int, default=100, help="missions held at once (default: 100)")
     q.add_argument("--max-body-bytes", type=positive_int, default=1 << 20,
                    help="largest request body in bytes (default: 1048576)")
+    q.add_argument("--store", default=None, metavar="STORE",
+                   help="where missions and their events are committed before each answer: an SQLite file "
+                        "(WAL mode), postgresql://... (several processes or machines), or memory (nothing kept) "
+                        "(default: mustpass-missions.db in the working directory)")
+    q.add_argument("--processes", type=positive_int, default=1,
+                   help="server processes on one port over one store (uvicorn workers; default: 1)")
     q.add_argument("--no-warm", action="store_true",
                    help="skip the start-up warm-up (the first requests then pay the one-off costs)")
     q.set_defaults(func=cmd_serve)

@@ -7,19 +7,23 @@ Endpoints (JSON; OpenAPI docs at ``/docs``, the operator's console at ``/``):
 ``GET /graphs/{name}``                nodes (with coordinates, or a layout) and edges
 ``POST /solve``                       one instance -> the ``mustpass solve --json`` object
 ``POST /missions``                    a mission (one :class:`~mustpass.Planner`) and its plan
+``GET /missions``                     every stored mission: state, version, graph
 ``GET /missions/{id}``                its state, plan and replans
 ``POST /missions/{id}/events``        block, unblock, set_weight, advance, add / remove a
                                       waypoint -> the mission with its new plan
-``DELETE /missions/{id}``             forget it
-``GET /health``                       ``{"status": "ok"}`` (no token needed)
+``GET /missions/{id}/events``         its events, with their times and plans
+``DELETE /missions/{id}``             forget it and its history
+``GET /health``                       ``{"status": "ok"}`` when the store answers (no token)
 ====================================  ===================================================
 
 Graphs are loaded when the app is made; clients name one only by the name it was
 loaded under, never by a file path. Solves run in a bounded pool of worker threads,
 off the event loop: the solvers release the GIL in their native code (the DP,
 HiGHS, CP-SAT, scipy's Dijkstra) or return to Python every few milliseconds (the
-branch and bound), so a long solve slows other requests but never stalls them, and
-the missions' planners stay in one process. Every error is a JSON object
+branch and bound), so a long solve slows other requests but never stalls them.
+Missions and their events are committed to a store (:mod:`mustpass.service.store`)
+before they are acknowledged; ``Idempotency-Key`` makes a retried request return its
+first answer (:mod:`mustpass.service.book`). Every error is a JSON object
 ``{"error": CODE, "detail": MESSAGE}`` with a 4xx status.
 """
 
@@ -39,7 +43,7 @@ from typing import Annotated, Any, Callable, Hashable, Literal, Union
 
 import networkx as nx
 import numpy as np
-from fastapi import Depends, FastAPI, Request
+from fastapi import Depends, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -49,8 +53,11 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import mustpass
 from mustpass.errors import MustpassError, SolverError, UnknownNodeError, WeightError
-from mustpass.graph import CompiledGraph, compile_graph
+from mustpass.graph import CompiledGraph, compile_graph, graph_hash
+from mustpass.service.book import Book, Built
+from mustpass.service.errors import ServiceError
 from mustpass.service.missions import Mission, UnknownEdgeError
+from mustpass.service.store import MemoryStore, Store, StoreError
 from mustpass.solvers.registry import get_solver
 
 __all__ = ["create_app", "Limits", "warm_up"]
@@ -91,15 +98,11 @@ class Limits:
     mission_ttl_s: float = 3600.0
 
 
-class ServiceError(Exception):
-    """A request the service refuses: HTTP status, short code, message."""
-
-    def __init__(self, status: int, code: str, detail: str) -> None:
-        super().__init__(detail)
-        self.status, self.code, self.detail = status, code, detail
-
-
 # ---------------------------------------------------------------------------- schemas
+
+IdempotencyKey = Annotated[str | None, Header(alias="Idempotency-Key", max_length=255,
+                                             description="a retry with the same key returns the first answer and "
+                                                         "applies nothing twice")]
 
 NodeId = Annotated[Union[str, int], Field(description="a node id, as `mustpass solve` prints it")]
 
@@ -167,20 +170,25 @@ class MissionRequest(SolveRequest):
     blocked: list[tuple[NodeId, NodeId]] = Field(default_factory=list, description="edges blocked from the start")
 
 
-class EdgeEvent(_Body):
+class _EventBody(_Body):
+    if_version: int | None = Field(None, ge=0, description="apply only if the mission is at this version "
+                                   "(409 when another event came first)")
+
+
+class EdgeEvent(_EventBody):
     type: Literal["block", "unblock"]
     u: NodeId
     v: NodeId
 
 
-class WeightEvent(_Body):
+class WeightEvent(_EventBody):
     type: Literal["set_weight"]
     u: NodeId
     v: NodeId
     weight: float = Field(ge=0, allow_inf_nan=False)
 
 
-class AdvanceEvent(_Body):
+class AdvanceEvent(_EventBody):
     type: Literal["advance"]
     at: int | None = Field(None, ge=0, description="the vehicle is at plan.path[at]")
     node: NodeId | None = Field(None, description="or: at the first visit of this node after the start")
@@ -188,7 +196,7 @@ class AdvanceEvent(_Body):
                                description="the vehicle's clock there (default: the plan's schedule)")
 
 
-class WaypointEvent(_Body):
+class WaypointEvent(_EventBody):
     type: Literal["add_waypoint", "remove_waypoint"]
     node: NodeId
 
@@ -243,6 +251,8 @@ class ReplanOut(BaseModel):
 
 class MissionOut(BaseModel):
     id: str
+    version: int = Field(description="events applied since the start (0: just created)")
+    state: Literal["active", "finished", "expired"]
     graph: str
     position: str
     end: str | None
@@ -255,6 +265,30 @@ class MissionOut(BaseModel):
     time_limit: float | None
     plan: SolutionOut | None
     replans: list[ReplanOut]
+
+
+class MissionSummary(BaseModel):
+    id: str
+    graph: str
+    state: Literal["active", "finished", "expired"]
+    version: int
+    created: str = Field(description="ISO 8601, UTC")
+    touched: str = Field(description="when its last event was applied (ISO 8601, UTC)")
+    problem: Literal["graph_not_loaded", "graph_changed"] | None = Field(
+        description="why its events are refused here (409), if they are")
+
+
+class EventOut(BaseModel):
+    version: int = Field(description="the mission's version after it (0: the creation)")
+    time: str = Field(description="when it was applied (ISO 8601, UTC)")
+    event: dict[str, Any]
+    idempotency_key: str | None = Field(description="the request's Idempotency-Key, if it had one")
+    request: dict[str, Any] | None = Field(None, description="version 0: the creation request")
+    status: str
+    cost: float | None
+    solver: str
+    time_s: float
+    plan: SolutionOut | None
 
 
 class GraphSummary(BaseModel):
@@ -375,18 +409,35 @@ def warm_up(graphs: dict[str, nx.Graph] | None = None) -> float:
 
 
 class _State:
-    def __init__(self, graphs: dict[str, nx.Graph], token: str | None, limits: Limits) -> None:
+    def __init__(self, graphs: dict[str, nx.Graph], token: str | None, limits: Limits, store: Store) -> None:
         self.limits = limits
         self.token = token
         self.graphs: dict[str, _Graph] = {}
         for name, G in graphs.items():
             cg = compile_graph(G)
             self.graphs[name] = _Graph(name, G, cg, {str(v): v for v in cg.nodes})
-        self.missions: dict[str, Mission] = {}
+        self.store = store
+        hashes = {name: graph_hash(g.G, g.cg.weight or "weight") for name, g in self.graphs.items()}
+        self.book = Book(store, hashes, self.build, limits.mission_ttl_s, limits.max_missions, self.check_event)
         self.locks: dict[str, asyncio.Lock] = {}
         self.pool = ThreadPoolExecutor(max_workers=limits.workers, thread_name_prefix="mustpass-solve")
         self.pending = 0
         self.warm_s: float | None = None
+
+    def build(self, body: dict[str, Any]) -> Built:
+        """The mission of a stored creation body (``request``, the resolved ``time_limit``)."""
+        req = MissionRequest.model_validate(body["request"])
+        g = self.graph(req.graph)
+        s = g.node(req.start, "start node")
+        d = req.end_node(g)
+        M = list(dict.fromkeys(g.node(m, "mandatory node") for m in req.mandatory))
+        mission = Mission(g.name, g.cg, g.ids, s, d, M, req.solver, body["time_limit"], constraints=req.mission(g))
+        return Built(mission, [(str(u), str(v)) for u, v in req.blocked])
+
+    def check_event(self, mission: Mission, event: dict[str, Any]) -> None:
+        if event["type"] == "add_waypoint" and len(mission.waypoints) >= self.limits.max_mandatory:
+            raise ServiceError(422, "too_many_mandatory", f"the mission has {len(mission.waypoints)} waypoints: "
+                               f"this server takes at most {self.limits.max_mandatory}")
 
     def graph(self, name: str) -> _Graph:
         try:
@@ -395,15 +446,9 @@ class _State:
             raise ServiceError(404, "unknown_graph", f"graph {name!r} is not loaded; loaded: "
                                f"{', '.join(self.graphs) or 'none'}") from None
 
-    def mission(self, mid: str) -> Mission:
-        try:
-            return self.missions[mid]
-        except KeyError:
-            raise ServiceError(404, "unknown_mission", f"mission {mid!r} does not exist") from None
-
     def lock(self, mid: str) -> asyncio.Lock:
-        """The lock that keeps a mission's events in order."""
-        self.mission(mid)
+        """The lock that keeps a mission's events in order in this process (the store's
+        version check orders them across processes)."""
         return self.locks.setdefault(mid, asyncio.Lock())
 
     def check(self, req: SolveRequest) -> float | None:
@@ -432,14 +477,6 @@ class _State:
             return await asyncio.get_running_loop().run_in_executor(self.pool, functools.partial(fn, *args, **kwargs))
         finally:
             self.pending -= 1
-
-    def expire(self) -> None:
-        now = time.monotonic()
-        for mid, m in list(self.missions.items()):
-            lock = self.locks.get(mid)
-            if now - m.touched > self.limits.mission_ttl_s and not (lock is not None and lock.locked()):
-                self.missions.pop(mid, None)
-                self.locks.pop(mid, None)
 
 
 # ---------------------------------------------------------------------------- the app
@@ -503,6 +540,7 @@ def create_app(
     limits: Limits = Limits(),
     *,
     warm: bool = True,
+    store: Store | str | None = None,
 ) -> FastAPI:
     """The service over ``graphs`` (name -> networkx graph), compiled here.
 
@@ -518,6 +556,11 @@ def create_app(
         See :class:`Limits`.
     warm:
         Run :func:`warm_up` at start-up, before the first request is served.
+    store:
+        Where missions and their events are committed before they are acknowledged
+        (:func:`mustpass.service.store.open_store`: ``"memory"``, an SQLite file, a
+        ``postgresql://`` URL, or a :class:`~mustpass.service.store.Store`); default:
+        memory, nothing kept after the process.
 
     Examples
     --------
@@ -529,7 +572,13 @@ def create_app(
     ...                                 "mandatory": ["3", "7"]}).json()["status"]
     'optimal'
     """
-    state = _State(graphs, token, limits)
+    if store is None:
+        store = MemoryStore()
+    elif not isinstance(store, Store):
+        from mustpass.service.store import open_store
+
+        store = open_store(store)
+    state = _State(graphs, token, limits, store)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):  # noqa: ANN202
@@ -593,9 +642,14 @@ def create_app(
     async def favicon() -> Response:
         return Response(status_code=204)
 
-    @app.get("/health", summary="Liveness", response_model=dict[str, Any])
-    async def health() -> dict[str, Any]:
-        return {"status": "ok", "warm_s": state.warm_s}
+    @app.get("/health", summary="Liveness: the process answers and its store does", response_model=dict[str, Any])
+    async def health() -> JSONResponse:
+        try:
+            held = await asyncio.wait_for(asyncio.to_thread(state.store.held), timeout=5.0)
+        except Exception as e:  # noqa: BLE001 - any failure of the store is what this reports
+            return JSONResponse({"status": "unavailable", "store": state.store.kind,
+                                 "detail": f"the store does not answer: {e or type(e).__name__}"}, status_code=503)
+        return JSONResponse({"status": "ok", "warm_s": state.warm_s, "store": state.store.kind, "missions": held})
 
     @app.get("/graphs", dependencies=api, response_model=list[GraphSummary], summary="The loaded graphs")
     async def list_graphs() -> list[dict[str, Any]]:
@@ -623,47 +677,46 @@ def create_app(
         return _json(sol.to_dict())
 
     @app.post("/missions", dependencies=api, response_model=MissionOut, status_code=201, response_class=JSONResponse,
-              summary="Start a mission: a planner of its own and its first plan")
-    async def create_mission(req: MissionRequest) -> JSONResponse:
+              summary="Start a mission: a planner of its own and its first plan, committed to the store")
+    async def create_mission(req: MissionRequest, idempotency_key: IdempotencyKey = None) -> JSONResponse:
         g = state.graph(req.graph)
         time_limit = state.check(req)
-        state.expire()
-        if len(state.missions) >= state.limits.max_missions:
-            raise ServiceError(429, "too_many_missions", f"this server holds at most {state.limits.max_missions} "
-                               "missions; DELETE /missions/{id} one that is over")
-        s = g.node(req.start, "start node")
-        d = req.end_node(g)
-        M = list(dict.fromkeys(g.node(m, "mandatory node") for m in req.mandatory))
-        mission = Mission(g.name, g.cg, g.ids, s, d, M, req.solver, time_limit, constraints=req.mission(g))
-        await state.run(mission.start, [(str(u), str(v)) for u, v in req.blocked])
-        state.missions[mission.id] = mission
-        state.locks[mission.id] = asyncio.Lock()
-        return _json(mission.to_dict(), 201)
+        body = {"request": req.model_dump(mode="json"), "time_limit": time_limit}
+        state.build(body)  # bad nodes and constraints are refused before anything is stored
+        answer, _ = await state.run(state.book.create, body, g.name, idempotency_key)
+        return _json(answer, 201)
+
+    @app.get("/missions", dependencies=api, response_model=list[MissionSummary], response_class=JSONResponse,
+             summary="Every stored mission with its state (active, finished, expired)")
+    async def list_missions() -> JSONResponse:
+        return _json(await state.run(state.book.list))
 
     @app.get("/missions/{mission_id}", dependencies=api, response_model=MissionOut, response_class=JSONResponse,
              summary="A mission's state, plan and replans")
     async def get_mission(mission_id: str) -> JSONResponse:
-        return _json(state.mission(mission_id).to_dict())
+        return _json(await state.run(state.book.get, mission_id))
+
+    @app.get("/missions/{mission_id}/events", dependencies=api, response_model=list[EventOut],
+             response_class=JSONResponse, summary="A mission's events, oldest first, with the plan each produced")
+    async def mission_events(mission_id: str) -> JSONResponse:
+        return _json(await state.run(state.book.history, mission_id))
 
     @app.post("/missions/{mission_id}/events", dependencies=api, response_model=MissionOut,
               response_class=JSONResponse, summary="Apply an event and replan from where the vehicle is")
-    async def mission_event(mission_id: str, event: Event) -> JSONResponse:
-        mission = state.mission(mission_id)
-        if event.type == "add_waypoint" and len(mission.waypoints) >= state.limits.max_mandatory:
-            raise ServiceError(422, "too_many_mandatory", f"the mission has {len(mission.waypoints)} waypoints: "
-                               f"this server takes at most {state.limits.max_mandatory}")
+    async def mission_event(mission_id: str, event: Event, idempotency_key: IdempotencyKey = None) -> JSONResponse:
         if isinstance(event, WeightEvent) and event.weight > state.limits.max_weight:
             raise ServiceError(422, "invalid_weight", f"weight {event.weight:g}: this server allows at most "
                                f"{state.limits.max_weight:g}")
+        body = event.model_dump(exclude={"if_version"})
         async with state.lock(mission_id):
-            await state.run(mission.apply, event.model_dump())
-        return _json(mission.to_dict())
+            answer = await state.run(state.book.event, mission_id, body, idempotency_key, event.if_version)
+        return _json(answer)
 
     @app.delete("/missions/{mission_id}", dependencies=api, status_code=204, response_class=Response,
-                summary="Forget a mission")
+                summary="Forget a mission and its history")
     async def delete_mission(mission_id: str) -> Response:
-        state.mission(mission_id)
-        state.missions.pop(mission_id, None)
+        async with state.lock(mission_id):
+            await state.run(state.book.delete, mission_id)
         state.locks.pop(mission_id, None)
         return Response(status_code=204)
 

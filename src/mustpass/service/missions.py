@@ -83,6 +83,14 @@ class Mission:
     replans: list[dict[str, Any]] = field(default_factory=list, init=False)
     touched: float = field(default_factory=time.monotonic, init=False)
     passing: bool = field(default=False, init=False)  # the position is mid-walk: its window does not apply
+    version: int = field(default=0, init=False)  # events applied since the start
+
+    @property
+    def state(self) -> str:
+        """``finished`` once no waypoint is pending and the vehicle is at the end (any
+        node, for an open end); ``active`` before."""
+        done = not self.waypoints and (self.end is None or self.position == self.end)
+        return "finished" if done else "active"
 
     def __post_init__(self) -> None:
         self.planner = Planner(self.graph, self.graph.weight)
@@ -203,7 +211,17 @@ class Mission:
     def to_dict(self) -> dict[str, Any]:
         """The mission as JSON: state, current plan (the ``--json`` object), replans."""
         return {
+            **self.summary(),
+            "plan": self.plan.to_dict() if self.plan is not None else None,
+            "replans": list(self.replans),
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the plan and the replans."""
+        return {
             "id": self.id,
+            "version": self.version,
+            "state": self.state,
             "graph": self.graph_name,
             "position": str(self.position),
             "end": None if self.end is None else str(self.end),
@@ -214,8 +232,6 @@ class Mission:
             "blocked": [[str(u), str(v)] for u, v in self.planner.blocked_edges()],
             "solver": self.solver,
             "time_limit": self.time_limit,
-            "plan": self.plan.to_dict() if self.plan is not None else None,
-            "replans": list(self.replans),
         }
 
 
