@@ -21,7 +21,7 @@ from the file (legs are the arcs as published, ``inf`` where an arc is missing):
 Each engine runs once, untimed, on the smallest instance of a set before the timed runs (imports,
 compilation). Every walk returned is re-evaluated with the float data (``evaluate_order``). Per instance: status,
 value, published value, match (``yes``: equal to the published value; ``better`` / ``worse``),
-seconds. Summary per engine: proved, proved at the published value, median / max seconds, share
+wall seconds and the process's CPU seconds (below the wall time when the run waited for a core). Summary per engine: proved, proved at the published value, median / max seconds, share
 proved within 10 s, and the geometric mean of the time ratio to CP-SAT over the instances both
 proved.
 
@@ -290,24 +290,29 @@ def summary(rows: list[dict[str, Any]], solvers: list[str], fast: float = 10.0) 
 
 def write(name: str, rows: list[dict[str, Any]], solvers: list[str], args: argparse.Namespace, line: str) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
-    cols = ["instance", "n", "solver", "status", "value", "published", "match", "gap", "seconds", "message"]
+    cols = ["instance", "n", "solver", "status", "value", "published", "match", "gap", "seconds", "cpu_seconds",
+            "message"]
     with open(OUT / f"missions_{name}.csv", "w", newline="") as f:
         f.write(csv_stamp(line))
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         for r in rows:
             value = None if r["value"] is None else round(r["value"], 6)
-            w.writerow({**r, "value": value, "seconds": f"{r['seconds']:.3f}"})
+            w.writerow({**r, "value": value, "seconds": f"{r['seconds']:.3f}", "cpu_seconds": f"{r['cpu']:.3f}"})
     head = ["engine", "instances", "proved", "proved at published", "equal to published", "median s", "max s",
             f"proved within 10 s", "time / CP-SAT at equal proofs (pairs)"]
-    table = markdown_table(["instance", "n", "engine", "status", "value", "published", "match", "gap", "s"],
+    table = markdown_table(["instance", "n", "engine", "status", "value", "published", "match", "gap", "s", "cpu s"],
                            [[r["instance"], r["n"], r["solver"], r["status"], fmt(r["value"]), fmt(r["published"]),
-                             r["match"], r["gap"], f"{r['seconds']:.2f}"] for r in rows],
-                           align=["l", "r", "l", "l", "r", "r", "l", "r", "r"])
+                             r["match"], r["gap"], f"{r['seconds']:.2f}", f"{r['cpu']:.2f}"] for r in rows],
+                           align=["l", "r", "l", "l", "r", "r", "l", "r", "r", "r"])
+    wall, cpu = sum(r["seconds"] for r in rows), sum(r["cpu"] for r in rows)
+    share = f"The process had {cpu:.0f} s of CPU time over {wall:.0f} s of wall time in the timed runs " \
+            f"({100 * cpu / wall:.0f} %; every engine runs on one thread, so below 100 % the seconds are " \
+            "inflated by time spent waiting for a core).\n\n" if wall > 0 else ""
     text = (f"{line}\n\n# Missions: {name}\n\nTime limit {args.limit:g} s per instance and engine"
             f"{f', instances up to {args.max_n} nodes' if args.max_n else ''}"
             f"{', quick selection' if args.quick else ''}. Routing proves nothing: its gap is to the published "
-            "value.\n\n"
+            "value.\n\n" + share
             + markdown_table(head, summary(rows, solvers), align=["l"] + ["r"] * 8)
             + "\n\n## Per instance\n\n" + table + "\n")
     (OUT / f"missions_{name}.md").write_text(text)
@@ -359,15 +364,15 @@ def main(argv: list[str] | None = None) -> int:
             obj = p.objective
             for sv in solvers:
                 bar.set_postfix_str(f"{d.name} {sv}")
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 try:
                     r = ENGINES[sv](p, args.limit)
                 except Exception as exc:  # noqa: BLE001 - a failing engine is a row, not the end of the run
                     r = MissionResult("error", message=f"{type(exc).__name__}: {exc}")
-                secs = time.perf_counter() - t
+                secs, cpu = time.perf_counter() - t, time.process_time() - c
                 rows.append({"instance": d.name, "n": n, "solver": sv, "status": r.status, "value": r.value,
                              "published": d.published, "match": match(r.value, d.published, obj),
-                             "gap": gap(r.value, d.published, obj), "seconds": secs,
+                             "gap": gap(r.value, d.published, obj), "seconds": secs, "cpu": cpu,
                              "message": r.message.replace("\n", " ")[:200]})
                 bar.update(1)
         bar.close()
