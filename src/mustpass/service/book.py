@@ -269,7 +269,7 @@ class Book:
             item = {"version": e.version, "time": iso_time(e.created), "event": e.record.get("event"),
                     "idempotency_key": e.idempotency_key}
             if e.version == 0:
-                item["request"] = e.body
+                item["request"] = e.body.get("request")
             item.update({k: e.record.get(k) for k in ("status", "cost", "solver", "time_s")})
             item["plan"] = e.plan
             out.append(item)

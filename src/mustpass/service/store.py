@@ -293,6 +293,9 @@ class _SQLStore(Store):
     def _init_schema(self, what: str) -> None:
         tables = self._tables()
         if "mustpass_meta" not in tables:
+            if tables and self.kind == "sqlite":
+                raise StoreError(f"{what}: an SQLite database of something else (tables: "
+                                 f"{', '.join(sorted(tables)[:5])}), not a mustpass store; refusing to touch it")
             if any(t.startswith("mustpass_") for t in tables):
                 raise StoreError(f"{what}: has mustpass tables but no schema version; refusing to touch it")
             self._write([(q, ()) for q in _TABLES]
@@ -438,11 +441,8 @@ class SQLiteStore(_SQLStore):
         elif not os.access(parent, os.W_OK | os.X_OK):
             raise StoreError(f"{where}: cannot create it, the directory {parent} is not writable")
         try:
-            c = self._conn
-            if check and self.path.exists() and self.path.stat().st_size > 0:
-                result = [r[0] for r in c.execute("PRAGMA quick_check").fetchall()]
-                if result != ["ok"]:
-                    raise StoreError(f"{where}: the database is corrupt ({result[0]}); refusing to use it")
+            if self.path.exists() and self.path.stat().st_size > 0:
+                self._precheck(where, check)
             self._init_schema(where)
         except sqlite3.DatabaseError as e:
             self.close()
@@ -450,6 +450,27 @@ class SQLiteStore(_SQLStore):
         except StoreError:
             self.close()
             raise
+
+    def _precheck(self, where: str, check: bool) -> None:
+        """Read an existing file without writing to it (not even to switch it to WAL):
+        refuse a corrupt database, another program's, or a newer schema."""
+        ro = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+        try:
+            if check:
+                result = [r[0] for r in ro.execute("PRAGMA quick_check").fetchall()]
+                if result != ["ok"]:
+                    raise StoreError(f"{where}: the database is corrupt ({result[0]}); refusing to use it")
+            tables = {r[0] for r in ro.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables and "mustpass_meta" not in tables:
+                raise StoreError(f"{where}: an SQLite database of something else (tables: "
+                                 f"{', '.join(sorted(tables)[:5])}), not a mustpass store; refusing to touch it")
+            if "mustpass_meta" in tables:
+                row = ro.execute("SELECT value FROM mustpass_meta WHERE key = 'schema_version'").fetchone()
+                if row is not None and str(row[0]).isdigit() and int(row[0]) > SCHEMA_VERSION:
+                    raise StoreError(f"{where}: written by a newer mustpass (schema version {row[0]}; this one "
+                                     f"reads up to {SCHEMA_VERSION}); nothing was changed")
+        finally:
+            ro.close()
 
     def _connect(self) -> sqlite3.Connection:
         try:
