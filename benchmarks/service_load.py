@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             f"`mustpass serve {args.graph} --workers "
             f"{args.workers}` in its own process on 127.0.0.1, the clients (threads, one httpx keep-alive "
             "connection each) in this one, both on "
-            "the same cores. `POST /solve` on {args.graph}, |M| = {args.k}, random instances, "
+            f"the same cores. `POST /solve` on {args.graph}, |M| = {args.k}, random instances, "
             f"{args.seconds:g} s per client count.", "", table, ""]
     for r in rows:
         if r["samples"]:
