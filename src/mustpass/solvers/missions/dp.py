@@ -38,8 +38,19 @@ combined with the best label bound of stage ``k``: ``min c + togo'`` (``"cost"``
 max(t + tmin[j, end], earliest[end])`` (``"arrival"``), ``max reward(S) + rewards still servable``
 (``"reward"``).
 
-The extension runs in :mod:`mustpass.solvers.missions.dp_kernel`, compiled with numba and cached on
-disk; importing this module loads it (:func:`mustpass._kernels.load_kernels`), before any clock starts.
+With at most :data:`_SMALL_MAX` servable waypoints a dense sweep runs instead, in one kernel call per
+few thousand subsets and with no beam search: every subset ``S`` of the waypoints in increasing
+bitmask order (each subset after its subsets), and for each ``j`` in ``S`` the Pareto set of the
+labels of ``(S, j)``, pulled from the labels of every ``(S - j, i)`` by the same extension and the
+same window, reachability and budget cuts (no incumbent cut: the sweep is complete). Its labels sit
+in one pool with back-pointers, so the optimal order is read back at the end. A state with more than
+:data:`_SMALL_LABELS` Pareto labels stops it, and the stage-wise sweep above solves the mission
+instead: no label is ever dropped. When the deadline stops the dense sweep, its best walk so far is
+returned with the start's bound.
+
+The extensions run in :mod:`mustpass.solvers.missions.dp_kernel` and
+:mod:`mustpass.solvers.missions.small_kernel`, compiled with numba and cached on disk; importing this
+module loads them (:func:`mustpass._kernels.load_kernels`), before any clock starts.
 """
 
 from __future__ import annotations
@@ -52,7 +63,7 @@ import numpy as np
 
 from mustpass._kernels import load_kernels
 from mustpass.errors import MustpassError, SolverLimitError
-from mustpass.solvers.missions import dp_kernel
+from mustpass.solvers.missions import dp_kernel, small_kernel
 from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, evaluate_order
 
 __all__ = ["solve_mission_dp", "DEFAULT_MEMORY_LIMIT", "BEAM_WIDTH"]
@@ -68,6 +79,11 @@ BEAM_WIDTH = 48
 _KCAP = 24
 _CHUNK = 4096  # labels per kernel call between deadline checks
 _BEAM_MIN = 10  # servable waypoints below which the exact sweep runs alone
+
+#: At most this many servable waypoints: the dense subset sweep runs first (see the module's Notes).
+_SMALL_MAX = 16
+_SMALL_LABELS = 8  # Pareto labels a state of the dense sweep may hold; more: the general sweep runs
+_SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
 
 
 @dataclass
@@ -469,6 +485,81 @@ class _Sweep:
         return max(ub, float(self.inc[0])) if found else ub
 
 
+def _root_bound(P: _Prep) -> float:
+    """A proved bound on the optimum from the start's label alone (see ``_Sweep._bound``)."""
+    end = P.T - 1
+    if P.objective == 0:
+        return max(P.lbm0 + P.lbo0, float(P.cclos_end[0])) + P.rlost
+    if P.objective == 1:
+        return max(P.dep0 + float(P.tmin[0, end]), float(P.early[end]))
+    return P.orem0
+
+
+def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int] | None, int] | None:
+    """The dense subset sweep: ``(state, order, labels)``, ``state`` ``"done"`` or ``"deadline"``;
+    ``None`` when a state overflows its Pareto buffer or the tables would pass ``limit`` bytes."""
+    n = int(P.cand.size)
+    term = P.cand.astype(np.int64)
+    local = {int(t): i for i, t in enumerate(term)}
+    pmask = np.zeros(n, dtype=np.int64)
+    needmask = optmask = 0
+    for j, tj in enumerate(term):
+        for w in range(P.W):
+            word = int(P.premask[tj, w])
+            while word:
+                b = (word & -word).bit_length() - 1
+                word &= word - 1
+                pmask[j] |= 1 << local[64 * w + b]
+        needmask |= int(P.mandeff[tj]) << j
+        optmask |= int(P.isopt[tj]) << j
+    states = (1 << n) * n
+    cap = 1 << 12
+    per_label = 8 + 8 + 4 + 1
+    if states * 5 + (1 << n) + cap * per_label > limit:
+        return None
+    off = np.empty(states, dtype=np.int32)
+    cnt = np.zeros(states, dtype=np.int8)
+    live = np.zeros(1 << n, dtype=np.bool_)
+    pool = [np.empty(cap, dtype=np.float64), np.empty(cap, dtype=np.float64),
+            np.empty(cap, dtype=np.int32), np.empty(cap, dtype=np.int8)]
+    pool[0][0] = 0.0
+    pool[1][0] = P.dep0
+    pool[2][0] = -1
+    pool[3][0] = -1
+    top = np.ones(1, dtype=np.int64)
+    inc = np.zeros(4)
+    buf = (np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS, dtype=np.int64))
+    S, full = 0, 1 << n
+    while S < full:
+        if deadline is not None and _time.perf_counter() >= deadline:
+            break
+        hi = min(full, S + _SMALL_CHUNK)
+        S = small_kernel.sweep(
+            S, hi, n, term, pmask, needmask, optmask, P.C, P.Tm, P.tmin, P.cclos_end, P.early,
+            P.late, P.serv, P.minin, P.reward, P.T - 1, P.budget, P.btol, P.rlost, P.objective,
+            P.use_cost, P.use_time, off, cnt, live, *pool, top, inc, *buf,
+        )
+        if S == small_kernel.OVERFLOW:
+            return None
+        if S < hi:  # the pool may not hold the next subset's labels
+            cap *= 2
+            if states * 5 + (1 << n) + cap * per_label > limit:
+                return None
+            for k, old in enumerate(pool):
+                new = np.empty(cap, dtype=old.dtype)
+                new[: old.size] = old
+                pool[k] = new
+    order = None
+    if inc[2] != 0.0:
+        order = []
+        q = int(inc[3])
+        while q > 0:
+            order.append(int(term[pool[3][q]]))
+            q = int(pool[2][q])
+        order = [0, *reversed(order), P.T - 1]
+    return ("done" if S >= full else "deadline"), order, int(top[0]) - 1
+
+
 def solve_mission_dp(
     problem: MissionProblem, *, deadline: float | None = None, memory_limit: int | None = None
 ) -> MissionResult:
@@ -507,6 +598,17 @@ def solve_mission_dp(
     if isinstance(P, str):
         return MissionResult("infeasible", message=P, extra={"seconds": _time.perf_counter() - t0})
     limit = DEFAULT_MEMORY_LIMIT if memory_limit is None else int(memory_limit)
+    dense = _dense(P, limit, deadline) if P.cand.size <= _SMALL_MAX else None
+    if dense is not None:
+        state, best, created = dense
+        extra = {"sweep": "dense", "stages": int(P.cand.size) + 1 if state == "done" else 0, "seconds": 0.0,
+                 "incumbent_from": "dense" if best is not None else ""}
+        return _result(problem, state, best, _root_bound(P), created, extra, t0)
+    return _staged(problem, P, limit, deadline, t0)
+
+
+def _staged(problem: MissionProblem, P: _Prep, limit: int, deadline: float | None, t0: float) -> MissionResult:
+    """The stage-wise sweep, after the beam searches when there are :data:`_BEAM_MIN` waypoints or more."""
     inc = np.zeros(4)
     best: list[int] | None = None
     source = ""
@@ -528,7 +630,14 @@ def solve_mission_dp(
     created += sw.created
     if sw.best_order is not None:
         best, source = sw.best_order, "sweep"
-    extra = {"stages": stages, "seconds": _time.perf_counter() - t0, "incumbent_from": source}
+    extra = {"sweep": "stages", "stages": stages, "seconds": 0.0, "incumbent_from": source}
+    return _result(problem, state, best, bound, created, extra, t0)
+
+
+def _result(problem: MissionProblem, state: str, best: list[int] | None, bound: float | None, created: int,
+            extra: dict, t0: float) -> MissionResult:
+    """The result of a sweep that ended in ``state`` with the walk ``best`` and the ``bound``."""
+    extra["seconds"] = _time.perf_counter() - t0
     if best is None:
         if state == "done":
             return MissionResult("infeasible", message="no walk meets every constraint", nodes=created,
@@ -550,10 +659,14 @@ def solve_mission_dp(
 
 
 def _warm() -> None:
-    """One solve of a 3-terminal mission and one rehash: both kernels, with the engine's types."""
+    """A 3-terminal mission by both sweeps, and one rehash: every kernel, with the engine's types."""
     from mustpass.solvers.missions.problem import problem_from_matrix
 
-    solve_mission_dp(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1]))
+    problem = problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1])
+    P = _prepare(problem)
+    assert not isinstance(P, str)
+    _dense(P, DEFAULT_MEMORY_LIMIT, None)
+    _staged(problem, P, DEFAULT_MEMORY_LIMIT, None, _time.perf_counter())
     dp_kernel.rehash(np.zeros((1, 1), dtype=np.uint64), np.zeros(1, dtype=np.int64),
                      np.ones(1, dtype=np.bool_), 1, np.full(2, -1, dtype=np.int64))
 
