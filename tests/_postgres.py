@@ -80,7 +80,7 @@ def postgres_cluster() -> Iterator[str]:
                             "--no-sync", "-E", "UTF8"], capture_output=True, text=True, timeout=120)
         if r.returncode != 0:
             _skip(f"initdb failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
-        opts = f"-p {port} -k {sock} -c listen_addresses='' -c fsync=on -c max_connections=60"
+        opts = f"-p {port} -k {sock} -c listen_addresses='' -c fsync=on -c max_connections=200"
         r = subprocess.run([*user, str(bindir / "pg_ctl"), "-D", str(data), "-o", opts, "-w", "-t", "60",
                             "-l", str(tmp / "log"), "start"], capture_output=True, text=True, timeout=120)
         if r.returncode != 0:

@@ -152,7 +152,8 @@ def test_if_version_refuses_an_event_another_came_before(store_spec):
     with client(store_spec) as a, client(store_spec) as b:  # two servers over one store
         m = a.post("/missions", json=body()).json()
         ev = f"/missions/{m['id']}/events"
-        assert b.post(ev, json={"type": "add_waypoint", "node": "14", "if_version": 0}).json()["version"] == 1
+        r = b.post(ev, json={"type": "add_waypoint", "node": "14", "if_version": 0})
+        assert r.status_code == 200 and r.json()["version"] == 1, r.text
         r = a.post(ev, json={"type": "add_waypoint", "node": "12", "if_version": 0})
         assert r.status_code == 409 and r.json()["error"] == "version_conflict" and "version 1" in r.json()["detail"]
         # a, behind, catches up from the store before applying

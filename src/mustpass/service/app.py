@@ -57,7 +57,7 @@ from mustpass.graph import CompiledGraph, compile_graph, graph_hash
 from mustpass.service.book import Book, Built
 from mustpass.service.errors import ServiceError
 from mustpass.service.missions import Mission, UnknownEdgeError
-from mustpass.service.store import MemoryStore, Store, StoreError
+from mustpass.service.store import GroupCommit, MemoryStore, Store, StoreError
 from mustpass.solvers.registry import get_solver
 
 __all__ = ["create_app", "Limits", "warm_up"]
@@ -408,6 +408,15 @@ def warm_up(graphs: dict[str, nx.Graph] | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def _compile_planner() -> None:
+    """One block and unblock on a 6-node planner: its repair kernels are compiled (or
+    loaded from numba's cache) here, not by two solver threads at once."""
+    p = mustpass.Planner(_tiny_graph())
+    p.solve(0, 5, [2, 4])
+    p.block(0, 1)
+    p.unblock(0, 1)
+
+
 class _State:
     def __init__(self, graphs: dict[str, nx.Graph], token: str | None, limits: Limits, store: Store) -> None:
         self.limits = limits
@@ -419,6 +428,7 @@ class _State:
         self.store = store
         hashes = {name: graph_hash(g.G, g.cg.weight or "weight") for name, g in self.graphs.items()}
         self.book = Book(store, hashes, self.build, limits.mission_ttl_s, limits.max_missions, self.check_event)
+        self.commit = GroupCommit(store)
         self.locks: dict[str, asyncio.Lock] = {}
         self.pool = ThreadPoolExecutor(max_workers=limits.workers, thread_name_prefix="mustpass-solve")
         self.pending = 0
@@ -572,6 +582,7 @@ def create_app(
     ...                                 "mandatory": ["3", "7"]}).json()["status"]
     'optimal'
     """
+    owned = not isinstance(store, Store)  # opened here: closed when the app stops
     if store is None:
         store = MemoryStore()
     elif not isinstance(store, Store):
@@ -585,8 +596,13 @@ def create_app(
         if warm:
             state.warm_s = await asyncio.get_running_loop().run_in_executor(
                 state.pool, warm_up, {n: g.G for n, g in state.graphs.items()})
+        else:  # the planner compiles its repair kernels on first use: once, before two threads race to
+            await asyncio.get_running_loop().run_in_executor(state.pool, _compile_planner)
         yield
         state.pool.shutdown(wait=False, cancel_futures=True)
+        state.commit.close()
+        if owned:
+            state.store.close()
 
     bearer = HTTPBearer(auto_error=False, description="the server's --token, when it was started with one")
 
@@ -609,7 +625,9 @@ def create_app(
 
     @app.exception_handler(MustpassError)
     async def _mustpass_error(request: Request, e: MustpassError) -> JSONResponse:
-        if isinstance(e, (UnknownNodeError, UnknownEdgeError)):
+        if isinstance(e, StoreError):
+            status, code = 503, "store_unavailable"
+        elif isinstance(e, (UnknownNodeError, UnknownEdgeError)):
             status, code = 404, "unknown_node" if isinstance(e, UnknownNodeError) else "unknown_edge"
         elif isinstance(e, WeightError):
             status, code = 422, "invalid_weight"
@@ -708,8 +726,23 @@ def create_app(
             raise ServiceError(422, "invalid_weight", f"weight {event.weight:g}: this server allows at most "
                                f"{state.limits.max_weight:g}")
         body = event.model_dump(exclude={"if_version"})
+        book = state.book
         async with state.lock(mission_id):
-            answer = await state.run(state.book.event, mission_id, body, idempotency_key, event.if_version)
+            for _ in range(20):
+                answer, pending = await state.run(book.prepare, mission_id, body, idempotency_key, event.if_version)
+                if pending is None:
+                    break
+                try:
+                    ok = await asyncio.wrap_future(state.commit.submit(pending.item))
+                except BaseException:
+                    book.evict(mission_id)
+                    raise
+                if ok:
+                    answer = book.settle(pending)
+                    break
+                book.evict(mission_id)  # another process came first: catch up and try again
+            else:
+                raise ServiceError(409, "version_conflict", f"mission {mission_id!r} changed under every try; retry")
         return _json(answer)
 
     @app.delete("/missions/{mission_id}", dependencies=api, status_code=204, response_class=Response,

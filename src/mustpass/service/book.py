@@ -27,7 +27,16 @@ from mustpass.service.errors import ServiceError
 from mustpass.service.missions import Mission
 from mustpass.service.store import EventRow, MissionRow, Store, now
 
-__all__ = ["Book", "Built", "replay", "iso_time"]
+__all__ = ["Book", "Built", "Pending", "replay", "iso_time"]
+
+
+@dataclass
+class Pending:
+    """An event applied in memory, waiting for its commit: the mission and the
+    arguments of :meth:`Store.append <mustpass.service.store.Store.append>`."""
+
+    mission: Mission
+    item: tuple[str, int, EventRow, str, float]
 
 
 @dataclass
@@ -162,10 +171,8 @@ class Book:
 
     def _row_of(self, m: Mission, key: str | None, body: dict[str, Any], record: dict[str, Any],
                 t: float) -> EventRow:
-        d = _clean(m.to_dict())
-        plan = d.pop("plan")
-        d.pop("replans")
-        return EventRow(m.id, m.version, t, key, body, _clean(record), d, plan)
+        plan = _clean(m.plan.to_dict()) if m.plan is not None else None
+        return EventRow(m.id, m.version, t, key, body, _clean(record), _clean(m.summary()), plan)
 
     def answer(self, mission_id: str, version: int | None = None, state: str | None = None) -> dict[str, Any]:
         """The mission as it was at ``version`` (default: the latest), from the store:
@@ -228,32 +235,51 @@ class Book:
               if_version: int | None) -> dict[str, Any]:
         """Apply ``event`` to the mission, commit it, answer with the mission."""
         for _ in range(20):
-            row = self._row(mission_id)
-            if key is not None:
-                done = self.store.event_by_key(mission_id, key)
-                if done is not None:
-                    if done.body != event:
-                        raise ServiceError(422, "idempotency_key_reused", f"Idempotency-Key {key!r} was used for "
-                                           f"another event of mission {mission_id!r} (version {done.version})")
-                    return self.answer(mission_id, done.version, done.state.get("state"))
-            self._usable(row)
-            if if_version is not None and if_version != row.version:
-                raise ServiceError(409, "version_conflict", f"mission {mission_id!r} is at version {row.version}, "
-                                   f"not {if_version}: another event came first")
-            m = self._current(row)
-            if self.check is not None:
-                self.check(m, event)
-            try:
-                record = m.apply(event)
-            except BaseException:
-                self.cache.pop(mission_id, None)  # the planner may be half-changed: rebuild on next use
-                raise
-            m.version = row.version + 1
-            t = now()
-            if self.store.append(mission_id, m.version, self._row_of(m, key, event, record, t), m.state, t):
-                return m.to_dict()
-            self.cache.pop(mission_id, None)  # another process came first: catch up and try again
+            answer, pending = self.prepare(mission_id, event, key, if_version)
+            if pending is None:
+                return answer
+            if self.store.append(*pending.item):
+                return self.settle(pending)
+            self.evict(mission_id)  # another process came first: catch up and try again
         raise ServiceError(409, "version_conflict", f"mission {mission_id!r} changed under every try; retry")
+
+    def prepare(self, mission_id: str, event: dict[str, Any], key: str | None,
+                if_version: int | None) -> tuple[dict[str, Any] | None, Pending | None]:
+        """The first half of :meth:`event`: the stored answer of a known ``key``
+        (``(answer, None)``), or the event applied in memory and the append that
+        commits it (``(None, pending)``: hand ``pending.item`` to the store, then
+        :meth:`settle` it, or :meth:`evict` the mission if the store refused it)."""
+        row = self._row(mission_id)
+        if key is not None:
+            done = self.store.event_by_key(mission_id, key)
+            if done is not None:
+                if done.body != event:
+                    raise ServiceError(422, "idempotency_key_reused", f"Idempotency-Key {key!r} was used for "
+                                       f"another event of mission {mission_id!r} (version {done.version})")
+                return self.answer(mission_id, done.version, done.state.get("state")), None
+        self._usable(row)
+        if if_version is not None and if_version != row.version:
+            raise ServiceError(409, "version_conflict", f"mission {mission_id!r} is at version {row.version}, "
+                               f"not {if_version}: another event came first")
+        m = self._current(row)
+        if self.check is not None:
+            self.check(m, event)
+        try:
+            record = m.apply(event)
+        except BaseException:
+            self.evict(mission_id)  # the planner may be half-changed: rebuild on next use
+            raise
+        m.version = row.version + 1
+        t = now()
+        return None, Pending(m, (mission_id, m.version, self._row_of(m, key, event, record, t), m.state, t))
+
+    def settle(self, pending: Pending) -> dict[str, Any]:
+        """The answer to an event whose append committed."""
+        return pending.mission.to_dict()
+
+    def evict(self, mission_id: str) -> None:
+        """Forget the mission in memory: the next use rebuilds it from the store."""
+        self.cache.pop(mission_id, None)
 
     def get(self, mission_id: str) -> dict[str, Any]:
         row = self._row(mission_id)

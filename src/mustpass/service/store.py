@@ -27,16 +27,18 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import sqlite3
 import threading
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mustpass.errors import MustpassError
 
-__all__ = ["StoreError", "Store", "MemoryStore", "SQLiteStore", "PostgresStore", "open_store",
+__all__ = ["StoreError", "Store", "MemoryStore", "SQLiteStore", "PostgresStore", "open_store", "GroupCommit",
            "SCHEMA_VERSION", "MIGRATIONS", "MissionRow", "EventRow", "DEFAULT_STORE"]
 
 #: The schema this version writes; stores with a higher one are refused.
@@ -114,6 +116,11 @@ class Store:
         ``version - 1``; ``False`` (nothing written) if another event came first or
         the event's key is already there."""
         raise NotImplementedError
+
+    def append_many(self, items: list[tuple[str, int, EventRow, str, float]]) -> list[bool]:
+        """:meth:`append` for each item (its arguments), in one commit where the store
+        can: what :class:`GroupCommit` calls."""
+        return [self.append(*item) for item in items]
 
     def mission(self, mission_id: str) -> MissionRow | None:
         raise NotImplementedError
@@ -247,13 +254,33 @@ class _SQLStore(Store):
                 self._all.append(c)
         return c
 
+    _lost: tuple[type[BaseException], ...] = ()  # errors after which a connection is dropped
+
+    def _drop(self) -> None:
+        """Forget this thread's connection (the database went away): the next call reconnects."""
+        c = getattr(self._local, "conn", None)
+        self._local.conn = None
+        if c is not None:
+            with self._all_lock:
+                if c in self._all:
+                    self._all.remove(c)
+            try:
+                c.close()
+            except Exception:  # noqa: BLE001 - it is gone already
+                pass
+
     def _query(self, q: str, args: tuple = ()) -> list[tuple]:
         c = self._conn
         try:
             cur = c.execute(self._sql(q), args)
             rows = cur.fetchall()
-        finally:
             c.rollback()  # a read ends its transaction (PostgreSQL opens one per statement)
+        except self._lost as e:
+            self._drop()
+            raise StoreError(f"store {_redact(self.url)}: lost the connection ({_first_line(e)}); retry") from None
+        except BaseException:
+            c.rollback()
+            raise
         return rows
 
     def _write(self, statements: list[tuple[str, tuple]]) -> bool:
@@ -272,6 +299,10 @@ class _SQLStore(Store):
         except self._integrity:
             c.rollback()
             return False
+        except self._lost as e:
+            self._drop()
+            raise StoreError(f"store {_redact(self.url)}: lost the connection ({_first_line(e)}); the change "
+                             "may or may not have committed: retry with the same Idempotency-Key") from None
         except BaseException:
             c.rollback()
             raise
@@ -352,6 +383,37 @@ class _SQLStore(Store):
              (version, state, touched, mission_id, version - 1)),
             (f"INSERT INTO mustpass_events ({_EVENT_COLS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?)", self._event_args(event)),
         ])
+
+    def append_many(self, items: list[tuple[str, int, EventRow, str, float]]) -> list[bool]:
+        """One transaction, one savepoint per item: an item refused (version moved on,
+        key known) is undone alone, the others commit together (one disk sync)."""
+        if len(items) == 1:
+            return [self.append(*items[0])]
+        c = self._conn
+        out = []
+        try:
+            self._begin(c)
+            for mission_id, version, event, state, touched in items:
+                c.execute("SAVEPOINT mustpass_item")
+                try:
+                    cur = c.execute(self._sql("UPDATE mustpass_missions SET version = ?, state = ?, touched = ? "
+                                              "WHERE id = ? AND version = ?"),
+                                    (version, state, touched, mission_id, version - 1))
+                    ok = cur.rowcount == 1
+                    if ok:
+                        c.execute(self._sql(f"INSERT INTO mustpass_events ({_EVENT_COLS}) VALUES "
+                                            "(?, ?, ?, ?, ?, ?, ?, ?)"), self._event_args(event))
+                except self._integrity:
+                    ok = False
+                c.execute("ROLLBACK TO SAVEPOINT mustpass_item" if not ok else "RELEASE SAVEPOINT mustpass_item")
+                if not ok:
+                    c.execute("RELEASE SAVEPOINT mustpass_item")
+                out.append(ok)
+            c.commit()
+            return out
+        except BaseException:
+            c.rollback()
+            raise
 
     def mission(self, mission_id: str) -> MissionRow | None:
         rows = self._query(f"SELECT {_MISSION_COLS} FROM mustpass_missions WHERE id = ?", (mission_id,))
@@ -529,6 +591,7 @@ class PostgresStore(_SQLStore):
             raise StoreError("a postgresql:// store needs psycopg 3: pip install 'psycopg[binary]'") from None
         self._psycopg = psycopg
         self._integrity = (psycopg.IntegrityError,)
+        self._lost = (psycopg.OperationalError, psycopg.InterfaceError)
         self.url = url
         self._timeout = connect_timeout
         self._where = f"store {_redact(url)}"
@@ -561,6 +624,61 @@ class PostgresStore(_SQLStore):
         finally:
             c.execute("SELECT pg_advisory_unlock(714205)")
             c.commit()
+
+
+class GroupCommit:
+    """A thread that commits the appends handed to it, those that arrive together in
+    one transaction: with several clients, one disk sync serves several events.
+
+    ``submit`` returns a :class:`concurrent.futures.Future` of the append's result
+    (``True``: committed; ``False``: refused, nothing written), set only once the
+    transaction holding it has committed.
+    """
+
+    def __init__(self, store: Store, max_batch: int = 64) -> None:
+        self.store, self.max_batch = store, max_batch
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self._start_lock = threading.Lock()
+
+    def submit(self, item: tuple[str, int, EventRow, str, float]) -> Future:
+        fut: Future = Future()
+        self._queue.put((item, fut))
+        if self._thread is None:
+            with self._start_lock:
+                if self._thread is None:
+                    self._thread = threading.Thread(target=self._run, daemon=True, name="mustpass-commit")
+                    self._thread.start()
+        return fut
+
+    def _run(self) -> None:
+        while True:
+            batch = [self._queue.get()]
+            if batch[0] is None:
+                return
+            while len(batch) < self.max_batch:
+                try:
+                    nxt = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if nxt is None:
+                    self._queue.put(None)
+                    break
+                batch.append(nxt)
+            try:
+                results = self.store.append_many([item for item, _ in batch])
+            except BaseException as e:  # noqa: BLE001 - handed to every waiting request
+                for _, fut in batch:
+                    fut.set_exception(e)
+                continue
+            for (_, fut), ok in zip(batch, results):
+                fut.set_result(ok)
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join(timeout=10)
+            self._thread = None
 
 
 def _first_line(e: BaseException) -> str:
