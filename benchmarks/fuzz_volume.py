@@ -16,6 +16,7 @@ import argparse
 import importlib.util
 import os
 import sys
+import sysconfig
 import tempfile
 import time
 import traceback
@@ -26,6 +27,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, command, markdown_table, stamp  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fuzz.md"
+
+
+def short_paths(text: str, workdir: str | os.PathLike[str] | None = None) -> str:
+    """``text`` (a traceback) with this machine's folders left out: the checkout's root,
+    the installed packages and ``workdir`` (the run's temporary folder) become
+    ``<repo>/``, ``<site-packages>/`` and ``<workdir>``, so a result file names files, not
+    where they happened to lie."""
+    subs = [(str(Path(p).resolve()) + os.sep, "<site-packages>/") for p in
+            {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}]
+    subs.append((str(ROOT) + os.sep, "<repo>/"))
+    if workdir is not None:
+        subs.append((str(Path(workdir).resolve()), "<workdir>"))
+        subs.append((str(workdir), "<workdir>"))
+    for old, new in sorted(subs, key=lambda x: -len(x[0])):
+        text = text.replace(old, new)
+    return text
 
 
 def load_suite(scale: float):
@@ -70,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 outcome = "clean"
             except Exception as exc:  # a finding: keep going
                 outcome = f"FAILED: {type(exc).__name__}"
-                findings.append((name, "".join(traceback.format_exception(exc))[-3000:]))
+                findings.append((name, short_paths("".join(traceback.format_exception(exc)), d)[-3000:]))
             dt = time.perf_counter() - t
             n = sum(suite.CALLS.values()) - before
             rows.append([name, f"{n:,}", f"{dt:.1f}", f"{1000 * dt / max(n, 1):.2f}", outcome])

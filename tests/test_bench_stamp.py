@@ -69,3 +69,21 @@ def test_read_csv_skips_the_stamp_line(tmp_path):
     p = tmp_path / "r.csv"
     p.write_text(c.csv_stamp("commit abc; `python x.py`") + "a,b\n1,2\n")
     assert list(c.read_csv(p)) == [{"a": "1", "b": "2"}]
+
+
+def test_fuzz_findings_name_files_not_folders(tmp_path):
+    spec = importlib.util.spec_from_file_location("_fuzz_volume", ROOT / "benchmarks" / "fuzz_volume.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    import sysconfig
+
+    site = sysconfig.get_paths()["purelib"]
+    text = (f'  File "{ROOT}/src/mustpass/io/_limits.py", line 77\n'
+            f'  File "{site}/hypothesis/core.py", line 2416\n'
+            f"    workdir=PosixPath('{tmp_path}'),\n")
+    out = module.short_paths(text, tmp_path)
+    assert '"<repo>/src/mustpass/io/_limits.py"' in out
+    assert '"<site-packages>/hypothesis/core.py"' in out
+    assert "PosixPath('<workdir>')" in out
+    assert str(ROOT) not in out and str(tmp_path) not in out
