@@ -38,15 +38,15 @@ combined with the best label bound of stage ``k``: ``min c + togo'`` (``"cost"``
 max(t + tmin[j, end], earliest[end])`` (``"arrival"``), ``max reward(S) + rewards still servable``
 (``"reward"``).
 
-With at most :data:`_SMALL_MAX` servable waypoints a dense sweep runs instead, in one kernel call per
-few thousand subsets and with no beam search: every subset ``S`` of the waypoints in increasing
-bitmask order (each subset after its subsets), and for each ``j`` in ``S`` the Pareto set of the
-labels of ``(S, j)``, pulled from the labels of every ``(S - j, i)`` by the same extension and the
-same window, reachability and budget cuts (no incumbent cut: the sweep is complete). Its labels sit
-in one pool with back-pointers, so the optimal order is read back at the end. A state with more than
-:data:`_SMALL_LABELS` Pareto labels stops it, and the stage-wise sweep above solves the mission
-instead: no label is ever dropped. When the deadline stops the dense sweep, its best walk so far is
-returned with the start's bound.
+With at most :data:`_SMALL_MAX` servable waypoints a dense sweep runs instead, with no beam search
+(it is complete, so it needs no incumbent), in one kernel call per few thousand subsets: the subsets
+``S`` of the waypoints by increasing size (a queue: each subset that holds a label queues its
+one-larger supersets), and for each ``j`` in ``S`` the Pareto set of the labels of ``(S, j)``, pulled
+from the labels of every ``(S - j, i)`` by the same extension and the same window, reachability and
+budget cuts. Its labels sit in one pool with back-pointers, so the optimal order is read back at the
+end. A state with more than :data:`_SMALL_LABELS` Pareto labels stops it and the stage-wise sweep
+solves the mission instead: no label is ever dropped. When the deadline stops the dense sweep, its
+best walk so far is returned with the start's bound (every walk extends the start's label).
 
 The extensions run in :mod:`mustpass.solvers.missions.dp_kernel` and
 :mod:`mustpass.solvers.missions.small_kernel`, compiled with numba and cached on disk; importing this
@@ -82,7 +82,7 @@ _BEAM_MIN = 10  # servable waypoints below which the exact sweep runs alone
 
 #: At most this many servable waypoints: the dense subset sweep runs first (see the module's Notes).
 _SMALL_MAX = 16
-_SMALL_LABELS = 8  # Pareto labels a state of the dense sweep may hold; more: the general sweep runs
+_SMALL_LABELS = 16  # Pareto labels a state of the dense sweep may hold (at most 127); more: the stage-wise sweep
 _SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
 
 
@@ -122,11 +122,10 @@ class _Prep:
 
 
 def _closure(M: np.ndarray) -> np.ndarray:
-    """All-pairs shortest path lengths of the leg matrix ``M`` (Floyd–Warshall, vectorised)."""
+    """All-pairs shortest path lengths of the leg matrix ``M`` (Floyd–Warshall, in the kernel)."""
     D = M.copy()
     np.fill_diagonal(D, 0.0)
-    for k in range(D.shape[0]):
-        np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :], out=D)
+    dp_kernel.closure(D)
     return D
 
 
@@ -243,35 +242,36 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
     tmin = _closure(np.where(np.isfinite(Tm), Tm, np.inf))
     cclos = _closure(C)
     # earliest departures, with the precedences (in topological order), and windows that cannot be met
-    est = np.full(T, np.inf)
+    # (on Python floats: the same arithmetic as numpy's, without its per-element cost)
+    tl, el, ll, sl, ok = tmin.tolist(), early.tolist(), late.tolist(), serv.tolist(), servable.tolist()
+    est = [math.inf] * T
     for v in topo:
-        if v == 0 or v == end or not servable[v] or v in why:
+        if v == 0 or v == end or not ok[v] or v in why:
             continue
-        a = dep0 + tmin[0, v]
+        a = dep0 + tl[0][v]
         for p in preds[v]:
-            if p in why or not servable[p]:
+            if p in why or not ok[p]:
                 why.setdefault(v, f"terminal {v} needs terminal {p} first, which cannot be served")
                 break
-            a = max(a, est[p] + tmin[p, v])
+            a = max(a, est[p] + tl[p][v])
         if v in why:
             continue
         if not math.isfinite(a):
             why[v] = f"terminal {v} cannot be reached from the start"
             continue
-        st = max(a, float(early[v]))
-        if st > late[v]:
-            if any(est[p] + tmin[p, v] > late[v] for p in preds[v]):
-                why[v] = (f"terminal {v}'s window closes at {float(late[v]):g}, before its precedence "
+        st = max(a, el[v])
+        if st > ll[v]:
+            if any(est[p] + tl[p][v] > ll[v] for p in preds[v]):
+                why[v] = (f"terminal {v}'s window closes at {ll[v]:g}, before its precedence "
                           f"predecessors can be served and left")
             else:
-                why[v] = (f"terminal {v}'s window closes at {float(late[v]):g}, before it can be reached "
-                          f"({st:g})")
+                why[v] = f"terminal {v}'s window closes at {ll[v]:g}, before it can be reached ({st:g})"
             continue
-        est[v] = st + float(serv[v])
-        arr_end = max(est[v] + tmin[v, end], float(early[end]))
-        if arr_end > late[end]:
+        est[v] = st + sl[v]
+        arr_end = max(est[v] + tl[v][end], el[end])
+        if arr_end > ll[end]:
             why[v] = (f"terminal {v} cannot be served and the end reached before the end's window closes "
-                      f"at {float(late[end]):g}")
+                      f"at {ll[end]:g}")
             continue
     for v in sorted(forced - {end}):
         if v in why:
@@ -285,13 +285,9 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
     # leg bounds over the terminals that can still take part
     part = servable.copy()
     part[0] = True
-    minin = np.zeros(T)
-    for v in range(1, T):
-        if v == end or servable[v]:
-            src = part.copy()
-            src[v] = False
-            vals = C[src, v]
-            minin[v] = float(vals.min()) if vals.size else np.inf
+    into = servable.copy()
+    into[end] = True  # the diagonal of C is inf, so a terminal's own row never counts
+    minin = np.where(into, np.where(part[:, None], C, np.inf).min(axis=0), 0.0)
     cand = np.flatnonzero(servable[: end]).astype(np.int64)
     W = max(1, (T + 63) // 64)
     premask = np.zeros((T, W), dtype=np.uint64)
@@ -512,14 +508,22 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
                 pmask[j] |= 1 << local[64 * w + b]
         needmask |= int(P.mandeff[tj]) << j
         optmask |= int(P.isopt[tj]) << j
-    states = (1 << n) * n
+    mlist = np.array([j for j in range(n) if needmask >> j & 1], dtype=np.int64)
+    full = 1 << n
+    states = full * n
     cap = 1 << 12
     per_label = 8 + 8 + 4 + 1
-    if states * 5 + (1 << n) + cap * per_label > limit:
+    if states * 5 + full * 6 + cap * per_label > limit:
         return None
     off = np.empty(states, dtype=np.int32)
     cnt = np.zeros(states, dtype=np.int8)
-    live = np.zeros(1 << n, dtype=np.bool_)
+    live = np.zeros(full, dtype=np.bool_)
+    live[0] = True
+    queue = np.empty(full, dtype=np.int32)
+    queue[0] = 0
+    queued = np.zeros(full, dtype=np.bool_)
+    queued[0] = True
+    tail = np.ones(1, dtype=np.int64)
     pool = [np.empty(cap, dtype=np.float64), np.empty(cap, dtype=np.float64),
             np.empty(cap, dtype=np.int32), np.empty(cap, dtype=np.int8)]
     pool[0][0] = 0.0
@@ -529,21 +533,21 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
     top = np.ones(1, dtype=np.int64)
     inc = np.zeros(4)
     buf = (np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS, dtype=np.int64))
-    S, full = 0, 1 << n
-    while S < full:
+    head = 0
+    while head < tail[0]:
         if deadline is not None and _time.perf_counter() >= deadline:
             break
-        hi = min(full, S + _SMALL_CHUNK)
-        S = small_kernel.sweep(
-            S, hi, n, term, pmask, needmask, optmask, P.C, P.Tm, P.tmin, P.cclos_end, P.early,
-            P.late, P.serv, P.minin, P.reward, P.T - 1, P.budget, P.btol, P.rlost, P.objective,
-            P.use_cost, P.use_time, off, cnt, live, *pool, top, inc, *buf,
+        head = small_kernel.sweep(
+            head, head + _SMALL_CHUNK, queue, tail, queued, n, term, pmask, mlist, needmask, optmask,
+            P.C, P.Tm, P.tmin, P.cclos_end, P.early, P.late, P.serv, P.minin, P.reward, P.T - 1,
+            P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
+            inc, *buf,
         )
-        if S == small_kernel.OVERFLOW:
+        if head == small_kernel.OVERFLOW:
             return None
-        if S < hi:  # the pool may not hold the next subset's labels
+        if int(top[0]) + n * _SMALL_LABELS > cap:  # the pool may not hold the next subset's labels
             cap *= 2
-            if states * 5 + (1 << n) + cap * per_label > limit:
+            if states * 5 + full * 6 + cap * per_label > limit:
                 return None
             for k, old in enumerate(pool):
                 new = np.empty(cap, dtype=old.dtype)
@@ -557,7 +561,7 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
             order.append(int(term[pool[3][q]]))
             q = int(pool[2][q])
         order = [0, *reversed(order), P.T - 1]
-    return ("done" if S >= full else "deadline"), order, int(top[0]) - 1
+    return ("done" if head >= tail[0] else "deadline"), order, int(top[0]) - 1
 
 
 def solve_mission_dp(

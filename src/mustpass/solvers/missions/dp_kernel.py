@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["expand", "rehash"]
+__all__ = ["closure", "expand", "rehash"]
 
 _INF = np.inf
 
@@ -25,6 +25,25 @@ def _hash(words: np.ndarray, last: int) -> np.uint64:
         h = (h ^ words[w]) * np.uint64(0xBF58476D1CE4E5B9)
         h ^= h >> np.uint64(31)
     return h
+
+
+@numba.njit(cache=True, nogil=True)
+def closure(D: np.ndarray) -> None:
+    """Floyd-Warshall in place on ``D`` (a zero diagonal, ``inf``: no leg): all-pairs shortest paths.
+
+    Row and column ``k`` do not change while ``k`` is the intermediate (``D[k, k] == 0``), so this
+    gives the same floats as the vectorised ``np.minimum(D, D[:, k:k+1] + D[k:k+1, :], out=D)``.
+    """
+    T = D.shape[0]
+    for k in range(T):
+        for i in range(T):
+            dik = D[i, k]
+            if dik == np.inf:
+                continue
+            for j in range(T):
+                x = dik + D[k, j]
+                if x < D[i, j]:
+                    D[i, j] = x
 
 
 @numba.njit(cache=True, nogil=True)

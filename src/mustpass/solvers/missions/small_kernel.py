@@ -1,15 +1,17 @@
 """The dense subset kernel of :mod:`mustpass.solvers.missions.dp`, compiled with numba.
 
-For a mission with at most a few waypoints, :func:`sweep` runs a Held-Karp dynamic program over
-every subset ``S`` of the waypoints in increasing bitmask order (a subset comes after each of its
-subsets). A *state* ``(S, j)`` (``j`` in ``S``: the waypoint served last) holds the Pareto set of
-its labels ``(cost, time)``; it is built at once, by *pulling* from every state ``(S - j, i)``
-(the start when ``S == {j}``), so its labels lie side by side in one pool, each with the pool index
-of the label it extends. A Pareto set larger than the kernel's buffer stops the sweep (the caller
-falls back to the general engine), so no label is ever dropped.
+For a mission with at most a few waypoints, :func:`sweep` runs a Held-Karp dynamic program over the
+subsets ``S`` of the waypoints, by increasing size: a queue, seeded with the empty set, to which each
+subset that holds a label adds its one-larger supersets, so a subset is taken only after every
+subset one smaller (and only if one of them holds a label). A *state* ``(S, j)`` (``j`` in ``S``:
+the waypoint served last) holds the Pareto set of its labels ``(cost, time)``; it is built at once,
+by *pulling* from every state ``(S - j, i)`` (the start when ``S == {j}``), so its labels lie side by
+side in one pool, each with the pool index of the label it extends. A Pareto set larger than the
+kernel's buffer stops the sweep (the caller hands the mission to the general engine), so no label is
+ever dropped.
 
-The caller owns every array; :func:`sweep` stops, returning the next subset to do, at the end of
-its range or when the pool may not hold the next subset's labels.
+The caller owns every array; :func:`sweep` stops, returning the queue position to go on from, after
+a given number of subsets or when the pool may not hold the next subset's labels.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["sweep", "OVERFLOW"]
+__all__ = ["OVERFLOW", "sweep"]
 
 _INF = np.inf
 
@@ -27,7 +29,8 @@ OVERFLOW = -1
 
 @numba.njit(cache=True, nogil=True)
 def sweep(
-    lo: int, hi: int, n: int, term: np.ndarray, pmask: np.ndarray, needmask: int, optmask: int,
+    head: int, stop: int, queue: np.ndarray, tail: np.ndarray, queued: np.ndarray, n: int,
+    term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, needmask: int, optmask: int,
     C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray, cclos_end: np.ndarray, early: np.ndarray,
     late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, end: int,
     budget: float, btol: float, rlost: float, objective: int, use_cost: bool, use_time: bool,
@@ -35,152 +38,158 @@ def sweep(
     pPar: np.ndarray, pLast: np.ndarray, top: np.ndarray, inc: np.ndarray, bufC: np.ndarray,
     bufT: np.ndarray, bufP: np.ndarray,
 ) -> int:
-    """Build the states of subsets ``lo..hi-1``; return the first subset not done, or :data:`OVERFLOW`.
+    """Build the states of the queued subsets ``queue[head:stop]``; return where to go on, or
+    :data:`OVERFLOW`.
 
-    ``term[j]``: the terminal of local waypoint ``j``; ``pmask[j]``: its precedence predecessors (local
-    bits). State ``(S, j)`` is ``S * n + j``: ``cnt`` labels from pool index ``off``; ``live[S]``:
-    some state of ``S`` has a label. The pool (``pCost``, ``pTime``, ``pPar``, ``pLast``) holds the
-    start's label at index 0; ``top[0]`` is its size. ``inc = [value, cost, found, label]`` is the best
-    walk completed so far (``value``: cost + rewards left unserved, arrival, or reward served, by
-    ``objective`` 0 / 1 / 2). ``bufC``, ``bufT``, ``bufP``: one state's Pareto buffer.
+    ``queue[:tail[0]]`` lists the subsets (bit ``j``: local waypoint ``j``) queued so far, ``queued``
+    marks them. ``term[j]``: the terminal of local waypoint ``j``; ``pmask[j]``: its precedence
+    predecessors (local bits); ``mlist``: the local waypoints in ``needmask`` (those every walk serves);
+    ``optmask``: the optional ones. State ``(S, j)`` is ``S * n + j``: ``cnt`` labels from pool index
+    ``off``; ``live[S]``: some state of ``S`` holds a label. The pool (``pCost``, ``pTime``, ``pPar``,
+    ``pLast``) holds the start's label at index 0; ``top[0]`` is its size. ``inc = [value, cost,
+    found, label]`` is the best walk completed so far (``value``: cost + rewards left unserved,
+    arrival, or reward served, by ``objective`` 0 / 1 / 2). ``bufC``, ``bufT``, ``bufP``: one state's
+    Pareto buffer.
     """
     kmax = bufC.shape[0]
     cap = pCost.shape[0]
-    S = lo
-    while S < hi:
+    nm = mlist.shape[0]
+    h = head
+    while h < stop and h < tail[0]:
         if top[0] + n * kmax > cap:
-            return S
+            return h
+        S = queue[h]
+        h += 1
         if S == 0:
             _complete(0, -1, 0, needmask, optmask, C, Tm, early, late, reward, end, budget, rlost,
                       objective, pCost, pTime, inc, term)
-            S += 1
-            continue
-        # lower bound on the cost still to pay for the mandatory waypoints left and the end
-        lbm = minin[end]
-        rest = needmask & ~S
-        r = rest
-        while r:
-            m = 0
-            while not (r >> m) & 1:
-                m += 1
-            lbm += minin[term[m]]
-            r &= r - 1
-        sb = S
-        while sb:
-            j = 0
-            while not (sb >> j) & 1:
-                j += 1
-            sb &= sb - 1
-            Sp = S ^ (1 << j)
-            if pmask[j] & ~Sp:
-                continue
-            if Sp != 0 and not live[Sp]:
-                continue
-            tj = term[j]
-            # a label of (S, j) ready to leave after tcap cannot reach some mandatory waypoint left
-            # (or the end) before it closes; one that costs over ccap cannot finish within budget
-            tcap = _INF
-            if use_time:
-                if late[end] < _INF:
-                    tcap = late[end] - tmin[tj, end]
-                r = rest
-                while r:
-                    m = 0
-                    while not (r >> m) & 1:
-                        m += 1
-                    r &= r - 1
-                    tm = term[m]
-                    if late[tm] < _INF:
-                        x = late[tm] - tmin[tj, tm]
-                        if x < tcap:
-                            tcap = x
-                if -_INF < tcap < _INF:
-                    tcap += 1e-9 * (abs(tcap) if abs(tcap) > 1.0 else 1.0)
-            ccap = _INF
+        else:
+            # the cost still to pay at least: one leg into each mandatory waypoint left and the end
+            lbm = minin[end]
             if budget < _INF:
-                togo = lbm if lbm > cclos_end[tj] else cclos_end[tj]
-                ccap = budget + btol - togo
-                if ccap > -_INF:
-                    ccap += 1e-9 * (abs(ccap) if abs(ccap) > 1.0 else 1.0)
-            nb = 0
-            i_bits = Sp if Sp else 1 << n  # bit n stands for the start
-            while i_bits:
-                i = 0
-                while not (i_bits >> i) & 1:
-                    i += 1
-                i_bits &= i_bits - 1
-                if i == n:
-                    ti = 0
-                    base = 0
-                    k_n = 1
-                else:
-                    sid = Sp * n + i
-                    k_n = cnt[sid]
-                    if k_n == 0:
-                        continue
-                    base = off[sid]
-                    ti = term[i]
-                lc = C[ti, tj]
-                if not lc < _INF:
+                for r in range(nm):
+                    if not (S >> mlist[r]) & 1:
+                        lbm += minin[term[mlist[r]]]
+            for j in range(n):
+                if not (S >> j) & 1:
                     continue
-                lt = Tm[ti, tj]
-                for k in range(k_n):
-                    q = base + k
-                    c2 = pCost[q] + lc
-                    if c2 > ccap:
+                Sp = S ^ (1 << j)
+                if pmask[j] & ~Sp:
+                    continue
+                if not live[Sp]:
+                    continue
+                tj = term[j]
+                # a label of (S, j) ready to leave after tcap cannot reach a mandatory waypoint left
+                # (or the end) before it closes; one that costs over ccap cannot end within budget
+                tcap = _INF
+                if use_time:
+                    if late[end] < _INF:
+                        tcap = late[end] - tmin[tj, end]
+                    for r in range(nm):
+                        m = mlist[r]
+                        if (S >> m) & 1:
+                            continue
+                        tm = term[m]
+                        if late[tm] < _INF:
+                            x = late[tm] - tmin[tj, tm]
+                            if x < tcap:
+                                tcap = x
+                    if -_INF < tcap < _INF:
+                        tcap += 1e-9 * (abs(tcap) if abs(tcap) > 1.0 else 1.0)
+                ccap = _INF
+                if budget < _INF:
+                    togo = lbm if lbm > cclos_end[tj] else cclos_end[tj]
+                    ccap = budget + btol - togo
+                    if ccap > -_INF:
+                        ccap += 1e-9 * (abs(ccap) if abs(ccap) > 1.0 else 1.0)
+                nb = 0
+                for i in range(n + 1):  # i == n stands for the start
+                    if i == n:
+                        if Sp != 0:
+                            continue
+                        ti = 0
+                        base = 0
+                        k_n = 1
+                    else:
+                        if not (Sp >> i) & 1:
+                            continue
+                        sid = Sp * n + i
+                        k_n = cnt[sid]
+                        if k_n == 0:
+                            continue
+                        base = off[sid]
+                        ti = term[i]
+                    lc = C[ti, tj]
+                    if not lc < _INF:
                         continue
-                    a = pTime[q] + lt
-                    st = a if a > early[tj] else early[tj]
-                    if st > late[tj]:
-                        continue
-                    t2 = st + serv[tj]
-                    if t2 > tcap:
-                        continue
-                    # Pareto insertion: a label the new one dominates is dropped, the others move
-                    # down; the buffer is pairwise non-dominated, so a dominated new label has
-                    # dropped nothing and moved nothing
-                    dominated = False
-                    w = 0
-                    for p in range(nb):
-                        pc = bufC[p]
-                        pt = bufT[p]
-                        if (not use_cost or pc <= c2) and (not use_time or pt <= t2):
-                            dominated = True
-                            break
-                        if (not use_cost or c2 <= pc) and (not use_time or t2 <= pt):
-                            continue  # the new label dominates it: drop it
-                        if w != p:
-                            bufC[w] = pc
-                            bufT[w] = pt
-                            bufP[w] = bufP[p]
-                        w += 1
-                    if dominated:
-                        continue
-                    if w >= kmax:
-                        return OVERFLOW
-                    bufC[w] = c2
-                    bufT[w] = t2
-                    bufP[w] = q
-                    nb = w + 1
-            if nb == 0:
-                continue
-            live[S] = True
-            sid = S * n + j
-            q0 = top[0]
-            off[sid] = q0
-            cnt[sid] = nb
-            for p in range(nb):
-                pCost[q0 + p] = bufC[p]
-                pTime[q0 + p] = bufT[p]
-                pPar[q0 + p] = bufP[p]
-                pLast[q0 + p] = j
-            top[0] = q0 + nb
-            if (S & needmask) == needmask:
+                    lt = Tm[ti, tj]
+                    for k in range(k_n):
+                        q = base + k
+                        c2 = pCost[q] + lc
+                        if c2 > ccap:
+                            continue
+                        a = pTime[q] + lt
+                        st = a if a > early[tj] else early[tj]
+                        if st > late[tj]:
+                            continue
+                        t2 = st + serv[tj]
+                        if t2 > tcap:
+                            continue
+                        # Pareto insertion: the labels the new one dominates are dropped, the others
+                        # move down; the buffer is pairwise non-dominated, so a new label found
+                        # dominated has dropped and moved nothing
+                        dominated = False
+                        w = 0
+                        for p in range(nb):
+                            pc = bufC[p]
+                            pt = bufT[p]
+                            if (not use_cost or pc <= c2) and (not use_time or pt <= t2):
+                                dominated = True
+                                break
+                            if (not use_cost or c2 <= pc) and (not use_time or t2 <= pt):
+                                continue
+                            if w != p:
+                                bufC[w] = pc
+                                bufT[w] = pt
+                                bufP[w] = bufP[p]
+                            w += 1
+                        if dominated:
+                            continue
+                        if w >= kmax:
+                            return OVERFLOW
+                        bufC[w] = c2
+                        bufT[w] = t2
+                        bufP[w] = q
+                        nb = w + 1
+                if nb == 0:
+                    continue
+                live[S] = True
+                sid = S * n + j
+                q0 = top[0]
+                off[sid] = q0
+                cnt[sid] = nb
                 for p in range(nb):
-                    _complete(S, j, q0 + p, needmask, optmask, C, Tm, early, late, reward, end,
-                              budget, rlost, objective, pCost, pTime, inc, term)
-        S += 1
-    return S
+                    pCost[q0 + p] = bufC[p]
+                    pTime[q0 + p] = bufT[p]
+                    pPar[q0 + p] = bufP[p]
+                    pLast[q0 + p] = j
+                top[0] = q0 + nb
+                if (S & needmask) == needmask:
+                    for p in range(nb):
+                        _complete(S, j, q0 + p, needmask, optmask, C, Tm, early, late, reward, end,
+                                  budget, rlost, objective, pCost, pTime, inc, term)
+            if not live[S]:
+                continue
+        # the one-larger supersets whose new waypoint has its predecessors served
+        for j in range(n):
+            if (S >> j) & 1 or pmask[j] & ~S:
+                continue
+            S2 = S | (1 << j)
+            if not queued[S2]:
+                queued[S2] = True
+                queue[tail[0]] = S2
+                tail[0] += 1
+    return h
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
