@@ -4,7 +4,6 @@ give feasible/unknown with a valid bound."""
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
@@ -58,13 +57,38 @@ def test_bnb_time_limit_bound_is_valid():
     sol = mustpass.solve(cg, s, d, M, solver="bnb", time_limit=1e-4, subgradient_iters=5)
     assert sol.status in (Status.FEASIBLE, Status.OPTIMAL)
     assert sol.lower_bound <= opt + 1e-9 <= sol.cost + 1e-9
-    big_s, big_d, big_M = random_instance(G, 250, seed=1)
-    t = time.perf_counter()
-    sol = mustpass.solve(cg, big_s, big_d, big_M, solver="bnb", time_limit=0.5)
-    assert time.perf_counter() - t < 0.5 + 1.5
-    assert sol.status in (Status.FEASIBLE, Status.OPTIMAL)
-    assert sol.lower_bound <= sol.cost
-    assert sol.stats.extra["incumbents"] >= 1 and sol.incumbents
+
+
+
+def test_bnb_stopped_on_a_large_instance_keeps_its_bound_below_its_walk(monkeypatch):
+    """250 mandatory nodes, stopped after n reads of a clock that ticks per read: the
+    engine's own bound (before the driver clamps it) never exceeds its walk's cost,
+    and the walk is the incumbent it reports."""
+    from mustpass.problem import make_instance
+    from mustpass.solvers import bnb
+
+    class Ticks:
+        now = 0.0
+
+        def perf_counter(self) -> float:
+            self.now += 1.0
+            return self.now
+
+    G = random_geometric(1000, seed=8)
+    s, d, M = random_instance(G, 250, seed=1)
+    inst = make_instance(G, s, d, M)
+    inst.closure  # noqa: B018
+    bounds = 0
+    for n in (6, 12, 40):
+        monkeypatch.setattr(bnb, "time", Ticks())
+        res = bnb.solve_bnb(inst, deadline=float(n))
+        assert res.status is Status.FEASIBLE, (n, res)
+        assert math.isclose(res.cost, inst.closure.order_cost(res.order))
+        if res.lower_bound is not None:
+            bounds += 1
+            assert res.lower_bound <= res.cost + 1e-9, (n, res.lower_bound, res.cost)
+        assert res.extra["incumbents"] >= 1 and math.isclose(res.incumbents[-1][1], res.cost)
+    assert bounds, "a stopped run reports a bound"
 
 
 def test_bnb_counters():

@@ -72,17 +72,25 @@ def _check_order(inst, res) -> None:
 # ---- a deadline already passed ------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", CLOSURE_ANYTIME)
-def test_time_limit_zero_returns_the_heuristic_walk(terrain, name):
-    """time_limit=0: every anytime closure solver still returns a walk, as feasible."""
+@pytest.fixture(scope="module")
+def twenty(terrain):
+    """20 mandatory nodes on the terrain, and their optimum (dp, no limit)."""
     G, cg = terrain
-    k = 20 if name == "dp" else 60
-    s, d, M = random_instance(G, k, seed=5)
+    s, d, M = random_instance(G, 20, seed=5)
+    return s, d, M, mustpass.solve(cg, s, d, M, solver="dp").cost
+
+
+@pytest.mark.parametrize("name", CLOSURE_ANYTIME)
+def test_time_limit_zero_returns_the_heuristic_walk(terrain, twenty, name):
+    """time_limit=0: every anytime closure solver still returns a walk, as feasible,
+    no cheaper than the optimum, with a bound not above the optimum."""
+    G, cg = terrain
+    s, d, M, opt = twenty
     sol = mustpass.solve(cg, s, d, M, solver=name, time_limit=0)
     assert sol.status is Status.FEASIBLE
     assert "time limit" in sol.message
     mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
-    assert sol.lower_bound <= sol.cost
+    assert sol.lower_bound <= opt + 1e-9 <= sol.cost + 2e-9, (sol.lower_bound, opt, sol.cost)
 
 
 @pytest.mark.parametrize("name", CLOSURE_ANYTIME)
@@ -94,6 +102,7 @@ def test_engines_under_a_deadline_in_the_past(terrain, name):
     res = get_solver(name).run(inst, deadline=time.perf_counter() - 10.0)
     _check_order(inst, res)
     assert res.status is Status.FEASIBLE
+    assert res.lower_bound is None or res.lower_bound <= res.cost + 1e-9  # the engine's own, unclamped
 
 
 @pytest.mark.parametrize("block", range(3))
@@ -106,7 +115,6 @@ def test_a_deadline_in_the_past_never_raises(block):
         for name in names:
             sol = mustpass.solve(G, s, d, M, solver=name, time_limit=0)
             check_solution(G, s, d, M, sol)
-            assert sol.status in tuple(Status), (seed, name)
 
 
 def test_dp_past_deadline_skips_the_sweep(terrain):
@@ -287,10 +295,18 @@ def test_run_until():
         warmup.run_until(lambda: 1 / 0, 5.0)
 
 
-def test_warm_up_reports_every_solver():
+def test_warm_up_reports_every_solver(monkeypatch):
+    """Every solver, and for each the time between two readings of the clock around it
+    (a clock that ticks per read: exactly one unit, so each figure is that solver's own)."""
+    import mustpass.warmup as warmup_module
+
+    warmup.warm_up()
+    monkeypatch.setattr(warmup_module, "time", _Ticks())
+    from mustpass.solvers.registry import BUILTIN
+
     costs = warmup.warm_up()
-    assert set(costs) == {"bnb", "brute", "cpsat", "dp", "ilp", "paper"}
-    assert all(v >= 0 for v in costs.values())
+    assert set(costs) == set(BUILTIN) >= {"bnb", "brute", "cpsat", "dp", "ilp", "paper"}
+    assert costs == dict.fromkeys(costs, 1.0)
     for name in warmup.BACKENDS.values():
         assert name in sys.modules
 

@@ -374,13 +374,14 @@ def check_solve(case: dict[str, Any], tally: str = "solve") -> None:
     except MustpassError as exc:
         assert not _valid(case), f"valid input refused: {exc}"
         return
-    assert isinstance(sol, mustpass.Solution) and sol.status in set(mustpass.Status)
+    assert isinstance(sol, mustpass.Solution)
     if sol.status.has_path:
-        cost = mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
-        assert sol.lower_bound is None or sol.lower_bound <= cost + 1e-6
+        mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
     if not _valid(case):
         return
     best = oracle(G, s, d, M)
+    if sol.lower_bound is not None:  # a proved bound: never above the optimum
+        assert sol.lower_bound <= best + 1e-9 * max(1.0, abs(best)), (sol.lower_bound, best)
     if sol.status is mustpass.Status.OPTIMAL:
         assert math.isclose(sol.cost, best, rel_tol=1e-9, abs_tol=1e-9), (sol.cost, best)
     elif sol.status is mustpass.Status.INFEASIBLE:

@@ -15,7 +15,8 @@ from mustpass.problem import make_instance
 from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.solvers.ilp import solve_ilp
 
-from _instances import check_solution as _check, random_case
+import _oracle
+from _instances import check_solution as _check, infeasible_case, random_case, reaches_engine
 
 
 def _same(a: float, b: float) -> bool:
@@ -25,19 +26,22 @@ def _same(a: float, b: float) -> bool:
 @pytest.mark.parametrize("block", range(4))
 def test_agreement_random(block):
     """300 random instances (directed or not, closed walks, ties, zero and float
-    weights, infeasible ones): ilp equals brute and dp, status and cost."""
+    weights, infeasible ones): ilp equals the independent oracle and dp, status and
+    cost; where the instance reaches the engine, ilp's own bound (before the driver
+    clamps it) is not above the optimum, and its infeasibility is its own proof."""
     for seed in range(block * 75, block * 75 + 75):
         G, s, d, M = random_case(seed)
-        ref = mustpass.solve(G, s, d, M, solver="brute")
+        opt = _oracle.optimum(G, s, d, M)
         dp = mustpass.solve(G, s, d, M, solver="dp")
         sol = mustpass.solve(G, s, d, M, solver="ilp")
-        _check(G, s, d, M, sol)
-        assert sol.status == ref.status == dp.status, seed
-        if ref.status is Status.OPTIMAL:
-            assert _same(sol.cost, ref.cost) and _same(sol.cost, dp.cost), seed
-            assert _same(sol.lower_bound, sol.cost), seed
-        if ref.status is Status.INFEASIBLE:
-            assert sol.lower_bound == math.inf
+        _check(G, s, d, M, sol, opt)
+        assert sol.status is dp.status is (Status.OPTIMAL if math.isfinite(opt) else Status.INFEASIBLE), seed
+        if sol.status is Status.OPTIMAL:
+            assert _same(sol.cost, dp.cost), seed
+        if reaches_engine(G, s, d, M):
+            res = solve_ilp(make_instance(G, s, d, M), deadline=None)
+            assert res.status is sol.status, seed
+            assert res.lower_bound <= opt + _oracle.tolerance(opt), (seed, res.lower_bound, opt)
 
 
 def test_directed_formulation_on_undirected_graphs():
@@ -75,8 +79,12 @@ def test_infeasible_directed_order():
     """Each mandatory node is reachable from s and reaches d, but no order works."""
     G = nx.DiGraph()
     G.add_weighted_edges_from([("s", "a", 1), ("a", "d", 1), ("s", "b", 1), ("b", "d", 1)])
-    sol = mustpass.solve(G, "s", "d", ["a", "b"], solver="ilp")
-    assert sol.status is Status.INFEASIBLE and sol.lower_bound == math.inf
+    res = solve_ilp(make_instance(G, "s", "d", ["a", "b"]), deadline=None)
+    assert res.status is Status.INFEASIBLE and res.lower_bound == math.inf
+    for seed in range(20):  # larger ones, past the driver's pairwise check
+        G2, s, d, M = infeasible_case(seed)
+        res = solve_ilp(make_instance(G2, s, d, M), deadline=None)
+        assert res.status is Status.INFEASIBLE and res.lower_bound == math.inf, seed
     # Needs a subtour cut: a and b can only be visited as a 2-cycle after s.
     G = nx.DiGraph()
     G.add_weighted_edges_from([("s", "a", 1), ("a", "b", 1), ("b", "a", 1), ("s", "c", 1),
@@ -98,19 +106,20 @@ def hard():
     return G, mustpass.compile_graph(G), s, d, M
 
 
-def test_time_limit_returns_feasible_on_time(hard):
+def test_time_limit_returns_feasible(hard):
+    """150 mandatory nodes, stopped by one MIP round (no clock): a walk that verifies,
+    with the engine's own bound (before the driver clamps it) not above its cost, and
+    through the driver a gap between 0 and 1."""
+    from mustpass.api import _finish
+
     G, cg, s, d, M = hard
-    mustpass.solve(cg, s, d, M[:20], solver="ilp")  # warm-up: imports, JIT
-    t = time.perf_counter()
-    sol = mustpass.solve(cg, s, d, M, solver="ilp", time_limit=0.5)
-    elapsed = time.perf_counter() - t
-    assert elapsed < 0.5 + 2.0
-    assert sol.status in (Status.FEASIBLE, Status.UNKNOWN)
-    if sol.status is Status.FEASIBLE:
-        mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
-        assert sol.lower_bound is not None and sol.lower_bound <= sol.cost
-        assert 0 <= sol.gap <= 1
-        assert "time limit" in sol.message
+    inst = make_instance(cg, s, d, M)
+    res = solve_ilp(inst, deadline=None, max_rounds=1)
+    assert res.status is Status.FEASIBLE and "round limit" in res.message, res
+    assert res.lower_bound is not None and res.lower_bound <= res.cost + 1e-9, (res.lower_bound, res.cost)
+    sol = _finish(inst, res, "ilp", "", None, True, 0.0)
+    mustpass.verify(G, s, d, M, sol.path, cost=sol.cost)
+    assert 0 <= sol.gap <= 1
 
 
 def test_lower_bound_below_optimum_under_limits():

@@ -4,7 +4,6 @@ passes the independent validator."""
 from __future__ import annotations
 
 import math
-import time
 
 import networkx as nx
 import pytest
@@ -13,28 +12,32 @@ from hypothesis import strategies as st
 
 import mustpass
 from mustpass import Status
+from mustpass.problem import make_instance
 from mustpass.random_graphs import random_geometric, random_instance
+from mustpass.solvers.registry import get_solver
 
-from _instances import check_solution as _check, random_case
+import _oracle
+from _instances import check_solution as _check, engine_case, infeasible_case, random_case
 
 EXACT = ["dp", "cpsat"]
 
 
 @pytest.mark.parametrize("block", range(6))
 def test_agreement_random(block):
-    """300 random instances: dp and cpsat equal brute, status and cost."""
+    """300 random instances that reach the engines (every fifth one directed with no
+    walk, the others ``engine_case``), more than a third with k > 6 (dp's numba sweep):
+    dp, cpsat and auto equal the independent oracle, status and cost."""
+    big = 0
     for seed in range(block * 50, block * 50 + 50):
-        G, s, d, M = random_case(seed)
-        ref = mustpass.solve(G, s, d, M, solver="brute")
-        _check(G, s, d, M, ref)
-        for name in EXACT:
+        G, s, d, M = infeasible_case(seed) if seed % 5 == 4 else engine_case(seed)
+        opt = _oracle.optimum(G, s, d, M)
+        big += len(set(M) - {s, d}) > 6
+        for name in [*EXACT, "auto"]:
             sol = mustpass.solve(G, s, d, M, solver=name)
-            _check(G, s, d, M, sol)
-            assert sol.status == ref.status, (seed, name)
-            if ref.status is Status.OPTIMAL:
-                assert math.isclose(sol.cost, ref.cost, rel_tol=1e-9, abs_tol=1e-9), (seed, name)
-        auto = mustpass.solve(G, s, d, M)
-        assert auto.status == ref.status and auto.solver.startswith("auto:")
+            _check(G, s, d, M, sol, opt)
+            assert sol.status is (Status.OPTIMAL if math.isfinite(opt) else Status.INFEASIBLE), (seed, name)
+        assert sol.solver.startswith("auto:")
+    assert big >= 50 / 3, big
 
 
 @st.composite
@@ -58,13 +61,11 @@ def instances(draw):
 def test_agreement_property(case):
     """Every exact closure solver against the oracle on hypothesis-drawn graphs."""
     G, s, d, M = case
-    ref = mustpass.solve(G, s, d, M, solver="brute")
+    opt = _oracle.optimum(G, s, d, M)
     for name in [*EXACT, "bnb", "ilp"]:
         sol = mustpass.solve(G, s, d, M, solver=name)
-        _check(G, s, d, M, sol)
-        assert sol.status == ref.status
-        if ref.status is Status.OPTIMAL:
-            assert sol.cost == pytest.approx(ref.cost)
+        _check(G, s, d, M, sol, opt)
+        assert sol.status is (Status.OPTIMAL if math.isfinite(opt) else Status.INFEASIBLE)
 
 
 def test_geometric_agreement_dp_cpsat():
@@ -127,16 +128,20 @@ def test_infeasible_unreachable_mandatory():
         sol = mustpass.solve(G, 0, 1, [3], solver=name)
         assert sol.status is Status.INFEASIBLE
         assert "3" in sol.message and "not reachable" in sol.message
-        assert sol.lower_bound == math.inf and sol.gap is None
+        _check(G, 0, 1, [3], sol)  # the oracle finds no walk either
+        assert sol.gap is None
 
 
 def test_infeasible_directed_order():
     """Each mandatory node is reachable from s and reaches d, but no order works."""
     G = nx.DiGraph()
     G.add_weighted_edges_from([("s", "a", 1), ("a", "d", 1), ("s", "b", 1), ("b", "d", 1)])
-    for name in ["dp", "cpsat", "brute"]:
-        sol = mustpass.solve(G, "s", "d", ["a", "b"], solver=name)
-        assert sol.status is Status.INFEASIBLE, name
+    inst = make_instance(G, "s", "d", ["a", "b"])
+    assert inst.closure.unreachable() is None  # past the driver's pairwise check: the engine proves it
+    for name in ["dp", "cpsat", "bnb", "ilp", "paper", "brute"]:
+        res = get_solver(name).run(inst, deadline=None)
+        assert res.status is Status.INFEASIBLE and res.lower_bound == math.inf, (name, res)
+        assert mustpass.solve(G, "s", "d", ["a", "b"], solver=name).status is Status.INFEASIBLE, name
 
 
 def test_directed_respects_arc_direction():
@@ -151,7 +156,9 @@ def test_compiled_graph_reuse_matches_networkx_graph():
     cg = mustpass.compile_graph(G)
     for k in (0, 4, 9):
         s, d, M = random_instance(G, k, seed=k)
-        assert mustpass.solve(cg, s, d, M).cost == mustpass.solve(G, s, d, M).cost
+        opt = _oracle.optimum(G, s, d, M)
+        for graph in (cg, G):
+            assert math.isclose(mustpass.solve(graph, s, d, M).cost, opt, rel_tol=1e-9), (k, graph)
 
 
 # ---- time limits -------------------------------------------------------------------
@@ -164,28 +171,50 @@ def hard():
     return mustpass.compile_graph(G), s, d, M
 
 
-def test_cpsat_time_limit_returns_feasible_on_time(hard):
-    cg, s, d, M = hard
-    mustpass.solve(cg, s, d, M[:3], solver="cpsat")  # warm-up: imports, JIT
-    t = time.perf_counter()
-    sol = mustpass.solve(cg, s, d, M, solver="cpsat", time_limit=0.3)
-    elapsed = time.perf_counter() - t
-    assert sol.status in (Status.FEASIBLE, Status.UNKNOWN, Status.OPTIMAL)
-    assert elapsed < 0.3 + 1.5
-    if sol.status is Status.FEASIBLE:
-        mustpass.verify(cg.source, s, d, M, sol.path, cost=sol.cost)
-        assert sol.lower_bound <= sol.cost and 0 <= sol.gap <= 1
+class _Ticks:
+    """A clock that advances one unit each time it is read."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        return self.now
 
 
-def test_dp_time_limit_returns_heuristic_walk(hard):
+def test_cpsat_time_limit_returns_feasible(hard, monkeypatch):
+    """CP-SAT stopped by a deadline a few clock reads away (a clock that ticks per read):
+    a walk at its cost, with a bound (the engine's own, before the driver clamps it)
+    not above that walk's cost."""
+    from mustpass.solvers import cpsat
+
     cg, s, d, M = hard
-    t = time.perf_counter()
-    sol = mustpass.solve(cg, s, d, M[:21], solver="dp", time_limit=0.05)
-    elapsed = time.perf_counter() - t
-    assert sol.status is Status.FEASIBLE
-    assert elapsed < 0.05 + 1.0
+    mustpass.solve(cg, s, d, M[:3], solver="cpsat")  # warm-up: imports
+    inst = make_instance(cg, s, d, M)
+    inst.closure  # noqa: B018
+    monkeypatch.setattr(cpsat, "time", _Ticks())
+    res = cpsat.solve_cpsat(inst, deadline=3.0)
+    assert res.status is Status.FEASIBLE, res
+    assert math.isclose(res.cost, inst.closure.order_cost(res.order))
+    assert res.lower_bound is None or res.lower_bound <= res.cost + 1e-9
+    mustpass.verify(cg.source, s, d, M, [inst.node(i) for i in inst.closure.expand(res.order)], cost=res.cost)
+
+
+def test_dp_time_limit_returns_heuristic_walk(hard, monkeypatch):
+    """dp stopped inside its sweep (a clock that ticks per read, small chunks): the
+    heuristic walk as feasible; through the driver, its bound stays below cpsat's optimum."""
+    from mustpass.api import _finish
+    from mustpass.solvers import dp
+
+    cg, s, d, M = hard
+    inst = make_instance(cg, s, d, M[:21])
+    inst.closure  # noqa: B018
+    monkeypatch.setattr(dp, "time", _Ticks())
+    res = dp.solve_dp(inst, deadline=3.0, chunk=1 << 10)
+    assert res.status is Status.FEASIBLE and "DP masks" in res.message, res
+    sol = _finish(inst, res, "dp", "", None, True, 0.0)
     ref = mustpass.solve(cg, s, d, M[:21], solver="cpsat", workers=2)
-    assert ref.cost <= sol.cost and sol.lower_bound <= ref.cost
+    assert ref.status is Status.OPTIMAL and ref.cost <= sol.cost and sol.lower_bound <= ref.cost
 
 
 def test_auto_under_time_limit_picks_anytime_solver(hard):
