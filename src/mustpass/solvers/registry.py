@@ -22,7 +22,7 @@ __all__ = ["SolverSpec", "SolverFn", "register", "get_solver", "loaded_spec", "s
 
 #: Built-in solver names and the module that defines each one's ``SPEC``.
 BUILTIN: dict[str, str] = {
-    name: f"mustpass.solvers.{name}" for name in ("bnb", "brute", "cpsat", "dp", "ilp", "paper")
+    name: f"mustpass.solvers.{name}" for name in ("bac", "bnb", "brute", "cpsat", "dp", "ilp", "paper")
 }
 
 #: What each built-in solver's ``SPEC`` declares for ``auto``: ``(exact, anytime,
@@ -32,6 +32,7 @@ BUILTIN: dict[str, str] = {
 #: OR-Tools), and imports only the one it picks; a test checks them against the
 #: modules' ``SPEC``.
 BUILTIN_TRAITS: dict[str, tuple[bool, bool, int | None] | None] = {
+    "bac": None,
     "bnb": (True, True, None),
     "brute": None,
     "cpsat": (True, True, None),
