@@ -9,10 +9,11 @@ from typing import Any, NoReturn, Sequence
 
 import networkx as nx
 
-from mustpass.errors import MustpassError
+from mustpass.cli._argtypes import positive_int
+from mustpass.errors import GraphFormatError, MustpassError
 from mustpass.scenarios import resolve_graph, scenario_names
 
-__all__ = ["Parser", "UsageError", "VersionAction", "graph_args", "read_graph",
+__all__ = ["Parser", "UsageError", "VersionAction", "graph_args", "candidate_args", "read_graph",
            "check_png", "plot", "reject"]
 
 
@@ -56,8 +57,19 @@ def graph_args(q: argparse.ArgumentParser, *, json_flag: bool = True) -> None:
     q.add_argument("--format", help="file format (default: from the extension)")
     q.add_argument("--directed", action="store_true", help="read a CSV edge list as arcs")
     q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
+    candidate_args(q)
     if json_flag:
         q.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def candidate_args(q: argparse.ArgumentParser) -> None:
+    """``--candidate`` and ``--neighbours``: which graph a TSPLIB coordinate file gives."""
+    q.add_argument("--candidate", choices=("complete", "knn"), default="complete",
+                   help="TSPLIB .tsp files: complete (the instance's graph, within the memory ceiling) or knn (a "
+                        "sparse graph of each node's nearest neighbours, for files above it: a different graph, "
+                        "on which optimal walks may cost more) (default: complete)")
+    q.add_argument("--neighbours", type=positive_int, default=10, metavar="K",
+                   help="with --candidate knn: neighbours per node (default: 10)")
 
 
 def read_graph(args: argparse.Namespace) -> nx.Graph:
@@ -67,7 +79,25 @@ def read_graph(args: argparse.Namespace) -> nx.Graph:
         kwargs["directed"] = True
     if getattr(args, "duplicates", None):
         kwargs["duplicates"] = args.duplicates
-    return resolve_graph(args.graph, format=args.format, **kwargs)
+    candidate = getattr(args, "candidate", None) or "complete"
+    if candidate != "complete":
+        kwargs["candidate"] = candidate
+        kwargs["neighbours"] = getattr(args, "neighbours", None) or 10
+        from mustpass.scenarios import scenario_names as names
+
+        if str(args.graph).strip().lower() in names():
+            raise UsageError(f"--candidate {candidate} applies to TSPLIB .tsp files, not to the scenario "
+                             f"{args.graph!r}")
+    try:
+        return resolve_graph(args.graph, format=args.format, **kwargs)
+    except GraphFormatError as e:
+        if "candidate='knn'" in str(e):  # the reader's hint, in the command line's words
+            raise UsageError(str(e).replace("read it with candidate='knn'", "read it with --candidate knn")) from None
+        raise
+    except ValueError as e:
+        if candidate != "complete":  # not a TSPLIB file, or an asymmetric one
+            raise UsageError(f"--candidate {candidate}: {e}") from None
+        raise
 
 
 def check_png(path: str, flag: str) -> None:

@@ -16,8 +16,10 @@ __all__ = ["register", "cmd_info", "cmd_plot", "cmd_solvers"]
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    G = read_graph(args)
-    info = graph_info(G, args.weight or "weight")
+    info = _too_big_info(args)
+    if info is None:
+        G = read_graph(args)
+        info = graph_info(G, args.weight or "weight")
     if args.json:
         print(json.dumps(info))
     else:
@@ -25,6 +27,47 @@ def cmd_info(args: argparse.Namespace) -> int:
         for key, val in info.items():
             print(f"{key:<{width}}  {val}")
     return 0
+
+
+def _too_big_info(args: argparse.Namespace) -> dict[str, Any] | None:
+    """For a TSPLIB file whose complete graph is beyond the memory ceiling, what the
+    file says (size, kind, the complete graph's cost) without building that graph;
+    ``None`` for every other graph (described from the graph itself)."""
+    from mustpass.io import detect_format, parse_tsplib
+    from mustpass.io._limits import format_bytes, graph_bytes, max_memory
+    from mustpass.scenarios import scenario_names
+
+    if args.candidate != "complete" or str(args.graph).strip().lower() in scenario_names():
+        return None
+    path = Path(args.graph)
+    if not path.is_file():
+        return None
+    fmt = args.format.lower() if args.format else detect_format(path)
+    if fmt not in ("tsp", "atsp"):
+        return None
+    prob = parse_tsplib(path)  # O(n) for coordinate files: no distance matrix
+    n = prob.dimension
+    edges = n * (n - 1) // (1 if prob.type == "ATSP" else 2)
+    need = graph_bytes(n, edges)
+    if need <= max_memory():
+        return None
+    return {
+        "name": prob.name,
+        "nodes": n,
+        "edges": edges,
+        "directed": prob.type == "ATSP",
+        "edge_weight_type": prob.edge_weight_type,
+        "coordinates": prob.coords is not None,
+        "complete_graph": f"about {format_bytes(need)}, beyond the memory ceiling of {format_bytes(max_memory())}: "
+                          "not built" + ("" if prob.type == "ATSP" else "; --candidate knn reads a sparse graph"),
+        "instance_count_C_n": _count(n),
+    }
+
+
+def _count(n: int) -> str:
+    from mustpass.info import _readable_count
+
+    return _readable_count(n)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:

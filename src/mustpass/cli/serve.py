@@ -11,7 +11,7 @@ from typing import Any
 import networkx as nx
 
 from mustpass.cli._argtypes import non_negative_float, positive_int
-from mustpass.cli._common import UsageError, read_graph
+from mustpass.cli._common import UsageError, candidate_args, read_graph
 from mustpass.scenarios import scenario_names
 
 __all__ = ["register", "cmd_serve"]
@@ -30,7 +30,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         if name in graphs:
             raise UsageError(f"two graphs would be served as {name!r}: name them with NAME=FILE")
         graphs[name] = read_graph(argparse.Namespace(graph=path, format=args.format, directed=args.directed,
-                                                     weight=args.weight))
+                                                     weight=args.weight, candidate=args.candidate,
+                                                     neighbours=args.neighbours))
     token = args.token or os.environ.get("MUSTPASS_TOKEN") or None
     if token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"mustpass: warning: serving on {args.host} without a token: anyone who can reach it may use it",
@@ -67,6 +68,7 @@ def register(sub: Any) -> None:
     q.add_argument("--format", help="file format of the graph files (default: from the extension)")
     q.add_argument("--directed", action="store_true", help="read CSV edge lists as arcs")
     q.add_argument("--weight", default="weight", help="edge weight attribute (default: weight)")
+    candidate_args(q)
     q.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
     q.add_argument("--port", type=positive_int, default=8000, help="TCP port (default: 8000)")
     q.add_argument("--token", default=None,
