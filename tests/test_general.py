@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mustpass
-from mustpass.data.oracle import fresh_instances, optimal_next, rule_towards_end, score_ordering
+from mustpass.data.oracle import fresh_instances, rule_towards_end, score_ordering
 from mustpass.errors import MustpassError
 from mustpass.families import (
     FAMILIES,
@@ -23,6 +23,8 @@ from mustpass.families import (
     read_graphs,
 )
 from mustpass.scenarios import graph_hash, scenario
+
+import _oracle
 
 # --------------------------------------------------------------------------------------
 # families (no torch)
@@ -73,7 +75,8 @@ def test_general_dataset_splits_by_graph_with_exact_labels(tmp_path) -> None:
     for r in t[:40]:
         G = graphs[r["graph_id"]]
         assert r["target"] in r["optimal"]
-        assert sorted(r["optimal"]) == sorted(str(v) for v in optimal_next(G, r["start"], r["end"], r["mandatory"]))
+        assert sorted(r["optimal"]) == sorted(str(v) for v in _oracle.optimal_next(G, r["start"], r["end"],
+                                                                                   r["mandatory"]))
     assert sum(r["depth"] == 0 for r in t) == card["roots"] == 20 * 5
 
 
@@ -153,9 +156,12 @@ def test_shipped_model_ranks_a_graph_it_never_saw_and_per_graph_models_still_ref
     for inst in insts:
         p = model.probabilities(inst)
         assert p.shape == (cg.n,) and p.sum() == pytest.approx(1.0)
-    ranked = GCNRootOrdering(model).rank(insts[0], insts[0].start, list(insts[0].mandatory),
-                                         cg.csr.indices[cg.csr.indptr[insts[0].start]:cg.csr.indptr[insts[0].start + 1]].tolist())
-    assert len(ranked) >= 1
+    inst = insts[0]
+    out = cg.csr.indices[cg.csr.indptr[inst.start]:cg.csr.indptr[inst.start + 1]].tolist()
+    ranked = GCNRootOrdering(model).rank(inst, inst.start, list(inst.mandatory), out)
+    p = model.probabilities(inst)
+    assert sorted(ranked) == sorted(out) and len(out) >= 2  # every candidate, once
+    assert [float(p[v]) for v in ranked] == sorted((float(p[v]) for v in out), reverse=True)  # most probable first
     # a per-graph model keeps refusing another graph
     from mustpass.learn import ModelError
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 
@@ -10,17 +9,18 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import mustpass
 from mustpass.data.oracle import fresh_instances
 from mustpass.problem import make_instance
 from mustpass.scenarios import scenario
 from mustpass.search.heuristics import (heuristic_order, improve_order, nearest_neighbour_order, order_cost,
                                         start_orders)
 
+import _oracle
+
 
 def _brute(D: np.ndarray) -> float:
-    T = D.shape[0]
-    return min(order_cost(D, [0, *p, T - 1]) for p in itertools.permutations(range(1, T - 1)))
+    """The optimum over the matrix by the independent oracle (no mustpass code)."""
+    return _oracle.matrix_optimum(D.tolist())
 
 
 def test_start_orders_on_a_line():
@@ -79,6 +79,7 @@ def test_heuristic_is_a_walk_no_worse_than_any_start_and_not_below_the_optimum(p
     order = heuristic_order(D)
     assert order[0] == 0 and order[-1] == T - 1 and sorted(order) == list(range(T))
     cost = order_cost(D, order)
+    assert math.isclose(cost, _oracle.matrix_order_cost(D.tolist(), order), rel_tol=1e-12)
     for start in start_orders(D):
         assert start[0] == 0 and start[-1] == T - 1 and sorted(start) == list(range(T))
         assert cost <= order_cost(D, improve_order(D, start)) + 1e-9
@@ -111,7 +112,7 @@ def test_more_optimal_walks_on_the_scenarios_than_one_start():
     one = multi = 0
     for x in fresh_instances(G, 60, "longest", (9, 9), seed=5):
         D = make_instance(G, x.start, x.end, list(x.mandatory)).closure.dist
-        opt = mustpass.solve(G, x.start, x.end, list(x.mandatory), solver="dp").cost
+        opt = _oracle.optimum(G, x.start, x.end, list(x.mandatory))
         single = order_cost(D, improve_order(D, nearest_neighbour_order(D)))
         best = order_cost(D, heuristic_order(D))
         assert opt - 1e-9 <= best <= single + 1e-9
