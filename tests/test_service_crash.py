@@ -76,3 +76,22 @@ def test_two_processes_share_one_store(tmp_path):
         server.stop()
     assert counts["problems"] == [], counts["problems"][:5]
     assert counts["acknowledged"] > 4 and counts["lost"] == counts["duplicated"] == 0
+
+
+def test_kill_9_with_the_postgresql_store(tmp_path):
+    sys.path.insert(0, str(ROOT / "tests"))
+    from _postgres import postgres_cluster
+
+    sc = harness()
+    with postgres_cluster() as url:
+        server = sc.Server(url, log=tmp_path / "server.log")
+        server.start()
+        try:
+            clients, _, restarts = sc.run_clients(server.url, 4, 0, kills=2, server=server, seed=11)
+            counts = sc.verify(url, clients, server.url)
+        finally:
+            server.stop()
+    assert len(restarts) == 2 and counts["problems"] == [], counts["problems"][:5]
+    assert counts["acknowledged"] >= 4 * 2
+    assert counts["lost"] == counts["duplicated"] == counts["unacknowledged"] == counts["refused_stored"] == 0
+    assert counts["stored"] == counts["acknowledged"] and counts["replay_mismatch"] == 0

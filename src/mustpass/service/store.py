@@ -577,6 +577,33 @@ class _SQLiteConn:
         self.c.close()
 
 
+class _PostgresConn:
+    """An autocommit psycopg connection (a read is one round trip, no transaction to
+    end) with explicit transactions for writes."""
+
+    def __init__(self, c: Any) -> None:
+        self.c = c
+
+    def execute(self, q: str, args: tuple = ()) -> Any:
+        return self.c.execute(q, args)
+
+    def _in_transaction(self) -> bool:
+        from psycopg.pq import TransactionStatus
+
+        return self.c.info.transaction_status != TransactionStatus.IDLE
+
+    def commit(self) -> None:
+        if self._in_transaction():
+            self.c.execute("COMMIT")
+
+    def rollback(self) -> None:
+        if not self.c.closed and self._in_transaction():
+            self.c.execute("ROLLBACK")
+
+    def close(self) -> None:
+        self.c.close()
+
+
 class PostgresStore(_SQLStore):
     """A PostgreSQL database (psycopg 3): one connection per thread, the version check
     in the UPDATE serialising a mission's events across processes and machines."""
@@ -604,12 +631,16 @@ class PostgresStore(_SQLStore):
     def _connect(self) -> Any:
         psycopg = self._psycopg
         try:
-            return psycopg.connect(self.url, connect_timeout=max(1, int(self._timeout)))
+            return _PostgresConn(psycopg.connect(self.url, connect_timeout=max(1, int(self._timeout)),
+                                                 autocommit=True))
         except psycopg.Error as e:
             raise StoreError(f"{self._where}: does not answer ({_first_line(e)})") from None
 
     def _sql(self, q: str) -> str:
         return q.replace("?", "%s")
+
+    def _begin(self, c: Any) -> None:
+        c.execute("BEGIN")
 
     def _tables(self) -> set[str]:
         return {r[0] for r in self._query("SELECT tablename FROM pg_tables WHERE schemaname = current_schema()")}
