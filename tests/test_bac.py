@@ -6,6 +6,7 @@ instances, raw bounds under a deadline never above the optimum, and TSPLIB files
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import random
 import time
@@ -189,3 +190,33 @@ def test_small_sizes_do_not_import_scip():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "False"
 
+
+
+def test_blossoms_hold_for_tours_and_cut_a_fractional_point():
+    """No tour violates a blossom the heuristic returns; the classic fractional
+    point on two triangles joined by three 1-edges (x = 1/2 on the triangles) is cut."""
+    import numpy as np
+
+    from mustpass.solvers.bac.edges import blossoms, make_edges, usable
+
+    T = 6
+    D = np.ones((T, T))
+    np.fill_diagonal(D, 0)
+    e = make_edges(D, True, usable(D, True))
+    col = {(int(a), int(b)): c for c, (a, b) in enumerate(zip(e.tails, e.heads))}
+    rng = random.Random(0)
+    for _ in range(50):
+        mid = list(range(1, T - 1))
+        rng.shuffle(mid)
+        order = [0, *mid, T - 1]
+        x = np.zeros(e.n)
+        for a, b in [*itertools.pairwise(order), (0, T - 1)]:
+            x[col[min(a, b), max(a, b)]] = 1.0
+        assert blossoms(e, x) == []
+    x = np.zeros(e.n)
+    for a, b in [(0, 1), (1, 2), (0, 2), (3, 4), (4, 5), (3, 5)]:
+        x[col[a, b]] = 0.5
+    for a, b in [(0, 5), (1, 3), (2, 4)]:  # (0, 5) is the fixed link
+        x[col[a, b]] = 1.0
+    cut = blossoms(e, x)
+    assert cut and all(float(x[c].sum()) > rhs for c, rhs in cut)

@@ -53,6 +53,9 @@ from mustpass.solvers.spec import SolverSpec
 __all__ = ["solve_bac"]
 
 _ROOT_MIN_T = 40  # smaller closures go to SCIP on every column
+_FIRST_TREE_RATIO = 1.5  # more survivors than this many times the LP's columns: a first tree on those
+_FIRST_TREE_S = 6.0  # the first tree's most seconds
+_FIRST_TREE_SHARE = 0.15  # and its most share of the time left
 
 
 def solve_bac(
@@ -63,6 +66,8 @@ def solve_bac(
     pricing: bool = True,
     max_price: int | None = None,
     root_from: int = _ROOT_MIN_T,
+    blossom_cuts: bool = True,
+    scip_cuts: bool | None = None,
     log: bool = False,
     **_: Any,
 ) -> SolverResult:
@@ -80,6 +85,10 @@ def solve_bac(
     root_from:
         Least number of circuit nodes (``k + 2``) for the priced root LP; smaller
         closures go to SCIP on every column.
+    blossom_cuts:
+        Separate blossom inequalities (odd-component heuristic) in the tree.
+    scip_cuts:
+        SCIP's own separators (``None``: on trees of at most 6,000 columns).
     log:
         SCIP's output.
     """
@@ -137,7 +146,8 @@ def solve_bac(
     extra["heuristic_cost"] = best["cost"]
     try:
         return _run(D, symmetric, stop, offer, proved, result, best, extra,
-                    core_neighbours, pricing and T >= root_from, max_price or T, log)
+                    core_neighbours, pricing and T >= root_from, max_price or T,
+                    {"log": log, "blossom_cuts": blossom_cuts, "scip_cuts": scip_cuts})
     except Exception as exc:  # noqa: BLE001 - a SCIP or HiGHS failure: reported, never a proof
         extra["error"] = f"{type(exc).__name__}: {exc}"
         return result(Status.UNKNOWN, -math.inf, f"bac stopped by a solver error: {type(exc).__name__}: {exc}")
@@ -145,7 +155,7 @@ def solve_bac(
 
 def _run(D: np.ndarray, symmetric: bool, stop: float | None, offer: Any, proved: Any, result: Any,
          best: dict[str, Any], extra: dict[str, Any], q: int, pricing: bool, max_price: int,
-         log: bool) -> SolverResult:
+         tree_options: dict[str, Any]) -> SolverResult:
     from mustpass.solvers.bac.edges import make_edges, usable
     from mustpass.solvers.bac.root import RootLP, core_mask
 
@@ -175,6 +185,30 @@ def _run(D: np.ndarray, symmetric: bool, stop: float | None, offer: Any, proved:
         ub0 = best["cost"]
         keep = lp.survivors(ub0, 1e-6 * max(1.0, abs(ub0)))
         cuts = lp.cuts
+        core = keep & lp.inlp
+        if keep.sum() > _FIRST_TREE_RATIO * core.sum():
+            # A first tree on the LP's own columns: its tours are tours, and a better
+            # incumbent drops more columns before the tree over the survivors.
+            from mustpass.solvers.bac.tree import Tree
+
+            left = math.inf if stop is None else stop - time.perf_counter()
+            first = Tree(D, make_edges(D, symmetric, core), offer, time.perf_counter()
+                         + min(_FIRST_TREE_S, left * _FIRST_TREE_SHARE), cuts,
+                         **{**tree_options, "scip_cuts": False})  # fast nodes: it is there for tours
+            first.add_tour(best["order"])
+            first.solve()
+            t = first.tour()
+            if t is not None:
+                offer(t)
+            extra["first_tree"] = {k: first.counters()[k] for k in ("tree_nodes", "tree_columns", "scip_status")}
+            ub0 = best["cost"]
+            keep = lp.survivors(ub0, 1e-6 * max(1.0, abs(ub0)))
+            if not (keep & ~core).any() and first.m.getStatus() == "optimal":
+                # every column a better tour may use was in the first tree
+                lower = max(lower, min(first.dual_bound(), ub0))
+                if proved(lower):
+                    extra.update(first.counters())
+                    return result(Status.OPTIMAL, lower)
     edges = make_edges(D, symmetric, keep)
     extra["tree_columns"] = edges.n
     if symmetric:
@@ -187,7 +221,7 @@ def _run(D: np.ndarray, symmetric: bool, stop: float | None, offer: Any, proved:
                       "no order of the mandatory nodes can be walked (a terminal has no usable arc)")
     from mustpass.solvers.bac.tree import Tree
 
-    tree = Tree(D, edges, offer, stop, cuts, log)
+    tree = Tree(D, edges, offer, stop, cuts, **tree_options)
     if best["order"] is not None:
         tree.add_tour(best["order"])
     if stop is not None and stop - time.perf_counter() <= 0:

@@ -12,6 +12,12 @@ columns, exactly:
   Stoer–Wagner on the shrunk support, every phase cut below 2 kept;
 * directed: one maximum flow ``s -> t`` per mandatory terminal (the ``ilp``
   separation).
+
+:func:`blossoms` finds violated 2-matching (blossom) inequalities of a symmetric
+point by the odd-component heuristic: each component ``H`` of the fractional
+columns is a handle, the columns at 1 with one end in ``H`` its teeth; with an
+odd number ``t >= 3`` of disjoint teeth,
+``x(E(H)) + x(teeth) <= |H| + (t - 1) / 2`` holds for every tour.
 """
 
 from __future__ import annotations
@@ -108,6 +114,39 @@ def violated_sets(e: Edges, x: np.ndarray) -> list[np.ndarray]:
     np.add.at(W, (b, a), x[on])
     np.fill_diagonal(W, 0.0)
     return [shore[group] for shore in stoer_wagner_cuts(W, 2.0 - VIOLATION)]
+
+
+def blossoms(e: Edges, x: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """Violated blossom inequalities of a symmetric point: ``(columns, rhs)`` of
+    ``sum x[columns] <= rhs``."""
+    if not e.symmetric:
+        return []
+    T = e.T
+    frac = (x > _SUPPORT) & (x <= _ONE)
+    if not frac.any():
+        return []
+    lab = _components(T, e.tails[frac], e.heads[frac])
+    touched = np.zeros(T, dtype=bool)
+    touched[e.tails[frac]] = touched[e.heads[frac]] = True
+    one = np.flatnonzero(x > _ONE)
+    out = []
+    for c in np.unique(lab[touched]):
+        H = lab == c
+        if H.sum() < 3:
+            continue
+        th, hh = H[e.tails], H[e.heads]
+        teeth = one[th[one] != hh[one]]
+        t = teeth.size
+        if t < 3 or t % 2 == 0:
+            continue
+        ends = np.concatenate([e.tails[teeth], e.heads[teeth]])
+        if np.unique(ends).size != 2 * t:  # teeth must be disjoint
+            continue
+        cols = np.concatenate([np.flatnonzero(th & hh), teeth])
+        rhs = float(H.sum()) + (t - 1) / 2.0
+        if float(x[cols].sum()) > rhs + VIOLATION:
+            out.append((cols, rhs))
+    return out
 
 
 def cut_matrix(sets: list[np.ndarray], T: int) -> np.ndarray:

@@ -19,12 +19,16 @@ from typing import Any
 import numpy as np
 from pyscipopt import SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
 
-from mustpass.solvers.bac.edges import Edges, cut_matrix, violated_sets
+from mustpass.solvers.bac.edges import Edges, blossoms, cut_matrix, violated_sets
 from mustpass.solvers.ilp.separation import decompose, patch_cycles
 
 __all__ = ["Tree"]
 
 _ON = 0.5
+#: SCIP's own separators (Gomory, {0, 1/2}, ...) run on trees up to this many
+#: columns: on 2,000 columns they proved euroroad_20percent in 7 s (60 s without);
+#: on 26,000 one root round took 2 s.
+_SCIP_CUTS_MAX_COLUMNS = 6000
 
 
 class _Subtours(Conshdlr):
@@ -93,7 +97,11 @@ class _Subtours(Conshdlr):
         x = self._x(None)
         t0 = time.perf_counter()
         sets = violated_sets(t.edges, x)
+        rows = [] if sets or not t.use_blossoms else blossoms(t.edges, x)
         t.extra["separation_s"] += time.perf_counter() - t0
+        if rows:
+            t.extra["blossom_cuts"] += len(rows)
+            return {"result": t.add_rows(rows)}
         if not sets:
             return {"result": SCIP_RESULT.DIDNOTFIND}
         return {"result": t.add_cuts(self, sets, x, force=False)}
@@ -111,18 +119,24 @@ class Tree:
     """
 
     def __init__(self, D: np.ndarray, edges: Edges, offer: Any, deadline: float | None,
-                 cuts: list[np.ndarray], log: bool = False) -> None:
+                 cuts: list[np.ndarray], log: bool = False, blossom_cuts: bool = True,
+                 scip_cuts: bool | None = None) -> None:
         self.D = D
         self.edges = edges
         self.offer = offer
         self.deadline = deadline
-        self.extra: dict[str, Any] = {"subtour_cuts_lp": 0, "subtour_cuts_integral": 0, "separation_s": 0.0}
+        self.extra: dict[str, Any] = {"subtour_cuts_lp": 0, "subtour_cuts_integral": 0, "blossom_cuts": 0,
+                                      "separation_s": 0.0}
+        self.use_blossoms = blossom_cuts
         m = Model()
         if not log:
             m.hideOutput()
         m.setPresolve(SCIP_PARAMSETTING.OFF)
         m.setHeuristics(SCIP_PARAMSETTING.OFF)  # the tours come from the handler and the caller
-        m.setSeparating(SCIP_PARAMSETTING.OFF)  # SCIP's general cuts: seconds a round on 10^4 columns, no gain
+        if scip_cuts is None:
+            scip_cuts = edges.n <= _SCIP_CUTS_MAX_COLUMNS
+        if not scip_cuts:
+            m.setSeparating(SCIP_PARAMSETTING.OFF)
         m.setParam("timing/clocktype", 2)
         m.setParam("misc/allowstrongdualreds", False)
         m.setParam("misc/allowweakdualreds", False)
@@ -192,6 +206,22 @@ class Tree:
         self._count(force, added)
         if not added:
             return SCIP_RESULT.INFEASIBLE if force else SCIP_RESULT.DIDNOTFIND
+        return SCIP_RESULT.SEPARATED
+
+    def add_rows(self, rows: list[tuple[np.ndarray, float]]) -> Any:
+        """Rows ``sum x[columns] <= rhs`` (blossoms) as global cuts; SCIP's result code."""
+        m = self.m
+        for cols, rhs in rows:
+            row = m.createEmptyRowUnspec(name="blossom", lhs=None, rhs=rhs, local=False, removable=True)
+            m.cacheRowExtensions(row)
+            for c in cols.tolist():
+                m.addVarToRow(row, self.tvars[c], 1.0)
+            m.flushRowExtensions(row)
+            infeasible = m.addCut(row, forcecut=False)
+            m.addPoolCut(row)
+            m.releaseRow(row)
+            if infeasible:
+                return SCIP_RESULT.CUTOFF
         return SCIP_RESULT.SEPARATED
 
     def _count(self, integral: bool, n: int) -> None:
