@@ -21,6 +21,11 @@ from mustpass.solvers import paper
 from _instances import random_case
 
 
+#: A backtrack limit above what the instances here need to be proved (at most about
+#: 57,000, the exploration graph's): the tests stop on work done, never on the machine's speed.
+PROOF_BACKTRACKS = 100_000
+
+
 def _small_cases(n_cases: int, max_n: int = 10, max_k: int = 4):
     seed = 0
     while n_cases:
@@ -37,7 +42,7 @@ def test_paper_agrees_with_dp(block):
     cases = list(_small_cases(200))[block * 50 : block * 50 + 50]
     for seed, G, s, d, M in cases:
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=30)
+        sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=math.inf, backtrack_limit=PROOF_BACKTRACKS)
         assert sol.status == ref.status, seed
         if ref.status is Status.OPTIMAL:
             assert math.isclose(sol.cost, ref.cost, abs_tol=1e-9), seed
@@ -79,7 +84,8 @@ def test_orderings_give_the_same_optimum(terrain, probe_path):
         ref = mustpass.solve(G, s, d, M, solver="dp").cost
         for ordering in ["dijkstra", "nearest", "reversed", RandomOrder(seed), ReversedOrder(),
                          FixedOrder([inst.graph.index[v] for v in reversed(nbrs)])]:
-            sol = mustpass.solve(G, s, d, M, solver="paper", ordering=ordering, probe_path=probe_path, time_limit=60)
+            sol = mustpass.solve(G, s, d, M, solver="paper", ordering=ordering, probe_path=probe_path,
+                                 time_limit=math.inf, backtrack_limit=PROOF_BACKTRACKS)
             assert sol.status is Status.OPTIMAL and sol.cost == ref, (k, ordering, probe_path)
 
 
@@ -87,7 +93,8 @@ def test_probes_agree_with_dp_on_directed_and_cut_node_cases():
     for seed, G, s, d, M in list(_small_cases(40))[::2]:
         ref = mustpass.solve(G, s, d, M, solver="dp")
         for probe_path in ("follow", "walk", "dijkstra"):
-            sol = mustpass.solve(G, s, d, M, solver="paper", ordering="reversed", probe_path=probe_path, time_limit=30)
+            sol = mustpass.solve(G, s, d, M, solver="paper", ordering="reversed", probe_path=probe_path,
+                                 time_limit=math.inf, backtrack_limit=PROOF_BACKTRACKS)
             assert sol.status == ref.status, (seed, probe_path)
             if ref.status is Status.OPTIMAL:
                 assert math.isclose(sol.cost, ref.cost, abs_tol=1e-9), (seed, probe_path)
@@ -133,15 +140,25 @@ def test_default_time_limit_is_3s(monkeypatch):
     assert deadlines[1] is None
 
 
-def test_time_limit_gives_a_valid_status():
+def test_time_limit_gives_a_valid_status(monkeypatch):
+    """Stopped by its deadline after n reads of a clock that ticks per read: a feasible
+    walk no cheaper than dp's optimum, better for a later deadline, and through the
+    driver a bound not above the optimum."""
+    from mustpass.api import _finish
+
     G = random_geometric(22, seed=5, mean_degree=4)
     s, d, M = random_instance(G, 10, seed=4)
     opt = mustpass.solve(G, s, d, M, solver="dp").cost
-    sol = mustpass.solve(G, s, d, M, solver="paper", time_limit=0.3)
-    assert sol.status in (Status.FEASIBLE, Status.UNKNOWN, Status.OPTIMAL)
-    assert sol.stats.time_s < 0.3 + 1.0
-    if sol.status is Status.FEASIBLE:
-        assert sol.cost >= opt and sol.lower_bound <= opt
+    inst = make_instance(G, s, d, M)
+    costs = []
+    for n in (50, 500, 3000):
+        monkeypatch.setattr(paper, "time", _Ticks())
+        res = paper.solve_paper(inst, deadline=float(n))
+        assert res.status is Status.FEASIBLE and "time limit" in res.message, (n, res)
+        sol = _finish(inst, res, "paper", "", None, True, 0.0)
+        assert sol.cost >= opt - 1e-9 and sol.lower_bound <= opt + 1e-9, (n, sol.cost, sol.lower_bound, opt)
+        costs.append(sol.cost)
+    assert costs == sorted(costs, reverse=True) and costs[-1] < costs[0]
 
 
 class _Ticks:
@@ -178,7 +195,7 @@ def test_paper_reports_the_backtracks_spent_before_its_best_walk():
     G = mustpass.scenario("exploration")
     seen_proof = False
     for M in (["3", "7", "11", "15"], ["2", "5", "9", "13", "17", "19"], ["1", "4", "8", "12", "16", "18", "20"]):
-        sol = mustpass.solve(G, "0", "21", M, solver="paper", time_limit=60)
+        sol = mustpass.solve(G, "0", "21", M, solver="paper", time_limit=math.inf, backtrack_limit=PROOF_BACKTRACKS)
         assert sol.status.value == "optimal"
         found = sol.stats.extra["backtracks_to_best"]
         assert 0 <= found <= sol.stats.backtracks
@@ -197,7 +214,8 @@ def test_walk_probe_keeps_the_optimum_and_finds_a_good_walk_first():
         s, d, M = random_instance(G, 4, seed=seed)
         want = mustpass.solve(G, s, d, M, solver="dp")
         for probe in ("follow", "walk"):
-            sol = mustpass.solve(G, s, d, M, solver="paper", probe_path=probe, time_limit=5)
+            sol = mustpass.solve(G, s, d, M, solver="paper", probe_path=probe, time_limit=math.inf,
+                                 backtrack_limit=6000)
             assert sol.cost >= want.cost - 1e-9
             if sol.status is Status.OPTIMAL:
                 assert sol.cost == pytest.approx(want.cost)
@@ -221,7 +239,8 @@ def test_walk_bound_keeps_the_optimum_and_is_a_real_walk_cost():
     posted = 0
     for G, s, d, M in cases:
         ref = mustpass.solve(G, s, d, M, solver="dp")
-        sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=30)
+        sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=math.inf,
+                             backtrack_limit=PROOF_BACKTRACKS)
         assert sol.status == ref.status
         if ref.status is Status.OPTIMAL:
             assert math.isclose(sol.cost, ref.cost, rel_tol=1e-9, abs_tol=1e-9)
@@ -232,19 +251,25 @@ def test_walk_bound_keeps_the_optimum_and_is_a_real_walk_cost():
     assert posted >= len(cases) // 2
 
 
-def test_walk_bound_returns_its_walk_when_time_runs_out_first():
-    """Out of time before any walk under the bound: the bounding walk itself comes
-    back (feasible, a valid walk through every mandatory node), never nothing."""
+def test_walk_bound_returns_its_walk_when_time_runs_out_first(monkeypatch):
+    """Stopped before any walk under the bound (by 200 backtracks, or by its deadline
+    after 50 reads of a clock that ticks per read): the bounding walk itself comes back
+    (feasible, a valid walk through every mandatory node), never nothing."""
     from _instances import check_solution
 
     G = random_geometric(60, seed=5)
     s, d, M = random_instance(G, 12, seed=5)
-    sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=0.3)
+    sol = mustpass.solve(G, s, d, M, solver="paper", walk_bound=True, time_limit=math.inf, backtrack_limit=200)
     assert sol.status is Status.FEASIBLE and "bounding heuristic walk" in sol.message
     check_solution(G, s, d, M, sol)
     assert sol.cost == pytest.approx(sol.stats.extra["walk_bound"])
-    plain = mustpass.solve(G, s, d, M, solver="paper", time_limit=0.3)
+    plain = mustpass.solve(G, s, d, M, solver="paper", time_limit=math.inf, backtrack_limit=200)
     assert plain.cost > sol.cost  # the paper's first walks are far worse here
+    inst = make_instance(G, s, d, M)
+    monkeypatch.setattr(paper, "time", _Ticks())
+    res = paper.solve_paper(inst, deadline=50.0, walk_bound=True)
+    assert res.status is Status.FEASIBLE and "time limit" in res.message and "bounding heuristic walk" in res.message
+    assert res.cost == pytest.approx(sol.cost)
 
 
 def test_backtrack_limit_stops_the_search_reproducibly():
@@ -255,7 +280,7 @@ def test_backtrack_limit_stops_the_search_reproducibly():
     G = random_geometric(22, seed=5, mean_degree=4)
     s, d, M = random_instance(G, 10, seed=3)
     opt = mustpass.solve(G, s, d, M, solver="dp").cost
-    runs = [mustpass.solve(G, s, d, M, solver="paper", time_limit=60, backtrack_limit=limit)
+    runs = [mustpass.solve(G, s, d, M, solver="paper", time_limit=math.inf, backtrack_limit=limit)
             for limit in (200, 200, 2000)]
     a, b, c = runs
     for r, limit in zip(runs, (200, 200, 2000)):
@@ -266,8 +291,9 @@ def test_backtrack_limit_stops_the_search_reproducibly():
     assert (a.stats.backtracks, a.cost, a.path) == (b.stats.backtracks, b.cost, b.path)
     assert c.stats.backtracks > a.stats.backtracks and c.cost <= a.cost
     s2, d2, M2 = random_instance(G, 3, seed=1)
-    free = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=60)
-    capped = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=60, backtrack_limit=free.stats.backtracks + 50)
+    free = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=math.inf, backtrack_limit=PROOF_BACKTRACKS)
+    capped = mustpass.solve(G, s2, d2, M2, solver="paper", time_limit=math.inf,
+                            backtrack_limit=free.stats.backtracks + 50)
     assert free.status is capped.status is Status.OPTIMAL and capped.cost == free.cost
     for bad in (0, -3, 2.5, True):
         with pytest.raises(mustpass.MustpassError, match="backtrack_limit must be a positive integer"):
