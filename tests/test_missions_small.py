@@ -298,18 +298,31 @@ def test_dense_deadline_at_once_is_unknown_with_the_start_bound() -> None:
     assert r.bound is not None and r.bound <= solve_mission_dp(p).value
 
 
+def test_a_near_deadline_leaves_large_missions_to_the_beams() -> None:
+    import time
+
+    p = _tight(12)
+    assert solve_mission_dp(p, deadline=time.perf_counter() + 60).extra["sweep"] == "dense"
+    r = solve_mission_dp(p, deadline=time.perf_counter() + 1e-4)  # the dense sweep may need ~25 ms
+    assert r.extra["sweep"] == "stages" and r.status in ("optimal", "feasible", "unknown")
+
+
+def _tight(k: int) -> MissionProblem:
+    """``k`` random points, each with a window of width 2 around its arrival in index order."""
+    rnd = np.random.default_rng(3)
+    xy = rnd.random((k + 2, 2)) * 100
+    C = np.round(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)))
+    t, windows = 0.0, {}
+    for v in range(1, k + 2):
+        t += C[v - 1, v]
+        windows[v] = (t - 1, t + 1)
+    return problem_from_matrix(C, mandatory=range(1, k + 1), windows=windows)
+
+
 def test_memory_limit_skips_the_dense_tables() -> None:
     # 12 waypoints: the dense tables take 2**12 * 12 states; a limit below them leaves the mission to
     # the stage-wise sweep, which answers when its own labels fit
-    rnd = np.random.default_rng(3)
-    xy = rnd.random((14, 2)) * 100
-    C = np.round(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)))
-    order = [0, *range(1, 13), 13]
-    t, windows = 0.0, {}
-    for u, v in zip(order, order[1:]):
-        t += C[u, v]
-        windows[v] = (t - 1, t + 1)
-    p = problem_from_matrix(C, mandatory=range(1, 13), windows=windows)
+    p = _tight(12)
     full = solve_mission_dp(p)
     low = solve_mission_dp(p, memory_limit=200_000)
     assert full.extra["sweep"] == "dense" and low.extra["sweep"] == "stages"

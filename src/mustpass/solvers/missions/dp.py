@@ -46,7 +46,9 @@ from the labels of every ``(S - j, i)`` by the same extension and the same windo
 budget cuts. Its labels sit in one pool with back-pointers, so the optimal order is read back at the
 end. A state with more than :data:`_SMALL_LABELS` Pareto labels stops it and the stage-wise sweep
 solves the mission instead: no label is ever dropped. When the deadline stops the dense sweep, its
-best walk so far is returned with the start's bound (every walk extends the start's label).
+best walk so far is returned with the start's bound (every walk extends the start's label); from
+:data:`_BEAM_MIN` waypoints on, a deadline that leaves less time than the dense sweep may need sends
+the mission to the stage-wise sweep, whose beams find a walk early.
 
 The extensions run in :mod:`mustpass.solvers.missions.dp_kernel` and
 :mod:`mustpass.solvers.missions.small_kernel`, compiled with numba and cached on disk; importing this
@@ -84,6 +86,11 @@ _BEAM_MIN = 10  # servable waypoints below which the exact sweep runs alone
 _SMALL_MAX = 16
 _SMALL_LABELS = 16  # Pareto labels a state of the dense sweep may hold (at most 127); more: the stage-wise sweep
 _SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
+_SMALL_CHUNK_LABELS = 1 << 16  # and labels
+#: Seconds per state ``(S, j)`` the dense sweep may take (about 0.4 s for the 2**16 * 16 states of 16
+#: waypoints without windows); with less time left than that before the deadline, from
+#: :data:`_BEAM_MIN` waypoints on, the stage-wise sweep runs instead, so its beams find a walk in time.
+_SMALL_STATE_S = 5e-7
 
 
 @dataclass
@@ -532,20 +539,21 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
     pool[3][0] = -1
     top = np.ones(1, dtype=np.int64)
     inc = np.zeros(4)
-    buf = (np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS), np.empty(_SMALL_LABELS, dtype=np.int64))
+    kmax = min(_SMALL_LABELS, 127)  # a state's label count is an int8
+    buf = (np.empty(kmax), np.empty(kmax), np.empty(kmax, dtype=np.int64))
     head = 0
     while head < tail[0]:
         if deadline is not None and _time.perf_counter() >= deadline:
             break
         head = small_kernel.sweep(
-            head, head + _SMALL_CHUNK, queue, tail, queued, n, term, pmask, mlist, needmask, optmask,
-            P.C, P.Tm, P.tmin, P.cclos_end, P.early, P.late, P.serv, P.minin, P.reward, P.T - 1,
-            P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
+            head, head + _SMALL_CHUNK, int(top[0]) + _SMALL_CHUNK_LABELS, queue, tail, queued, n, term,
+            pmask, mlist, needmask, optmask, P.C, P.Tm, P.tmin, P.cclos_end, P.early, P.late, P.serv,
+            P.minin, P.reward, P.T - 1, P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
             inc, *buf,
         )
         if head == small_kernel.OVERFLOW:
             return None
-        if int(top[0]) + n * _SMALL_LABELS > cap:  # the pool may not hold the next subset's labels
+        if int(top[0]) + n * kmax > cap:  # the pool may not hold the next subset's labels
             cap *= 2
             if states * 5 + full * 6 + cap * per_label > limit:
                 return None
@@ -602,7 +610,11 @@ def solve_mission_dp(
     if isinstance(P, str):
         return MissionResult("infeasible", message=P, extra={"seconds": _time.perf_counter() - t0})
     limit = DEFAULT_MEMORY_LIMIT if memory_limit is None else int(memory_limit)
-    dense = _dense(P, limit, deadline) if P.cand.size <= _SMALL_MAX else None
+    n = int(P.cand.size)
+    dense = None
+    if n <= _SMALL_MAX and (deadline is None or n < _BEAM_MIN
+                            or deadline - _time.perf_counter() >= _SMALL_STATE_S * n * 2**n):
+        dense = _dense(P, limit, deadline)
     if dense is not None:
         state, best, created = dense
         extra = {"sweep": "dense", "stages": int(P.cand.size) + 1 if state == "done" else 0, "seconds": 0.0,

@@ -11,7 +11,7 @@ kernel's buffer stops the sweep (the caller hands the mission to the general eng
 ever dropped.
 
 The caller owns every array; :func:`sweep` stops, returning the queue position to go on from, after
-a given number of subsets or when the pool may not hold the next subset's labels.
+a given number of subsets or labels, or when the pool may not hold the next subset's labels.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ OVERFLOW = -1
 
 @numba.njit(cache=True, nogil=True)
 def sweep(
-    head: int, stop: int, queue: np.ndarray, tail: np.ndarray, queued: np.ndarray, n: int,
+    head: int, stop: int, room: int, queue: np.ndarray, tail: np.ndarray, queued: np.ndarray, n: int,
     term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, needmask: int, optmask: int,
     C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray, cclos_end: np.ndarray, early: np.ndarray,
     late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, end: int,
@@ -38,8 +38,8 @@ def sweep(
     pPar: np.ndarray, pLast: np.ndarray, top: np.ndarray, inc: np.ndarray, bufC: np.ndarray,
     bufT: np.ndarray, bufP: np.ndarray,
 ) -> int:
-    """Build the states of the queued subsets ``queue[head:stop]``; return where to go on, or
-    :data:`OVERFLOW`.
+    """Build the states of the queued subsets ``queue[head:stop]``, while the pool holds fewer than
+    ``room`` labels (at most its size); return where to go on, or :data:`OVERFLOW`.
 
     ``queue[:tail[0]]`` lists the subsets (bit ``j``: local waypoint ``j``) queued so far, ``queued``
     marks them. ``term[j]``: the terminal of local waypoint ``j``; ``pmask[j]``: its precedence
@@ -52,7 +52,7 @@ def sweep(
     Pareto buffer.
     """
     kmax = bufC.shape[0]
-    cap = pCost.shape[0]
+    cap = min(room, pCost.shape[0])
     nm = mlist.shape[0]
     h = head
     while h < stop and h < tail[0]:
