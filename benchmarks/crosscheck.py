@@ -10,7 +10,7 @@ gets a quarter of the instances:
   nodes drawn among them too (so many instances are infeasible).
 
 The oracle is independent of mustpass: networkx's Floyd-Warshall and every order of
-the mandatory nodes (``oracle`` of ``tests/test_fuzz.py``, shared with the fuzz suite). Each solver (``dp``, ``bnb``, ``ilp``, ``cpsat``, ``paper`` with
+the mandatory nodes (``oracle`` of ``tests/test_fuzz.py``, shared with the fuzz suite). Each solver (``dp``, ``bnb``, ``ilp``, ``bac``, ``cpsat``, ``paper`` with
 ``time_limit=inf``, ``brute``) is called as ``mustpass.solve(G, s, d, M, solver=NAME,
 time_limit=...)``; its answer must be ``optimal`` at the oracle's cost (or
 ``infeasible`` when the oracle finds no walk), and its walk must pass
@@ -46,7 +46,7 @@ from test_fuzz import oracle  # noqa: E402 - the fuzz suite's oracle: Floyd-Wars
 import mustpass  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "crosscheck.md"
-SOLVERS = ("dp", "bnb", "ilp", "cpsat", "paper", "brute")
+SOLVERS = ("dp", "bnb", "ilp", "bac", "cpsat", "paper", "brute")
 FAMILIES = ("undirected", "directed", "zero weights", "unreachable")
 #: Seconds after which one solve counts as a hang (instances have at most 9 nodes).
 HANG_SECONDS = 120

@@ -8,7 +8,11 @@
   against the best published walk length (LKH-3's tours; rome99 read with its
   first-listed duplicate rule, as LKH-3 does).
 * ``tsplib``: every symmetric TSPLIB instance up to 100 cities and every ATSP
-  instance up to 70 nodes, proved against the published optimum.
+  instance up to 70 nodes (``--max-tsp``, ``--max-atsp``), proved against the
+  published optimum.
+
+``--solvers bac ilp cpsat`` runs those solvers side by side on ``sttsp`` and
+``tsplib`` (CP-SAT with one worker), with a summary per solver.
 * ``paper``: the paper's planner on random 15- and 22-node terrain-like graphs,
   |M| = 0..10, 3 s time-out: proved share and backtracks per cardinality (to set
   beside the paper's Table 1).
@@ -125,6 +129,34 @@ def _sttsp_best(shared: Path) -> dict[str, int]:
     return best
 
 
+def _opts(name):
+    return {"workers": 1} if name == "cpsat" else {}
+
+
+def _peer_tables(rows, names, solvers, args, within):
+    """Per instance: one status / cost / time group per solver; then per solver the
+    share proved at the published value, the median and largest time."""
+    by = {(r["instance"], r["solver_asked"]): r for r in rows}
+    table = []
+    for name in names:
+        line = [name, by[(name, solvers[0])]["size"], by[(name, solvers[0])]["published"]]
+        for sv in solvers:
+            r = by[(name, sv)]
+            line += [r["status"], "-" if r["cost"] is None else int(r["cost"]), f"{r['time_s']:.2f}"]
+        table.append(line)
+    hdr = ["instance", "size", "published", *(f"{sv} {h}" for sv in solvers for h in ("status", "cost", "s"))]
+    summary = []
+    for sv in solvers:
+        rs = [by[(n, sv)] for n in names]
+        ok = [r for r in rs if r["match"]]
+        ts = [r["time_s"] if r["match"] else math.inf for r in rs]
+        summary.append([sv, f"{len(ok)}/{len(rs)}", f"{median(ts):.2f}" if math.isfinite(median(ts)) else f">{args.limit:g}",
+                        f"{max(ts):.2f}" if math.isfinite(max(ts)) else f">{args.limit:g}",
+                        f"{sum(t <= within for t in ts)}/{len(rs)}"])
+    shdr = ["solver", "proved at the published value", "median s", "max s", f"proved within {within:g} s"]
+    return markdown_table(shdr, summary) + "\n\n" + markdown_table(hdr, table) + "\n"
+
+
 def section_sttsp(args):
     shared = shared_dir()
     if shared is None:
@@ -133,30 +165,28 @@ def section_sttsp(args):
     best = _sttsp_best(shared)
     files = sorted((shared / "data/sttsp/INSTANCES").glob("*.sttsp"),
                    key=lambda p: (p.stat().st_size, p.name))
-    rows, table = [], []
+    solvers = args.solvers or [args.solver]
+    rows = []
     for p in files:
         name = p.stem
         dup = "first" if name.startswith("rome99") else "min"
         G = mustpass.read_graph(p, duplicates=dup)
         req = G.graph["required"]
         s = req[0]
-        t, sol = _solve(G, s, s, req, args.solver, args.limit)
         pub = best.get(name)
-        ok = sol.status.value == "optimal" and sol.cost == pub
-        rows.append({"instance": name, "required": len(req), "status": sol.status.value,
-                     "cost": sol.cost, "bound": sol.lower_bound, "published": pub, "time_s": round(t, 3),
-                     "solver": sol.solver})
-        table.append([name, G.number_of_nodes(), len(req), sol.status.value,
-                      "-" if sol.cost is None else int(sol.cost), pub,
-                      "yes" if ok else ("below" if sol.cost is not None and sol.cost < (pub or 0) else "no"),
-                      f"{t:.2f}", sol.solver])
-        print(f"  {name} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
-    n_ok = sum(r[6] == "yes" for r in table)
-    hdr = ["instance", "nodes", "required", "status", "cost", "published", "= published", "time s", "solver"]
+        for sv in solvers:
+            t, sol = _solve(G, s, s, req, sv, args.limit, **_opts(sv))
+            rows.append({"instance": name, "nodes": G.number_of_nodes(), "size": len(req), "solver_asked": sv,
+                         "status": sol.status.value, "cost": sol.cost, "bound": sol.lower_bound, "published": pub,
+                         "match": sol.status.value == "optimal" and sol.cost == pub, "time_s": round(t, 3),
+                         "solver": sol.solver})
+            print(f"  {name} {sv} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
     text = _header(args)
-    text += (f"Closed walk from the first required node through all required nodes; {n_ok}/{len(table)} "
-             f"proved at the published value, limit {args.limit:g} s each. rome99 read with duplicates='first'.\n\n")
-    _write("sttsp", text + markdown_table(hdr, table) + "\n", rows, args)
+    text += ("Closed walk from the first required node through all required nodes (size: required nodes), "
+             f"limit {args.limit:g} s each, solvers {', '.join(solvers)} in the same run (cpsat with one "
+             "worker); a time counts when the status is optimal at the published value. rome99 read with "
+             "duplicates='first'.\n\n")
+    _write("sttsp", text + _peer_tables(rows, [p.stem for p in files], solvers, args, 20.0), rows, args)
 
 
 def section_tsplib(args):
@@ -166,29 +196,30 @@ def section_tsplib(args):
         return
     with open(shared / "data/tsplib/optimal_values_saved_instances.csv") as f:
         meta = list(csv.DictReader(f))
-    todo = [r for r in meta if (r["kind"] == "TSP" and int(r["dimension"]) <= 100)
-            or (r["kind"] == "ATSP" and int(r["dimension"]) <= 70)]
+    todo = [r for r in meta if (r["kind"] == "TSP" and int(r["dimension"]) <= args.max_tsp)
+            or (r["kind"] == "ATSP" and int(r["dimension"]) <= args.max_atsp)]
     todo.sort(key=lambda r: (r["kind"], int(r["dimension"]), r["name"]))
-    rows, table = [], []
+    solvers = args.solvers or [args.solver]
+    rows = []
     for r in todo:
         sub = "tsp" if r["kind"] == "TSP" else "atsp"
         G = mustpass.read_graph(shared / f"data/tsplib/{sub}/{r['name']}.{sub}")
         nodes = list(G.nodes)
-        t, sol = _solve(G, nodes[0], nodes[0], nodes[1:], args.solver, args.limit)
         pub = int(r["published_optimum"])
-        verdict = "yes" if sol.status.value == "optimal" and sol.cost == pub else (
-            "walk below tour" if sol.status.value == "optimal" and sol.cost < pub else "no")
-        rows.append({"instance": r["name"], "kind": r["kind"], "n": len(nodes), "status": sol.status.value,
-                     "cost": sol.cost, "published": pub, "time_s": round(t, 3), "solver": sol.solver})
-        table.append([r["name"], r["kind"], len(nodes), sol.status.value,
-                      "-" if sol.cost is None else int(sol.cost), pub, verdict, f"{t:.2f}", sol.solver])
-        print(f"  {r['name']} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
-    hdr = ["instance", "kind", "n", "status", "cost", "published", "= published", "time s", "solver"]
-    n_ok = sum(x[6] != "no" for x in table)
+        for sv in solvers:
+            t, sol = _solve(G, nodes[0], nodes[0], nodes[1:], sv, args.limit, **_opts(sv))
+            # a walk may beat the tour where the matrix breaks the triangle inequality
+            match = sol.status.value == "optimal" and sol.cost is not None and sol.cost <= pub
+            rows.append({"instance": r["name"], "kind": r["kind"], "size": len(nodes), "solver_asked": sv,
+                         "status": sol.status.value, "cost": sol.cost, "bound": sol.lower_bound, "published": pub,
+                         "match": match, "time_s": round(t, 3), "solver": sol.solver})
+            print(f"  {r['name']} {sv} {sol.status.value} {sol.cost} vs {pub} in {t:.2f} s", flush=True)
     text = _header(args)
-    text += (f"Tour = closed walk from node 1 through all nodes; {n_ok}/{len(table)} proved "
-             "(a walk may beat the tour where the matrix breaks the triangle inequality).\n\n")
-    _write("tsplib", text + markdown_table(hdr, table) + "\n", rows, args)
+    text += (f"Tour = closed walk from node 1 through all nodes (size: nodes); symmetric files up to "
+             f"{args.max_tsp} cities, ATSP up to {args.max_atsp}; limit {args.limit:g} s each, solvers "
+             f"{', '.join(solvers)} in the same run (cpsat with one worker); proved = optimal at the published "
+             "value or below it (a walk may beat the tour where the matrix breaks the triangle inequality).\n\n")
+    _write("tsplib", text + _peer_tables(rows, [r["name"] for r in todo], solvers, args, 10.0), rows, args)
 
 
 def section_paper(args):
@@ -227,6 +258,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--limit", type=float, default=60.0)
     ap.add_argument("--solver", default="auto", help="solver for sttsp and tsplib")
+    ap.add_argument("--solvers", nargs="+", default=None, metavar="NAME",
+                    help="sttsp and tsplib: these solvers side by side in one run (e.g. bac ilp cpsat)")
+    ap.add_argument("--max-tsp", type=int, default=100, help="tsplib: symmetric files up to this many cities")
+    ap.add_argument("--max-atsp", type=int, default=70, help="tsplib: ATSP files up to this many nodes")
     ap.add_argument("--ks", type=int, nargs="*", default=[20, 25, 30, 40])
     ap.add_argument("--from-csv", action="store_true", help="geo: re-make the table from the last run's CSV")
     ap.add_argument("--quick", action="store_true", help="geo at |M| = 20 and paper, 2 seeds, 10 s limit")

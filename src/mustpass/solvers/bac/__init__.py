@@ -186,6 +186,7 @@ def _run(D: np.ndarray, symmetric: bool, stop: float | None, offer: Any, proved:
         keep = lp.survivors(ub0, 1e-6 * max(1.0, abs(ub0)))
         cuts = lp.cuts
         core = keep & lp.inlp
+        extra["survivors"] = int(keep.sum())
         if keep.sum() > _FIRST_TREE_RATIO * core.sum():
             # A first tree on the LP's own columns: its tours are tours, and a better
             # incumbent drops more columns before the tree over the survivors.
