@@ -440,6 +440,11 @@ def main(argv: list[str] | None = None) -> int:
         if pg_note:
             text += [pg_note, ""]
         # ---- restart
+        empty = Server(str(tmp / "empty.db"))
+        try:
+            ready_empty = empty.start()
+        finally:
+            empty.stop()
         big = str(tmp / "big.db")
         fill_store(big, args.restart_missions)
         size = Path(big).stat().st_size
@@ -464,9 +469,10 @@ def main(argv: list[str] | None = None) -> int:
             server.stop()
         text += [f"Restart: a store of {len(listing):,} missions of 20 events each ({size / 2**20:.1f} MiB); "
                  "missions are rebuilt lazily, by replay, on their first event.", "",
-                 markdown_table(["start to /health s", "GET /missions/{id} ms", "first event (replays 20) ms",
-                                 "next event ms"],
-                                [[f"{ready:.2f}", f"{1000 * t_get:.1f}" if got.status_code == 200 else got.status_code,
+                 markdown_table(["start to /health s", "same, empty store s", "GET /missions/{id} ms",
+                                 "first event (replays 20) ms", "next event ms"],
+                                [[f"{ready:.2f}", f"{ready_empty:.2f}",
+                                  f"{1000 * t_get:.1f}" if got.status_code == 200 else got.status_code,
                                   f"{1000 * t_event:.1f}", f"{1000 * t_next:.1f}"]]), ""]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

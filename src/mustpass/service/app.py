@@ -77,7 +77,8 @@ class Limits:
         Largest ``time_limit`` in seconds (422 beyond); a request without one gets
         its solver's default (the paper solver's 3 s) or this.
     max_missions:
-        Missions held at once (429 beyond; idle ones expire after ``mission_ttl_s``).
+        Missions held in the store at once, expired ones not counted (429 beyond;
+        idle ones expire after ``mission_ttl_s``).
     workers:
         Solver threads.
     max_pending:
@@ -85,7 +86,9 @@ class Limits:
     max_weight:
         Largest weight a ``set_weight`` event may set.
     mission_ttl_s:
-        A mission untouched this long is dropped.
+        A mission untouched this long (wall-clock seconds, whichever process
+        touched it) expires: out of the active set, its events refused (409), its
+        history kept until ``DELETE``.
     """
 
     max_body_bytes: int = 1 << 20
@@ -393,10 +396,12 @@ def warm_up(graphs: dict[str, nx.Graph] | None = None) -> float:
     Every solver ``auto`` can choose runs once on a 6-node graph, then the paper
     solver, a planner's repair kernels and one solve per loaded graph.
     """
+    from mustpass.warmup import warm_up as warm_solvers
+
     t0 = time.perf_counter()
     G = _tiny_graph()
-    for solver in ("dp", "bnb", "ilp", "cpsat", "paper"):
-        mustpass.solve(G, 0, 5, [2, 4], solver=solver, time_limit=5)
+    # seven mandatory nodes each: past dp.SMALL_K, so dp's numba sweep is loaded too
+    warm_solvers("dp", "bnb", "ilp", "cpsat", "paper")
     p = mustpass.Planner(G)
     p.solve(0, 5, [2, 4])
     p.block(0, 1)
@@ -445,6 +450,10 @@ class _State:
         return Built(mission, [(str(u), str(v)) for u, v in req.blocked])
 
     def check_event(self, mission: Mission, event: dict[str, Any]) -> None:
+        """Refuse an event the limits forbid (once the mission is known to exist)."""
+        if event["type"] == "set_weight" and event["weight"] > self.limits.max_weight:
+            raise ServiceError(422, "invalid_weight", f"weight {event['weight']:g}: this server allows at most "
+                               f"{self.limits.max_weight:g}")
         if event["type"] == "add_waypoint" and len(mission.waypoints) >= self.limits.max_mandatory:
             raise ServiceError(422, "too_many_mandatory", f"the mission has {len(mission.waypoints)} waypoints: "
                                f"this server takes at most {self.limits.max_mandatory}")
@@ -700,7 +709,6 @@ def create_app(
         g = state.graph(req.graph)
         time_limit = state.check(req)
         body = {"request": req.model_dump(mode="json"), "time_limit": time_limit}
-        state.build(body)  # bad nodes and constraints are refused before anything is stored
         answer, _ = await state.run(state.book.create, body, g.name, idempotency_key)
         return _json(answer, 201)
 
@@ -722,9 +730,6 @@ def create_app(
     @app.post("/missions/{mission_id}/events", dependencies=api, response_model=MissionOut,
               response_class=JSONResponse, summary="Apply an event and replan from where the vehicle is")
     async def mission_event(mission_id: str, event: Event, idempotency_key: IdempotencyKey = None) -> JSONResponse:
-        if isinstance(event, WeightEvent) and event.weight > state.limits.max_weight:
-            raise ServiceError(422, "invalid_weight", f"weight {event.weight:g}: this server allows at most "
-                               f"{state.limits.max_weight:g}")
         body = event.model_dump(exclude={"if_version"})
         book = state.book
         async with state.lock(mission_id):

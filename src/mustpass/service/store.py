@@ -175,7 +175,7 @@ class MemoryStore(Store):
     def append(self, mission_id: str, version: int, event: EventRow, state: str, touched: float) -> bool:
         with self._lock:
             m = self._missions.get(mission_id)
-            if m is None or m.version != version - 1:
+            if m is None or m.version != version - 1 or m.state == "expired":
                 return False
             if event.idempotency_key is not None and any(e.idempotency_key == event.idempotency_key
                                                          for e in self._events[mission_id]):
@@ -379,7 +379,8 @@ class _SQLStore(Store):
 
     def append(self, mission_id: str, version: int, event: EventRow, state: str, touched: float) -> bool:
         return self._write([
-            ("UPDATE mustpass_missions SET version = ?, state = ?, touched = ? WHERE id = ? AND version = ?",
+            ("UPDATE mustpass_missions SET version = ?, state = ?, touched = ? WHERE id = ? AND version = ? "
+             "AND state <> 'expired'",
              (version, state, touched, mission_id, version - 1)),
             (f"INSERT INTO mustpass_events ({_EVENT_COLS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?)", self._event_args(event)),
         ])
@@ -397,7 +398,7 @@ class _SQLStore(Store):
                 c.execute("SAVEPOINT mustpass_item")
                 try:
                     cur = c.execute(self._sql("UPDATE mustpass_missions SET version = ?, state = ?, touched = ? "
-                                              "WHERE id = ? AND version = ?"),
+                                              "WHERE id = ? AND version = ? AND state <> 'expired'"),
                                     (version, state, touched, mission_id, version - 1))
                     ok = cur.rowcount == 1
                     if ok:
