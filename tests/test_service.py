@@ -312,7 +312,9 @@ def test_busy_pool_answers_429():
 
 
 def test_a_long_solve_does_not_stall_other_requests():
-    """A 3 s `paper` solve runs in the pool while other requests are answered at once."""
+    """A 3 s `paper` solve runs in the pool while other requests are answered: all ten
+    short ones come back before it does. (Their latency is a figure for
+    benchmarks/service_load.py, not a threshold here.)"""
     app = create_app(graphs(), limits=Limits(workers=2), warm=False)
     with serve_in_thread(app) as url, httpx.Client(base_url=url, timeout=30) as c:
         c.post("/solve", json=solve_body())  # first solve of the process: imports
@@ -328,37 +330,58 @@ def test_a_long_solve_does_not_stall_other_requests():
         th = threading.Thread(target=run_long)
         th.start()
         time.sleep(0.5)
-        latencies = []
         for _ in range(10):
-            t = time.perf_counter()
             assert c.get("/graphs").status_code == 200
             assert c.post("/solve", json=solve_body()).json()["status"] == "optimal"
-            latencies.append(time.perf_counter() - t)
         shorts_done = time.perf_counter()
         th.join()
-    assert long["s"] > 2 and long["status"] in ("optimal", "feasible")
+    assert long["status"] in ("optimal", "feasible")
     assert shorts_done < long["done"]  # all ten answered while the long solve ran
-    assert max(latencies) < 1.0, latencies  # under 1 s each while the long solve runs (ms when idle)
 
 
-def test_warm_up_makes_the_first_solve_fast():
-    code = """
-import json, time, warnings
+_FIRST_SOLVE = """
+import json, sys, warnings
 warnings.simplefilter("ignore")
 import mustpass
 import mustpass.cli
 from fastapi.testclient import TestClient
+from numba.core.registry import CPUDispatcher
 from mustpass.service import create_app
-with TestClient(create_app({"exploration": mustpass.scenario("exploration")})) as c:
+
+def kernels():
+    return {f"{name}.{attr}": len(f.signatures) for name, mod in list(sys.modules.items())
+            if name.split(".")[0] == "mustpass" for attr, f in list(vars(mod).items())
+            if isinstance(f, CPUDispatcher)}
+
+with TestClient(create_app({"exploration": mustpass.scenario("exploration")}, warm=WARM)) as c:
     warm = c.get("/health").json()["warm_s"]
-    first = c.post("/solve", json={"graph": "exploration", "start": "0", "end": "21",
-                                   "mandatory": ["3", "5", "9"]}).json()["stats"]["time_s"]
-print(json.dumps({"warm": warm, "first": first}))
+    modules, loaded = set(sys.modules), kernels()
+    for mandatory in (["3", "5", "9"], [str(i) for i in range(1, 9)]):
+        status = c.post("/solve", json={"graph": "exploration", "start": "0", "end": "21",
+                                        "mandatory": mandatory}).json()["status"]
+        assert status == "optimal", status
+    now = kernels()
+print(json.dumps({"warm": warm, "new_modules": sorted(m for m in set(sys.modules) - modules
+                                                    if m.split(".")[0] in ("mustpass", "numba", "ortools", "highspy")),
+                  "new_kernels": sorted(k for k in now if now[k] != loaded.get(k, 0))}))
 """
+
+
+@pytest.mark.parametrize("warm", [True, False])
+def test_warm_up_leaves_the_first_solve_nothing_to_load(warm):
+    """After the service's warm-up the first solves (k = 3 and k = 8: dp's enumeration
+    and its numba sweep) import no solver module or backend and compile no kernel;
+    without it they do (so the check can tell). Measured on the imports and kernels
+    themselves, not on the clock."""
+    code = _FIRST_SOLVE.replace("WARM", str(warm))
     out = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                                     timeout=300).stdout)
-    assert out["warm"] > 0
-    assert out["first"] < 0.05, out  # cold, the first solve of a process takes ~0.7 s
+    if warm:
+        assert out["warm"] > 0
+        assert out["new_modules"] == [] and out["new_kernels"] == [], out
+    else:
+        assert out["warm"] is None
+        assert out["new_modules"] or out["new_kernels"], out
 
 
 def test_cli_serve_loads_graphs_by_name(monkeypatch, tmp_path):

@@ -393,14 +393,15 @@ def warm_up(graphs: dict[str, nx.Graph] | None = None) -> float:
     """Pay the one-off start-up costs (imports, numba's cached kernels, OR-Tools, HiGHS)
     before the first request; returns the seconds it took.
 
-    Every solver ``auto`` can choose runs once on a 6-node graph, then the paper
-    solver, a planner's repair kernels and one solve per loaded graph.
+    Every solver ``auto`` can choose and the paper solver run once through
+    :func:`mustpass.warmup.warm_up` (seven mandatory nodes: past dp's enumeration of
+    small ``k``, so its numba sweep is loaded too), then a planner's repair kernels
+    and one solve per loaded graph.
     """
     from mustpass.warmup import warm_up as warm_solvers
 
     t0 = time.perf_counter()
     G = _tiny_graph()
-    # seven mandatory nodes each: past dp.SMALL_K, so dp's numba sweep is loaded too
     warm_solvers("dp", "bnb", "ilp", "cpsat", "paper")
     p = mustpass.Planner(G)
     p.solve(0, 5, [2, 4])
