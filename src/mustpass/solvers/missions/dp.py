@@ -144,7 +144,7 @@ def _check(problem: MissionProblem) -> None:
         M = np.asarray(getattr(problem, name))
         if M.shape != (T, T):
             raise MustpassError(f"the {name} matrix has shape {M.shape}, expected {(T, T)}")
-        if np.isnan(M).any() or (M < 0).any():
+        if not (M >= 0).all():  # NaN compares False too
             raise MustpassError(f"the {name} matrix has a negative or NaN entry")
     for name in ("mandatory", "optional", "reward", "earliest", "latest", "service"):
         if np.asarray(getattr(problem, name)).shape != (T,):
@@ -152,10 +152,10 @@ def _check(problem: MissionProblem) -> None:
     if problem.objective not in OBJECTIVES:
         raise MustpassError(f"unknown objective {problem.objective!r} (one of {', '.join(OBJECTIVES)})")
     r = np.asarray(problem.reward, dtype=float)
-    if np.isnan(r).any() or (r < 0).any() or np.isinf(r).any():
+    if not ((r >= 0) & (r < np.inf)).all():
         raise MustpassError("rewards must be finite and >= 0")
     s = np.asarray(problem.service, dtype=float)
-    if np.isnan(s).any() or (s < 0).any() or np.isinf(s).any():
+    if not ((s >= 0) & (s < np.inf)).all():
         raise MustpassError("service times must be finite and >= 0")
     for a, b in problem.precedence:
         if not (0 <= a < T and 0 <= b < T):
