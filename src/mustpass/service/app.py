@@ -378,8 +378,14 @@ def _clean(x: Any) -> Any:
     return x
 
 
-def _json(body: Any, status: int = 200) -> JSONResponse:
-    return JSONResponse(_clean(body), status_code=status)
+def _json(body: Any, status: int = 200) -> Response:
+    """``body`` as a JSON response, non-finite floats as ``null``: encoded at once when
+    it has none (the common case), walked by :func:`_clean` only when it has."""
+    try:
+        content = json.dumps(body, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    except ValueError:
+        content = json.dumps(_clean(body), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    return Response(content.encode(), status_code=status, media_type="application/json")
 
 
 def _tiny_graph() -> nx.Graph:
