@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import math
@@ -11,7 +12,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -210,9 +210,21 @@ def test_resume_after_kill(tmp_path):
     n = len(load_directory(d).instances)
     assert n == 63
     script = tmp_path / "run_label.py"
+    # The run kills itself (its whole process group) from a worker, before the next
+    # solve once 8 labels are on disk: mid-flight after the same amount of work on
+    # any machine, with no clock to race.
     script.write_text(
-        "import sys\n"
+        "import dataclasses, os, signal, sys\n"
+        "from pathlib import Path\n"
         "from mustpass.data import label_directory\n"
+        "from mustpass.solvers.registry import get_solver, register\n"
+        "paper = get_solver('paper')\n"
+        "labels = Path(sys.argv[1]) / 'labels'\n"
+        "def run(inst, *, deadline=None):\n"
+        "    if sum(p.read_bytes().count(b'\\n') for p in labels.glob('shard-*.jsonl')) >= 8:\n"
+        "        os.killpg(os.getpgrp(), signal.SIGKILL)\n"
+        "    return paper.run(inst, deadline=deadline)\n"
+        "register(dataclasses.replace(paper, run=run))\n"
         "if __name__ == '__main__':\n"
         "    label_directory(sys.argv[1], solver='paper', time_limit=0.3, workers=2, chunksize=1,"
         " progress=False)\n"
@@ -224,15 +236,15 @@ def test_resume_after_kill(tmp_path):
     def lines_written() -> int:
         return sum(p.read_bytes().count(b"\n") for p in (d / "labels").glob("shard-*.jsonl"))
 
-    deadline = time.monotonic() + 60
     try:
-        while lines_written() < 8 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
+        proc.wait(timeout=600)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the run and its worker processes, mid-flight
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()[-2000:] if proc.stderr else ""
     first = lines_written()
-    assert 8 <= first < n, proc.stderr.read().decode()[-2000:] if proc.stderr else ""
+    assert 8 <= first < n, first
     # a torn write, as a kill in the middle of a line leaves it
     shard = sorted((d / "labels").glob("shard-*.jsonl"))[0]
     with open(shard, "ab") as f:

@@ -163,13 +163,16 @@ def test_tsplib_quirks(shared_data):
 
 
 @pytest.mark.shared_data
-def test_tsplib_big_instances_are_fast(shared_data):
-    import time
-
-    t = time.perf_counter()
-    p = parse_tsplib(shared_data / "tsplib" / "tsp" / "pr1002.tsp")
-    assert p.matrix.shape == (1002, 1002)
-    assert time.perf_counter() - t < 2.0
+def test_tsplib_big_instances_read_whole(shared_data):
+    """pr1002 (EUC_2D): the full 1002 x 1002 matrix, symmetric, entries as by hand.
+    (Its reading time is a figure for the benchmarks, not a threshold here.)"""
+    path = shared_data / "tsplib" / "tsp" / "pr1002.tsp"
+    m = parse_tsplib(path).matrix
+    assert m.shape == (1002, 1002) and (m == m.T).all() and (np.diag(m) == 0).all()
+    c = raw_coords(path)
+    for i, j in [(0, 1), (17, 998), (500, 1001)]:
+        (a, b), (cc, d) = c[i + 1], c[j + 1]
+        assert m[i, j] == _nint(math.sqrt((a - cc) ** 2 + (b - d) ** 2)), (i, j)
 
 
 # --------------------------------------------------------------------------------------
