@@ -40,7 +40,9 @@ def _graphs(quick: bool) -> dict[str, nx.Graph]:
     shared = shared_dir()
     road = shared / "data" / "roads" / "dimacs9" / "rome99.gr" if shared else None
     if not quick and road is not None and road.is_file():
-        out["rome99"] = mustpass.io.read(road)
+        from mustpass.io import read_graph
+
+        out["rome99"] = read_graph(road)
     return out
 
 

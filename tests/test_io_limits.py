@@ -405,3 +405,16 @@ def test_graphml_with_an_unknown_encoding_is_a_format_error(tmp_path):
                     "<graph edgedefault='undirected'><node id='a'/></graph></graphml>")
     with pytest.raises(GraphFormatError, match="enc.graphml: not valid GraphML XML: unknown encoding: utf-9"):
         read_graph(path)
+
+
+def test_a_header_past_the_float_range_is_a_format_error(tmp_path):
+    """A DIMACS header asking for a graph whose size overflows a float is refused on one
+    line (a finding of benchmarks/fuzz_volume.py: OverflowError before)."""
+    from mustpass.errors import GraphFormatError
+    from mustpass.io import read_graph
+
+    p = tmp_path / "g.gr"
+    p.write_text("p sp " + "1" * 400 + " 3\na 1 2 1\n")
+    with pytest.raises(GraphFormatError, match="1e300"):
+        read_graph(p)
+    assert format_bytes(10**400) == "1e300+ bytes"

@@ -252,8 +252,8 @@ class Planner:
         """Cheapest walk ``start ... end`` through ``mandatory`` on the graph as changed so far.
 
         Same arguments and the same :class:`~mustpass.Solution` as :func:`mustpass.solve`.
-        ``stats.extra`` also holds ``rows_computed`` (shortest-path rows run from
-        scratch for this solve), ``rows_reused`` (taken from the cache) and
+        ``stats.extra`` also holds ``rows_computed`` (shortest-path rows computed
+        anew for this solve), ``rows_reused`` (taken from the cache) and
         ``rows_repaired`` (cached rows repaired in place by the changes since the
         previous solve); ``closure_time_s`` is the time spent on rows for this solve.
         """

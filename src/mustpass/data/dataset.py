@@ -463,7 +463,7 @@ def build_dataset(
 
     *Scale.* Samples are gathered column-wise by graph index (no object per sample)
     and written in row groups: 50,000 roots build in about a minute
-    (``benchmarks/labelling_scale.py``).
+    (``studies/labelling/labelling_scale.py``).
 
     Raises
     ------

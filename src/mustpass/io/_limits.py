@@ -71,7 +71,10 @@ def max_memory() -> int:
 
 
 def format_bytes(n: float) -> str:
-    """``n`` bytes for a message: ``"512 MiB"``, ``"3.7 GiB"``, ``"2.1 TiB"``."""
+    """``n`` bytes for a message: ``"512 MiB"``, ``"3.7 GiB"``, ``"2.1 TiB"``; a count past
+    the float range (a header asking for an absurd size) reads ``"1e300+ bytes"``."""
+    if n > 1e300:
+        return "1e300+ bytes"
     for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
         if n >= size:
             value = n / size

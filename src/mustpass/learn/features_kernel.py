@@ -5,7 +5,7 @@ batch (the walk heuristics loop over the mandatory nodes and the local-search
 passes), which is what a batch of one pays at inference: about a millisecond in
 operator overhead, whatever the graph's size. This kernel computes the same numbers
 with plain loops, instance by instance, in tens of microseconds
-(``benchmarks/inference.py``).
+(``studies/per-graph-probe/inference.py``).
 
 It makes the same discrete choices as the torch version (ties of the
 nearest-neighbour walks, forwards and backwards, to the lowest index, the insertion

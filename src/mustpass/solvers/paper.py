@@ -557,7 +557,7 @@ def solve_paper(
         Stop after that many backtracks (the CP solver's failures), as the time limit
         stops it: the walk found so far comes back ``feasible``. Unlike the time limit
         it does not depend on the machine's speed or load, so counts of instances
-        proved within it can be reproduced on a shared machine. ``None``: no limit.
+        proved within it can be reproduced on any machine. ``None``: no limit.
     """
     t_start = time.perf_counter()
     stop = None if deadline is None else deadline - REPORT_MARGIN
