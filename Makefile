@@ -34,7 +34,7 @@ demo: $(STAMP)
 	@echo "plots: $(RUN)/model/loss.png $(RUN)/model/accuracy.png $(RUN)/evaluation/solved_vs_time.png out/demo.png"
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -rs
 
 # The library's own benchmarks, each in its quick mode, into out/bench/ (every file
 # starts with its stamp line: commit, command, date, CPU). The committed full-size
