@@ -2,11 +2,12 @@
 
 Missions with at most ``dp._SMALL_MAX`` servable waypoints go to the dense sweep. Here it is
 checked against the brute-force oracle (``tests/_mission_oracle.py``) and against the stage-wise
-sweep (forced by ``_SMALL_MAX = -1``), on random missions with windows, service times, precedences,
-optional rewards, budgets, open ends and the three objectives; with costs and times that pull
-against each other, so that a state holds many Pareto labels and a small label buffer overflows
-(the stage-wise sweep must then take over, with the same answer); and under a deadline anywhere in
-the sweep (a clock that ticks per reading).
+sweep (forced by ``_SMALL_MAX = -1``; so forced, after a beam search, it is checked against the
+oracle too), on random missions with windows, service times, precedences, optional rewards,
+budgets, open ends and the three objectives; with costs and times that pull against each other,
+so that a state holds many Pareto labels and a small label buffer overflows (the stage-wise sweep
+must then take over, with the same answer); and under a deadline anywhere in the sweep (a clock
+that ticks per reading).
 """
 
 from __future__ import annotations
@@ -152,6 +153,15 @@ def test_label_overflow_falls_back_to_the_stagewise_sweep(case: dict) -> None:
         _agree(case, sweep=None)
 
 
+@_settings(400)
+@given(missions())
+def test_stagewise_sweep_with_a_beam_incumbent_matches_oracle(case: dict) -> None:
+    # the dense sweep takes every small mission: here the stage-wise sweep, after a beam, does
+    with mock.patch.object(dp, "_SMALL_MAX", -1), mock.patch.object(dp, "_BEAM_MIN", 0), \
+            mock.patch.object(dp, "BEAM_WIDTH", 2):
+        _agree(case, sweep="stages")
+
+
 def _random_problem(rnd: np.random.Generator, n: int) -> MissionProblem:
     """A random index-based mission on ``n`` waypoints (direct legs, some missing)."""
     T = n + 2
@@ -220,6 +230,14 @@ class _Clock:
 def test_dense_deadline_bound_brackets_the_optimum(case: dict, ticks: int) -> None:
     # one subset per kernel call: the deadline can stop the sweep after any subset
     _deadline(case, ticks)
+
+
+@_settings(300)
+@given(missions(), st.integers(1, 12))
+def test_stagewise_deadline_bound_brackets_the_optimum(case: dict, ticks: int) -> None:
+    # the same contract for the stage-wise sweep and its beams, stopped anywhere
+    with mock.patch.object(dp, "_SMALL_MAX", -1), mock.patch.object(dp, "_BEAM_MIN", 0):
+        _deadline(case, ticks)
 
 
 @_settings(200)
