@@ -74,6 +74,8 @@ def sweep(
                 if not (S >> j) & 1:
                     continue
                 Sp = S ^ (1 << j)
+                # j's predecessors served before it (the queue takes only subsets closed under
+                # precedence, so this is the state's own condition, kept should the queue change)
                 if pmask[j] & ~Sp:
                     continue
                 if not live[Sp]:
