@@ -24,30 +24,19 @@ from mustpass.data.oracle import (
 )
 from mustpass.scenarios import scenario
 
+import _oracle
 from _instances import random_case
 
 
 def brute_opt(G, s, d, M) -> float:
-    sol = mustpass.solve(G, s, d, M, solver="brute")
-    return sol.cost if sol.status.value == "optimal" else math.inf
+    """The optimum by the independent oracle (``inf``: no walk)."""
+    return _oracle.optimum(G, s, d, M)
 
 
 def brute_next(G, s, d, M) -> list:
-    """Every out-neighbour v with w(s, v) + OPT(v, d, M - {s, v}) = OPT(s, d, M), by exact solves."""
-    rest = [m for m in M if m != s]
-    if s == d and not [m for m in rest if m != d]:
-        return []  # the walk is already done
-    here = brute_opt(G, s, d, rest)
-    if not math.isfinite(here):
-        return []
-    out = []
-    for v in sorted(G.successors(s) if G.is_directed() else G.neighbors(s), key=list(G.nodes).index):
-        if v == s:
-            continue
-        c = G[s][v]["weight"] + brute_opt(G, v, d, [m for m in rest if m != v])
-        if math.isclose(c, here, rel_tol=1e-9, abs_tol=1e-12):
-            out.append(v)
-    return out
+    """Every out-neighbour v with w(s, v) + OPT(v, d, M - {s, v}) = OPT(s, d, M), by the
+    independent oracle (nothing of mustpass: not the brute solver either)."""
+    return _oracle.optimal_next(G, s, d, M)
 
 
 @pytest.mark.parametrize("seed", range(120))
