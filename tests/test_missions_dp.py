@@ -172,8 +172,9 @@ def test_dp_matches_oracle_precedence_open_end(case: dict) -> None:
 @_settings(500)
 @given(missions())
 def test_dp_matches_oracle_with_a_beam_incumbent(case: dict) -> None:
-    # the beam search runs on every mission, so its incumbent prunes the exact sweep
-    with mock.patch.object(dp, "_BEAM_MIN", 0), mock.patch.object(dp, "BEAM_WIDTH", 2):
+    # the beam search runs on every mission, so its incumbent prunes the exact (stage-wise) sweep
+    with mock.patch.object(dp, "_BEAM_MIN", 0), mock.patch.object(dp, "BEAM_WIDTH", 2), \
+            mock.patch.object(dp, "_SMALL_MAX", -1):
         _agree(case)
 
 
@@ -195,7 +196,8 @@ def test_deadline_bound_brackets_the_optimum(case: dict, ticks: int, beam: bool)
     G = case.pop("G")
     value, _ = mission_oracle(G, **case)
     problem, _ = build_mission(G, **case)
-    with mock.patch.object(dp, "_time", _Clock()), mock.patch.object(dp, "_BEAM_MIN", 0 if beam else 99):
+    with mock.patch.object(dp, "_time", _Clock()), mock.patch.object(dp, "_BEAM_MIN", 0 if beam else 99), \
+            mock.patch.object(dp, "_SMALL_MAX", -1 if beam else dp._SMALL_MAX):
         res = solve_mission_dp(problem, deadline=float(ticks))
     tol = 1e-9 * max(1.0, abs(value or 0.0))
     maximise = case["objective"] == "reward"

@@ -30,6 +30,8 @@ Semantics
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import re
 import time
@@ -293,11 +295,15 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any
     return [get_solver(name) for name in _AUTO_ORDER]
 
 
+@functools.lru_cache(maxsize=None)
+def _engine_options(run: Callable[..., Any]) -> tuple[str, ...]:
+    """The options a mission engine takes: its keyword parameters but ``deadline``."""
+    return tuple(p for p in list(inspect.signature(run).parameters)[1:] if p != "deadline")
+
+
 def run_engine(spec: Any, problem: Any, deadline: float | None, options: Mapping[str, Any]) -> Any:
     """Run the mission engine of ``spec`` on ``problem`` (a ``MissionProblem``)."""
-    import inspect
-
-    allowed = [p for p in list(inspect.signature(spec.mission_run).parameters)[1:] if p != "deadline"]
+    allowed = _engine_options(spec.mission_run)
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise SolverError(f"solver {spec.name!r} with mission constraints does not take option(s) "
