@@ -123,6 +123,13 @@ def group_cpu(pgid: int) -> float:
     return total
 
 
+def machine_busy() -> float:
+    """CPU seconds all processes of the machine have used since boot (``/proc/stat``)."""
+    fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
 def mission_body(rng: random.Random, nodes: list[str]) -> dict[str, Any]:
     s, d, *M = rng.sample(nodes, 5)
     return {"graph": GRAPH, "start": s, "end": d, "mandatory": M}
@@ -310,11 +317,14 @@ def verify(store: str, clients: list[Client], url: str) -> dict[str, Any]:
 def load(server: Server, label: str, n: int, seconds: float, seed: int) -> dict[str, Any]:
     """``n`` clients for ``seconds`` against ``server``, with the CPU time it and the
     clients took per event."""
-    cpu0, mine0 = group_cpu(server.proc.pid), time.process_time()
+    cpu0, mine0, all0 = group_cpu(server.proc.pid), time.process_time(), machine_busy()
     clients, wall, _ = run_clients(server.url, n, seconds, seed=seed)
     row = latency_row(label, clients, wall)
-    row["server_cpu"] = (group_cpu(server.proc.pid) - cpu0) / max(row["events"], 1)
-    row["client_cpu"] = (time.process_time() - mine0) / max(row["events"], 1)
+    server_cpu, client_cpu = group_cpu(server.proc.pid) - cpu0, time.process_time() - mine0
+    row["server_cpu"] = server_cpu / max(row["events"], 1)
+    row["client_cpu"] = client_cpu / max(row["events"], 1)
+    # the cores' time that other processes took meanwhile, in cores (2.0: both, all the time)
+    row["others"] = max(0.0, machine_busy() - all0 - server_cpu - client_cpu) / wall
     return row
 
 
@@ -430,12 +440,14 @@ def main(argv: list[str] | None = None) -> int:
         text += [f"Load: {args.clients} clients posting events back to back for {args.seconds:g} s, no kills "
                  "(latency of requests answered at the first try; `--workers 2`, warm; the clients run in this "
                  "process, on the same cores as the server; CPU ms per event of the server's processes and of "
-                 "the clients, which bound the rate the cores allow).", "",
+                 "the clients, which bound the rate the cores allow; and the cores that other processes of the "
+                 f"machine kept busy meanwhile, out of {os.cpu_count()}).", "",
                  markdown_table(["store", "events", "errors", "events/s", "p50 ms", "p99 ms", "max ms",
-                                 "server CPU ms/event", "client CPU ms/event"],
+                                 "server CPU ms/event", "client CPU ms/event", "cores busy elsewhere"],
                                 [[r["label"], r["events"], r["errors"], f"{r['rps']:.0f}", f"{1000 * r['p50']:.1f}",
                                   f"{1000 * r['p99']:.1f}", f"{1000 * r['max']:.1f}",
-                                  f"{1000 * r['server_cpu']:.2f}", f"{1000 * r['client_cpu']:.2f}"]
+                                  f"{1000 * r['server_cpu']:.2f}", f"{1000 * r['client_cpu']:.2f}",
+                                  f"{r['others']:.2f}"]
                                  for r in rows]), ""]
         if pg_note:
             text += [pg_note, ""]

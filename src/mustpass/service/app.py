@@ -33,7 +33,6 @@ import asyncio
 import functools
 import hmac
 import json
-import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
@@ -55,6 +54,7 @@ import mustpass
 from mustpass.errors import MustpassError, SolverError, UnknownNodeError, WeightError
 from mustpass.graph import CompiledGraph, compile_graph, graph_hash
 from mustpass.service.book import Book, Built
+from mustpass.service.book import clean as _clean
 from mustpass.service.errors import ServiceError
 from mustpass.service.missions import Mission, UnknownEdgeError
 from mustpass.service.store import GroupCommit, MemoryStore, Store, StoreError
@@ -365,17 +365,6 @@ def _graph_json(g: _Graph) -> bytes:
             "coordinates": "file" if file_coords else "layout", "aspect": map_aspect(G, xy),
             "node_list": nodes, "edge_list": edges}
     return json.dumps(body).encode()
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe: non-finite floats become ``None``."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    return x
 
 
 def _json(body: Any, status: int = 200) -> Response:

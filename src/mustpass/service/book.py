@@ -18,7 +18,6 @@ at a time per mission.
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from typing import Any, Callable
@@ -27,7 +26,7 @@ from mustpass.service.errors import ServiceError
 from mustpass.service.missions import Mission
 from mustpass.service.store import EventRow, MissionRow, Store, now
 
-__all__ = ["Book", "Built", "Pending", "replay", "iso_time"]
+__all__ = ["Book", "Built", "Pending", "replay", "iso_time", "clean"]
 
 
 @dataclass
@@ -47,13 +46,14 @@ class Built:
     blocked: list[tuple[str, str]]
 
 
-def _clean(x: Any) -> Any:
+def clean(x: Any) -> Any:
+    """JSON-safe: non-finite floats become ``None``, tuples lists."""
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: clean(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [clean(v) for v in x]
     return x
 
 
@@ -115,7 +115,6 @@ class Book:
         self.store, self.graphs, self.build, self.check = store, graphs, build, check
         self.ttl_s, self.max_missions = ttl_s, max_missions
         self.cache: dict[str, Mission] = {}
-        self._lock = threading.Lock()
 
     # ------------------------------------------------------------------ helpers
     def _row(self, mission_id: str) -> MissionRow:
@@ -171,8 +170,8 @@ class Book:
 
     def _row_of(self, m: Mission, key: str | None, body: dict[str, Any], record: dict[str, Any],
                 t: float) -> EventRow:
-        plan = _clean(m.plan.to_dict()) if m.plan is not None else None
-        return EventRow(m.id, m.version, t, key, body, _clean(record), _clean(m.summary()), plan)
+        plan = clean(m.plan.to_dict()) if m.plan is not None else None
+        return EventRow(m.id, m.version, t, key, body, clean(record), clean(m.summary()), plan)
 
     def answer(self, mission_id: str, version: int | None = None, state: str | None = None) -> dict[str, Any]:
         """The mission as it was at ``version`` (default: the latest), from the store:
