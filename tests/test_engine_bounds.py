@@ -57,10 +57,11 @@ INFEASIBLE_CASES = 60
 MAX_K = {"paper": 4, "brute": 7}
 
 
-@pytest.fixture(scope="module")
-def warm():
-    """Backends loaded, so that every engine reaches them under any deadline."""
-    return warmup.warm_up("dp", "bnb", "ilp", "cpsat", "paper")
+@pytest.fixture
+def warm(name):
+    """The engine's backend loaded, so that it reaches it under any deadline (one engine
+    at a time: a fault in one engine fails its own tests only)."""
+    return warmup.warm_up(name)
 
 
 def _case(name: str, seed: int):
