@@ -1,7 +1,9 @@
 """``mustpass serve``: an HTTP JSON service and an operator's console over loaded graphs.
 
 Needs FastAPI and uvicorn (dependencies of the package). See :mod:`mustpass.service.app`
-for the endpoints and :func:`serve` for running it.
+for the endpoints, :mod:`mustpass.service.store` for where missions are kept (SQLite,
+PostgreSQL, memory), :mod:`mustpass.service.book` for how they are rebuilt and kept
+exactly once, and :func:`serve` for running it.
 
 >>> import mustpass
 >>> from mustpass.service import create_app
