@@ -169,9 +169,11 @@ def _schedule(sol: mustpass.Solution) -> list[str]:
     lines = [f"objective ({sol.objective_kind}): {_fmt(sol.objective)}   bound: {_fmt(sol.objective_bound)}"]
     if sol.schedule:
         lines.append("schedule: node  position  arrival  start  departure")
-        for e in sol.schedule[:40]:
+        last = len(sol.schedule) - 1
+        for i, e in enumerate(sol.schedule[:40]):
+            role = "  (end)" if i == last else ""
             lines.append(f"  {e['node']}  {e['index']}  {_fmt(e['arrival'])}  {_fmt(e['start'])}  "
-                         f"{_fmt(e['departure'])}")
+                         f"{_fmt(e['departure'])}{role}")
         if len(sol.schedule) > 40:
             lines.append(f"  ... ({len(sol.schedule)} entries in all)")
     return lines
@@ -213,6 +215,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.plot:
         check_png(args.plot, "--plot")
     options = _solve_options(args, G)
+    if mission or d is None:
+        # the mission engine's numba kernels load at its import: before the clock starts
+        importlib.import_module("mustpass.solvers.missions.dp")
     if len(M) > SMALL_K and args.solver in ("auto", "dp"):
         # numba's kernels will be needed (dp's sweep; auto may choose any solver): load them before the clock
         # starts. Fewer mandatory nodes: auto takes dp, which then costs every order with numpy, no numba.
