@@ -278,7 +278,7 @@ def _needs(mission: MissionSpec, open_end: bool) -> dict[str, str]:
 
 
 def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any]:
-    """The solver specs to try for ``mission``, in order: ``auto`` tries ``dp`` then, when
+    """The solvers to try for ``mission``, in order (specs, or names for ``auto``): ``auto`` tries ``dp`` then, when
     the instance is beyond dp's memory guard, ``cpsat``; a named solver must declare every
     constraint the mission uses (:attr:`~mustpass.solvers.spec.SolverSpec.constraints`)."""
     from mustpass.solvers.registry import get_solver, solver_specs
@@ -292,7 +292,7 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any
             raise SolverError(f"solver {spec.name!r} does not take {', '.join(missing)}; "
                               f"solvers that do: {', '.join(able) or 'none'}")
         return [spec]
-    return [get_solver(name) for name in _AUTO_ORDER]
+    return list(_AUTO_ORDER)  # names: each solver module is imported only when it runs
 
 
 @functools.lru_cache(maxsize=None)
@@ -445,7 +445,7 @@ def solve_mission(
 
     t0 = time.perf_counter() if t0 is None else t0
     specs = choose_engine(solver, mission, end is None)
-    engine = specs[0].name
+    engine = specs[0] if isinstance(specs[0], str) else specs[0].name
     problem, term = build_problem(cg, start, end, mandatory, mission, closure, start_window)
     reason = ""
     if term.infeasible:
@@ -455,7 +455,10 @@ def solve_mission(
     elif solver == "auto" and (res := _relaxation(cg, term, problem, mission, deadline)) is not None:
         engine = res.extra["engine"]
     else:
+        from mustpass.solvers.registry import get_solver
+
         for i, spec in enumerate(specs):
+            spec = get_solver(spec) if isinstance(spec, str) else spec
             engine = spec.name
             try:
                 res = run_engine(spec, problem, deadline, options if solver != "auto" else {})
