@@ -220,3 +220,20 @@ def test_blossoms_hold_for_tours_and_cut_a_fractional_point():
         x[col[a, b]] = 1.0
     cut = blossoms(e, x)
     assert cut and all(float(x[c].sum()) > rhs for c, rhs in cut)
+
+
+def test_auto_picks_bac_from_its_threshold_on_undirected_graphs():
+    from mustpass.solvers.portfolio import BAC_FROM_K, BAC_MIN_LIMIT_S, choose_solver
+
+    G = random_geometric(400, seed=4, mean_degree=5)
+    s, d, M = random_instance(G, BAC_FROM_K, seed=1)
+    inst = make_instance(G, s, d, M)
+    assert inst.k >= BAC_FROM_K
+    spec, why = choose_solver(inst)
+    assert spec.name == "bac" and "bac" in why
+    assert choose_solver(inst, BAC_MIN_LIMIT_S / 10)[0].name != "bac"  # too short a limit for SCIP's start
+    small = make_instance(G, s, d, M[: BAC_FROM_K - 1])
+    assert choose_solver(small)[0].name != "bac"
+    D = random_geometric(400, seed=4, mean_degree=5, directed=True)
+    s, d, M = random_instance(D, BAC_FROM_K, seed=1)
+    assert choose_solver(make_instance(D, s, d, M))[0].name != "bac"

@@ -12,6 +12,16 @@ Rule
    the smaller time estimate), so that the walk that comes back (status
    ``feasible``, with a bound) is as good as the calibration predicts.
 
+Before the rule, one measured exception: on undirected graphs with at least
+:data:`BAC_FROM_K` mandatory nodes, and no time limit or one of at least
+:data:`BAC_MIN_LIMIT_S` seconds, ``bac`` (SCIP branch and cut) runs. In one run at
+60 s each (``benchmarks/results/search_sttsp.md``, ``search_tsplib.md``), of the
+instances of that size ``bac`` proved 7 of 9 Steiner TSP instances where ``ilp``
+proved 4, and 9 of 18 TSPLIB files (152-318 cities) where ``ilp`` proved 8, faster
+on all but pr152 and brg180; where neither proves in time, its walk is often the worse one
+(gil262: 2,499 against 2,378), hence no short limits. It has no calibration model
+yet, so the rule stands beside the ranking.
+
 Estimates of the built-in solvers come from :mod:`mustpass.solvers.calibration`
 (fitted by ``benchmarks/calibrate.py``, overridable with ``$MUSTPASS_CALIBRATION``);
 a solver registered by the caller brings its own ``estimate`` and takes part with no
@@ -28,7 +38,13 @@ from mustpass.problem import Instance
 from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
 from mustpass.solvers.registry import BUILTIN_TRAITS, SolverSpec, get_solver, loaded_spec, solver_names
 
-__all__ = ["choose_solver"]
+__all__ = ["BAC_FROM_K", "BAC_MIN_LIMIT_S", "choose_solver"]
+
+#: Mandatory nodes from which ``auto`` runs ``bac`` on undirected graphs.
+BAC_FROM_K = 150
+#: The least time limit (seconds) under which that rule applies: under shorter ones
+#: ``ilp``'s walks were the better ones where neither proved.
+BAC_MIN_LIMIT_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -90,6 +106,12 @@ def choose_solver(
     (the shipped file, or ``$MUSTPASS_CALIBRATION``).
     """
     cal = calibration or load_calibration()
+    if (inst.k >= BAC_FROM_K and not inst.graph.directed and "bac" in solver_names()
+            and (time_limit is None or time_limit >= BAC_MIN_LIMIT_S)):
+        spec = loaded_spec("bac") or get_solver("bac")
+        if spec.run.__module__.startswith("mustpass.solvers."):  # the built-in one, not a caller's
+            return spec, (f"{inst.k} mandatory nodes on an undirected graph: bac (branch and cut) from "
+                          f"{BAC_FROM_K} on, measured faster than ilp there")
     cands = _candidates(inst, cal)
     exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
