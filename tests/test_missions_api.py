@@ -291,3 +291,15 @@ def test_loose_windows_take_the_bare_optimum_and_binding_ones_the_mission_engine
     tight = mustpass.solve(G, "0", "21", ["3", "5", "9"], precedence=[(bare.mandatory_order[-1], first)])
     assert "relaxation" not in tight.stats.extra and tight.served[0] != first
     assert tight.cost >= bare.cost
+
+
+def test_auto_takes_cpsat_for_orienteering_beyond_the_dense_sweep() -> None:
+    rnd = np.random.default_rng(7)
+    pts = rnd.random((20, 2)) * 10
+    G = nx.complete_graph(20)
+    for u, v in G.edges:
+        G[u][v]["weight"] = float(np.hypot(*(pts[u] - pts[v])))
+    few = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 12)}, objective="reward", budget=15)
+    many = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 20)}, objective="reward", budget=15)
+    assert few.solver == "auto:dp" and many.solver == "auto:cpsat"
+    assert many.status is mustpass.Status.OPTIMAL and many.objective >= few.objective

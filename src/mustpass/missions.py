@@ -69,6 +69,12 @@ LEGS = ("shortest", "direct")
 #: The engines ``auto`` tries for a mission, in order (the next when one is beyond its memory guard).
 _AUTO_ORDER = ("dp", "cpsat")
 
+#: Orienteering (``objective="reward"``) with more optional waypoints than dp's dense sweep takes:
+#: CP-SAT first. On the 49 Tsiligirides instances (21-33 points) at 10 s, cpsat proved all 49 and
+#: dp 19 (``benchmarks/results/missions_orienteering.md``).
+_REWARD_ORDER = ("cpsat", "dp")
+_DENSE_MAX = 16
+
 
 class ConstraintError(MustpassError):
     """A mission constraint is malformed: a bad window, service time, precedence, reward,
@@ -292,7 +298,10 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any
             raise SolverError(f"solver {spec.name!r} does not take {', '.join(missing)}; "
                               f"solvers that do: {', '.join(able) or 'none'}")
         return [spec]
-    return list(_AUTO_ORDER)  # names: each solver module is imported only when it runs
+    # names: each solver module is imported only when it runs
+    if mission.objective == "reward" and len(mission.optional) > _DENSE_MAX:
+        return list(_REWARD_ORDER)
+    return list(_AUTO_ORDER)
 
 
 @functools.lru_cache(maxsize=None)
