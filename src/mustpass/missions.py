@@ -616,7 +616,6 @@ def rest_of_mission(sol: Any, at: int, steps: list[float], clock: float | None =
     serve, it is served there, as a mandatory start is).
     """
     m: MissionSpec = sol.mission
-    here = sol.path[at]
     past = [e for e in sol.schedule[:-1] if e["index"] <= at]
     done = {e["node"] for e in past}
     kw = m.keywords()
