@@ -163,11 +163,6 @@ def solve_mission_keywords(
 ) -> Solution:
     """:func:`solve` for a mission (constraints given or an open end)."""
     cg = compile_graph(G, weight)
-    cg.node_index(start, "start node")
-    if end is not None:
-        cg.node_index(end, "end node")
-    for v in mandatory:
-        cg.node_index(v, "mandatory node")
     mission = check_mission(cg.index, start, end, mandatory, **keywords)
     deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
     return solve_mission(cg, start, end, mandatory, mission, solver=solver, deadline=deadline, check=check,

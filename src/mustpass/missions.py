@@ -48,7 +48,6 @@ __all__ = [
     "MissionSpec",
     "check_mission",
     "has_constraints",
-    "mission_solvers",
 ]
 
 #: The keywords of :func:`mustpass.solve` that make an instance a mission, with their defaults.
@@ -93,13 +92,6 @@ def has_constraints(end: Hashable | None, keywords: Mapping[str, Any]) -> bool:
         elif value is not None and value != default:
             return True
     return False
-
-
-def mission_solvers() -> list[str]:
-    """Names of the registered solvers that take mission constraints."""
-    from mustpass.solvers.registry import solver_specs
-
-    return [s.name for s in solver_specs() if s.constraints]
 
 
 @dataclass
@@ -163,12 +155,15 @@ def _number(value: Any, what: str) -> float:
     return x
 
 
-def _node(index: Mapping[Hashable, int], v: Hashable, field_name: str) -> Hashable:
+def _known(index: Mapping[Hashable, int], v: Hashable) -> bool:
     try:
-        ok = v in index
+        return v in index
     except TypeError:  # unhashable
-        ok = False
-    if not ok:
+        return False
+
+
+def _node(index: Mapping[Hashable, int], v: Hashable, field_name: str) -> Hashable:
+    if not _known(index, v):
         raise UnknownNodeError(f"{field_name}: node {v!r} is not in the graph")
     return v
 
@@ -196,13 +191,17 @@ def check_mission(
     budget: Any = None,
     legs: Any = "shortest",
 ) -> MissionSpec:
-    """Validate the mission keywords of :func:`mustpass.solve` against the graph's nodes.
+    """Validate a mission against the graph's nodes: the start, the end and the mandatory
+    nodes, then the mission keywords of :func:`mustpass.solve`.
 
     ``index`` maps node ids to graph indices (``CompiledGraph.index``). Raises
     :class:`ConstraintError` or :class:`~mustpass.UnknownNodeError` naming the node and
     the field.
     """
     mandatory = list(mandatory)
+    for v, role in ((start, "start node"), (end, "end node"), *((m, "mandatory node") for m in mandatory)):
+        if v is not None and not _known(index, v):
+            raise UnknownNodeError(f"{role} {v!r} is not in the graph")
     mset = set(mandatory)
     if objective not in OBJECTIVES:
         raise ConstraintError(f"objective must be one of {', '.join(map(repr, OBJECTIVES))}, got {objective!r}")

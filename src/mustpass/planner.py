@@ -220,9 +220,12 @@ class Planner:
                 out.append((nodes[a], nodes[b]))
         return out
 
-    def current_compiled(self) -> CompiledGraph:
-        """The graph as changed so far, compiled (shared: do not modify it)."""
-        return self._compiled()
+    def step_costs(self, path: list[Hashable]) -> list[float]:
+        """The cost of each step ``path[i] -> path[i + 1]`` on the graph as changed so far
+        (``inf`` for a step that is not an arc)."""
+        cg = self._compiled()
+        idx = [cg.index[v] for v in path]
+        return [cg.arc_weight(a, b) for a, b in zip(idx, idx[1:])]
 
     def current_graph(self) -> nx.Graph:
         """A networkx copy of the graph with every change applied (blocked edges
@@ -285,9 +288,6 @@ class Planner:
                        keywords: dict[str, Any], start_window: bool, options: dict[str, Any]) -> Solution:
         """:meth:`solve` for a mission: the closure from the cached rows, the walk checked
         with the mission's constraints on the graph as changed so far."""
-        for v, role in ((start, "start node"), (end, "end node"), *((m, "mandatory node") for m in mandatory)):
-            if v is not None:
-                cg.node_index(v, role)
         mission = check_mission(cg.index, start, end, mandatory, **keywords)
         deadline = None if time_limit is None or math.isinf(time_limit) else t0 + time_limit
         rows: list[int] = []
@@ -354,10 +354,7 @@ class Planner:
     def _replan_mission(self, sol: Solution, at: int, add: Iterable[Hashable], remove: Iterable[Hashable],
                         solver: str, time_limit: float | None, options: dict[str, Any]) -> Solution:
         remaining_waypoints(sol, at)  # validates sol and at
-        cg = self._compiled()
-        idx = [cg.index[v] for v in sol.path]
-        steps = [cg.arc_weight(a, b) for a, b in zip(idx, idx[1:])]
-        rest = rest_of_mission(sol, at, steps, options.pop("start_time", None))
+        rest = rest_of_mission(sol, at, self.step_costs(sol.path), options.pop("start_time", None))
         todo = rest.pop("mandatory")
         drop = node_list(remove)
         stray = [r for r in drop if r not in todo]

@@ -140,10 +140,7 @@ class Mission:
             plan = self.plan
             assert plan is not None
             if plan.mission is not None:
-                cg = self.planner.current_compiled()
-                idx = [cg.index[v] for v in plan.path]
-                steps = [cg.arc_weight(a, b) for a, b in zip(idx, idx[1:])]
-                rest = rest_of_mission(plan, at, steps, event.get("time"))
+                rest = rest_of_mission(plan, at, self.planner.step_costs(plan.path), event.get("time"))
                 position, waypoints = plan.path[at], rest.pop("mandatory")
                 record = self._replan(event, position, waypoints, rest, passing=True)
             else:
