@@ -223,6 +223,16 @@ def test_unknown_node_in_a_constraint() -> None:
         mustpass.solve(_line(), 0, 4, [2], service_time={"x": 1})
 
 
+@pytest.mark.parametrize(
+    ("start", "mandatory", "role"),
+    [(None, [2], "start node"), (0, [None], "mandatory node"), (0, [2, 9], "mandatory node")],
+)
+def test_a_none_or_unknown_start_or_mandatory_node_is_refused_on_an_open_end(start, mandatory, role) -> None:
+    """``end=None`` means an open end; None anywhere else is an unknown node."""
+    with pytest.raises(UnknownNodeError, match=role):
+        mustpass.solve(_line(), start, None, mandatory)
+
+
 def test_a_solver_without_mission_support_is_refused_by_name() -> None:
     with pytest.raises(MustpassError, match="bnb.*time_windows"):
         mustpass.solve(_line(), 0, 4, [2], solver="bnb", time_windows={2: (0, 9)})

@@ -199,8 +199,9 @@ def check_mission(
     the field.
     """
     mandatory = list(mandatory)
-    for v, role in ((start, "start node"), (end, "end node"), *((m, "mandatory node") for m in mandatory)):
-        if v is not None and not _known(index, v):
+    ends = () if end is None else ((end, "end node"),)  # None: an open end
+    for v, role in ((start, "start node"), *ends, *((m, "mandatory node") for m in mandatory)):
+        if not _known(index, v):
             raise UnknownNodeError(f"{role} {v!r} is not in the graph")
     mset = set(mandatory)
     if objective not in OBJECTIVES:
