@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 import mustpass
 from _mission_oracle import mission_oracle
 from mustpass.errors import MustpassError, UnknownNodeError
+from mustpass.missions import ConstraintError
 
 SETTINGS = settings(max_examples=1500, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -74,7 +75,11 @@ def _mission(seed: int) -> tuple[nx.Graph, int, int | None, list[int], dict]:
 
 def _check(G: nx.Graph, start: int, end: int | None, mandatory: list[int], kw: dict, solver: str) -> str:
     value, _ = mission_oracle(G, start, end, mandatory, **kw)
-    sol = mustpass.solve(G, start, end, mandatory, solver=solver, **kw)
+    try:
+        sol = mustpass.solve(G, start, end, mandatory, solver=solver, **kw)
+    except ConstraintError as exc:  # a forced direct leg with no arc: refused, never a feasible mission
+        assert "legs='direct'" in str(exc) and value is None, (str(exc), value)
+        return "refused"
     if value is None:
         assert sol.status is mustpass.Status.INFEASIBLE, (sol.status, sol.message, sol.path)
         assert not sol.path
@@ -111,7 +116,7 @@ def test_solve_matches_the_oracle_with_cpsat(seed: int) -> None:
 
 def test_the_random_missions_reach_the_engines_and_mix_outcomes() -> None:
     """The generator is not trivial: both outcomes occur, with every constraint kind."""
-    outcomes = {"optimal": 0, "infeasible": 0}
+    outcomes = {"optimal": 0, "infeasible": 0, "refused": 0}
     for seed in range(300):
         G, start, end, mandatory, kw = _mission(seed)
         outcomes[_check(G, start, end, mandatory, kw, "dp")] += 1
@@ -238,9 +243,19 @@ def test_a_solver_without_mission_support_is_refused_by_name() -> None:
         mustpass.solve(_line(), 0, 4, [2], solver="bnb", time_windows={2: (0, 9)})
 
 
-def test_direct_legs_need_the_arcs() -> None:
-    sol = mustpass.solve(_line(), 0, 4, [2], legs="direct")
+def test_direct_legs_need_the_arcs_of_a_forced_order() -> None:
+    """One waypoint, or a precedence chain through all of them, leaves one order: a missing arc
+    in it is an error naming both nodes; with a choice of orders it is a proved infeasible."""
+    with pytest.raises(ConstraintError, match=r"legs='direct'.*no arc 0 -> 2"):
+        mustpass.solve(_line(), 0, 4, [2], legs="direct")
+    with pytest.raises(ConstraintError, match=r"no arc 1 -> 3"):
+        mustpass.solve(_line(), 0, 4, [1, 3], legs="direct", precedence=[(1, 3)])
+    with pytest.raises(ConstraintError, match=r"no arc 0 -> 4"):
+        mustpass.solve(_line(), 0, 4, [], legs="direct", budget=10)
+    sol = mustpass.solve(_line(), 0, 4, [1, 3], legs="direct")  # either order misses an arc
     assert sol.status is mustpass.Status.INFEASIBLE
+    sol = mustpass.solve(_line(), 0, 4, [1, 2, 3], legs="direct", precedence=[(1, 2), (2, 3)])
+    assert sol.status is mustpass.Status.OPTIMAL and sol.path == [0, 1, 2, 3, 4]
 
 
 def test_verify_names_the_broken_constraint() -> None:

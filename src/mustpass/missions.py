@@ -404,7 +404,30 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
         latest=latest, service=service, start_time=mission.start_time, precedence=tuple(pairs),
         objective=mission.objective, budget=mission.budget, open_end=open_end,
     )
+    if mission.legs == "direct" and not open_end and not optional.any():
+        for u, v in _forced_legs(T, pairs):
+            if math.isinf(cost[u, v]):
+                raise ConstraintError(f"legs='direct': node {nodes[v]!r} must directly follow node {nodes[u]!r} "
+                                      f"(no other order is possible), but there is no arc {nodes[u]!r} -> {nodes[v]!r}")
     return problem, term
+
+
+def _forced_legs(T: int, pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The legs ``(u, v)`` of terminals that every order allows must contain: ``v`` directly after
+    ``u`` because every other terminal comes before ``u`` or after ``v`` (the start first, the end
+    last, the precedence pairs between; all waypoints served). None when the pairs form a cycle."""
+    before = np.zeros((T, T), dtype=bool)  # before[u, v]: u precedes v in every order
+    before[0, 1:] = True
+    before[:-1, T - 1] = True
+    for a, b in pairs:
+        before[a, b] = True
+    for w in range(T):  # transitive closure (Warshall)
+        before |= before[:, w : w + 1] & before[w : w + 1, :]
+    if before.diagonal().any():
+        return []
+    # acyclic: the terminals before u and those after v are disjoint and exclude u and v
+    covered = before.sum(axis=0)[:, None] + before.sum(axis=1)[None, :]
+    return [(int(u), int(v)) for u, v in zip(*np.nonzero(before & (covered == T - 2)))]
 
 
 def _expand(term: Terminals, order: list[int]) -> tuple[list[int], list[int]]:
