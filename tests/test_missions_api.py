@@ -298,6 +298,22 @@ def test_planner_mission_replans_with_the_clock_carried_on() -> None:
                         start_time=again.mission.start_time)
 
 
+def test_planner_mission_replan_after_a_weight_change_runs_the_clock_on_the_new_weights() -> None:
+    """With a weight set, the walk and its schedule are checked on the changed weights: the
+    arrival at the end moves by the change when the walk still takes the edge."""
+    G = _line()
+    planner = mustpass.Planner(G)
+    windows = {2: (0, 10), 4: (0, 10)}
+    sol = planner.solve(0, 4, [2], time_windows=windows)
+    assert sol.schedule[-1]["arrival"] == 4
+    planner.set_weight(2, 3, 3.0)
+    rest = planner.replan(sol, at=2)
+    assert rest.status is mustpass.Status.OPTIMAL and rest.path == [2, 3, 4]
+    assert rest.schedule[-1]["arrival"] == 6 and rest.cost == 4
+    planner.set_weight(2, 3, 9.0)  # the end's window closes before the walk can arrive
+    assert planner.replan(sol, at=2).status is mustpass.Status.INFEASIBLE
+
+
 def test_planner_mission_budget_shrinks_with_the_cost_driven() -> None:
     G = _line()
     planner = mustpass.Planner(G)

@@ -303,9 +303,7 @@ class Planner:
                             check=check and not self._changed, t0=t0, closure=closure, start_window=start_window,
                             **options)
         if check and self._changed and sol.path:
-            verify(self.current_graph(), start, end, mandatory, sol.path, weight=self.weight, cost=sol.cost,
-                   schedule=sol.schedule, **{k: v for k, v in mission.keywords().items()
-                                              if k not in ("objective", "legs")})
+            self._verify_mission(start, end, mandatory, mission, sol)
         if rows:
             sol.stats.extra.update(rows_computed=rows[0], rows_reused=rows[1], rows_repaired=self._repaired)
         self._repaired = 0
@@ -469,6 +467,30 @@ class Planner:
         closure = Closure(term, dist, pred, source_row, time.perf_counter() - t0)
         return closure, len(missing), len(sources) - len(missing)
 
+    def _refuse_blocked_steps(self, path: list[Hashable]) -> list[tuple[Hashable, Hashable]]:
+        """The steps of ``path``; :class:`InvalidPathError` naming the first blocked one."""
+        steps = list(zip(path, path[1:]))
+        for a, b in steps:
+            if (a, b) in self._blocked_edges:
+                raise InvalidPathError(f"step {a!r} -> {b!r} of the walk is a blocked edge")
+        return steps
+
+    def _verify_mission(self, start: Hashable, end: Hashable | None, mandatory: list[Hashable], mission: Any,
+                        sol: Solution) -> None:
+        """Re-check a mission's walk and schedule with every constraint on the graph as changed.
+
+        With edges only blocked (no weight set), that is the caller's graph with the blocked
+        steps refused by name, as in :meth:`_verify`; with weights set, the schedule runs on the
+        changed weights, so the walk is checked on :meth:`current_graph`.
+        """
+        kw = {k: v for k, v in mission.keywords().items() if k not in ("objective", "legs")}
+        G = self.G.source if isinstance(self.G, CompiledGraph) else self.G
+        if G is None or self._edge_weight:
+            G = self.current_graph()
+        else:
+            self._refuse_blocked_steps(sol.path)
+        verify(G, start, end, mandatory, sol.path, weight=self.weight, cost=sol.cost, schedule=sol.schedule, **kw)
+
     def _verify(self, start: Hashable, end: Hashable, mandatory: list[Hashable], sol: Solution) -> None:
         """Re-check ``sol`` on the caller's graph with the change log applied.
 
@@ -479,10 +501,7 @@ class Planner:
         G = self.G.source if isinstance(self.G, CompiledGraph) else self.G
         if G is None:  # compiled without a source graph: nothing independent to check against
             return
-        steps = list(zip(sol.path, sol.path[1:]))
-        for a, b in steps:
-            if (a, b) in self._blocked_edges:
-                raise InvalidPathError(f"step {a!r} -> {b!r} of the walk is a blocked edge")
+        steps = self._refuse_blocked_steps(sol.path)
         total = verify(G, start, end, mandatory, sol.path, weight=self.weight)
         for a, b in steps:
             w = self._edge_weight.get((a, b))
