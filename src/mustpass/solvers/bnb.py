@@ -56,9 +56,13 @@ from mustpass.solvers.result import SolverResult, Status
 from mustpass._kernels import load_kernels
 from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
-__all__ = ["solve_bnb"]
+__all__ = ["solve_bnb", "solve_mission"]
 
 _TABLE_BITS = 20
+
+# The precedence arguments of :func:`_dfs` for the bare problem (none).
+_NO_PREDS = np.zeros(0, dtype=np.int64)
+_NO_BEFORE = np.zeros((1, 1), dtype=np.bool_)
 
 # Slots of the int64 ``state`` array that carries the DFS's position and counters
 # between calls of the resumable kernel (plain module-level ints: numba reads them
@@ -69,7 +73,8 @@ _PRUNED = 2  # children pruned by the incumbent (cost or bound)
 _SWAPS = 3  # children pruned by swap dominance
 _TABLE_HITS = 4  # children pruned by the transposition table
 _STATUS = 5  # why the kernel returned, one of the three values below
-_STATE_SIZE = 6
+_PRECEDENCE = 6  # children skipped because a predecessor is still unvisited
+_STATE_SIZE = 7
 
 # Values of ``state[_STATUS]``.
 _BUDGET_USED = 0  # ``budget`` bound evaluations done: call again to resume
@@ -89,13 +94,17 @@ def _lb(C, D, pi, directed, nodes, m, cur, end):
 
 @numba.njit(cache=True)
 def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
-         best_path, best, budget, eps):
+         best_path, best, budget, eps, has_prec, pstart, plist, before):
     """Resumable DFS over the stack ``path, g, cand, ncand, pos``.
 
     ``state`` holds the depth to resume at and the counters, in the slots
-    ``_DEPTH, _NODES, _PRUNED, _SWAPS, _TABLE_HITS``; on return ``state[_STATUS]``
-    says why: ``_BUDGET_USED`` or ``_NEW_INCUMBENT`` (call again to resume) or
-    ``_FINISHED`` (tree exhausted).
+    ``_DEPTH, _NODES, _PRUNED, _SWAPS, _TABLE_HITS, _PRECEDENCE``; on return
+    ``state[_STATUS]`` says why: ``_BUDGET_USED`` or ``_NEW_INCUMBENT`` (call again
+    to resume) or ``_FINISHED`` (tree exhausted).
+
+    With ``has_prec`` a child ``c`` is taken only when its predecessors
+    ``plist[pstart[c]:pstart[c + 1]]`` are all on the path, and the swap rule
+    skips a pair ``a, cur`` with ``before[a, cur]`` (the swapped order breaks it).
     """
     T = D.shape[0]
     end = T - 1
@@ -115,6 +124,15 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
             continue
         c = cand[depth - 1, pos[depth - 1]]
         pos[depth - 1] += 1
+        if has_prec:
+            ready = True
+            for q in range(pstart[c], pstart[c + 1]):
+                if not inpath[plist[q]]:
+                    ready = False
+                    break
+            if not ready:
+                state[_PRECEDENCE] += 1
+                continue
         gc = g[depth - 1] + D[cur, c]
         if gc >= best[0] - eps:
             state[_PRUNED] += 1
@@ -123,7 +141,8 @@ def _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, 
         if depth >= 3:
             a = path[depth - 2]
             x = path[depth - 3]
-            if D[x, cur] + D[cur, a] + D[a, c] < D[x, a] + D[a, cur] + D[cur, c] - eps:
+            if (not (has_prec and before[a, cur])
+                    and D[x, cur] + D[cur, a] + D[a, c] < D[x, a] + D[a, cur] + D[cur, c] - eps):
                 state[_SWAPS] += 1
                 continue
         # the remaining set after moving to c
@@ -338,7 +357,7 @@ def solve_bnb(
     timed_out = False
     while True:
         _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
-             best_path, best, chunk, eps)
+             best_path, best, chunk, eps, False, _NO_PREDS, _NO_PREDS, _NO_BEFORE)
         if state[_STATUS] == _NEW_INCUMBENT:
             incumbents.append((time.perf_counter() - t_start, float(best[0])))
         if state[_STATUS] == _FINISHED:
@@ -363,6 +382,139 @@ def solve_bnb(
     work = 0.5 * max(0.0, deadline - time.perf_counter()) * T * T / mst_s
     low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[_DEPTH]), cost, min(work, 5e7))
     return progress.stopped(best, best_path, max(min(low, cost), min(root_lb, cost)), "")
+
+
+def solve_mission(
+    problem: Any,
+    *,
+    deadline: float | None = None,
+    subgradient_iters: int = 300,
+    chunk: int | None = None,
+) -> Any:
+    """The mission engine of ``bnb``: precedences (and direct legs, a budget) with the cost objective.
+
+    ``problem`` is a :class:`~mustpass.solvers.missions.problem.MissionProblem` whose waypoints are
+    all mandatory, with a fixed end and no windows or service times (else
+    :class:`~mustpass.errors.SolverError` names what is not taken). The search is the one of
+    :func:`solve_bnb` over the problem's leg costs, a child taken only once its predecessors are
+    on the path (see the module notes). Returns a
+    :class:`~mustpass.solvers.missions.problem.MissionResult`: ``"optimal"``, ``"infeasible"``
+    (proved), or on time-out ``"feasible"`` / ``"unknown"`` with a lower bound.
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> p = problem_from_matrix([[0, 1, 5, 9], [1, 0, 1, 5], [5, 1, 0, 1], [9, 5, 1, 0]],
+    ...                         mandatory=[1, 2], precedence=[(2, 1)])
+    >>> r = solve_mission(p)
+    >>> r.status, r.order, r.value
+    ('optimal', [0, 2, 1, 3], 11.0)
+    """
+    from mustpass.solvers.missions.problem import MissionResult
+    from mustpass.solvers.precedence import order_cost, reduce_mission, start_order
+
+    t_start = time.perf_counter()
+    red = reduce_mission(problem, "bnb")
+    extra: dict[str, Any] = {}
+
+    def done(status: str, order: list[int] | None = None, value: float | None = None,
+             bound: float | None = None, message: str = "", nodes: int = 0) -> Any:
+        extra["seconds"] = time.perf_counter() - t_start
+        return MissionResult(status, order=None if order is None else red.order_of(order), value=value,
+                             bound=bound, message=message, nodes=nodes, extra=extra)
+
+    if isinstance(red, str):
+        return MissionResult("infeasible", message=red, extra={"seconds": time.perf_counter() - t_start})
+    stop = None if deadline is None else deadline - REPORT_MARGIN
+    D = np.ascontiguousarray(red.cost, dtype=np.float64)
+    T = red.n
+    budget = red.budget
+    over = f"no order that meets the precedences costs at most the budget {budget:g}" if budget is not None else ""
+    if T <= 3:  # a single order
+        order = list(range(T))
+        c = order_cost(D, order)
+        if not math.isfinite(c):
+            return done("infeasible", message="no walk: a leg of the only order is missing")
+        if budget is not None and c > budget:
+            return done("infeasible", message=over)
+        return done("optimal", order, c, c)
+    directed = not red.symmetric
+    C = np.minimum(D, D.T) if directed else D.copy()
+    fin = np.isfinite(D)
+    scale = float(np.abs(D[fin]).max()) if fin.any() else 1.0
+    eps = 1e-9 * max(1.0, scale)
+    order0 = start_order(red, deadline=stop)
+    ub = order_cost(D, order0)
+    extra["heuristic_cost"] = ub
+    found = math.isfinite(ub) and (budget is None or ub <= budget)
+    # Without a first walk the search looks for one within the budget (a cap just above it).
+    best = np.array([ub if found else (math.inf if budget is None else budget + 2 * eps)])
+    best_path = np.array(order0 if found else [0] * T, dtype=np.int64)
+    if _past(stop):
+        return _mission_stopped(done, found, best, best_path, -math.inf)
+    upper = ub if found else (budget if budget is not None else float(np.where(fin, D, 0.0).max(axis=1).sum()) + 1.0)
+    pi, root_lb, mst_s = _root_bound(C, upper, subgradient_iters, stop)
+    extra["root_bound"] = float(root_lb)
+    if not math.isfinite(root_lb):
+        return done("infeasible", message="no order of the mandatory terminals can be walked on these legs")
+    if budget is not None and root_lb > budget + eps:
+        return done("infeasible", message=f"every order costs at least {root_lb:g}, over the budget {budget:g}")
+    pstart, plist, before = red.pred_arrays()
+    rng = np.random.default_rng(12345)
+    zob = rng.integers(1, 2**63 - 1, size=2 * T, dtype=np.int64)
+    tkeys = np.zeros(1 << _TABLE_BITS, dtype=np.int64)
+    tvals = np.full(1 << _TABLE_BITS, np.inf)
+    path = np.zeros(T, dtype=np.int64)
+    g = np.zeros(T)
+    cand = np.zeros((T, T), dtype=np.int64)
+    ncand = np.zeros(T, dtype=np.int64)
+    pos = np.zeros(T, dtype=np.int64)
+    inpath = np.zeros(T, dtype=np.bool_)
+    inpath[0] = True
+    cand[0, : T - 2] = 1 + np.argsort(D[0, 1 : T - 1], kind="stable")
+    ncand[0] = T - 2
+    state = np.zeros(_STATE_SIZE, dtype=np.int64)
+    state[_DEPTH] = 1
+    if chunk is None:
+        chunk = max(16, int(1e6 // (T * T)))
+    P = D.copy()
+    timed_out = False
+    while True:
+        _dfs(D, C, P, pi, directed, zob, tkeys, tvals, state, path, g, cand, ncand, pos, inpath,
+             best_path, best, chunk, eps, bool(red.pairs), pstart, plist, before)
+        if state[_STATUS] == _NEW_INCUMBENT:
+            found = True
+        if state[_STATUS] == _FINISHED:
+            break
+        if _past(stop):
+            timed_out = True
+            break
+    nodes = int(state[_NODES])
+    extra.update(nodes=nodes, pruned=int(state[_PRUNED]), swap_pruned=int(state[_SWAPS]),
+                 table_pruned=int(state[_TABLE_HITS]), precedence_skipped=int(state[_PRECEDENCE]))
+    cost = float(best[0])
+    order = [int(v) for v in best_path]
+    if found and budget is not None and cost > budget:  # within the tolerance above the budget
+        found = False
+    if not timed_out:
+        if not found:
+            return done("infeasible", nodes=nodes,
+                        message=over or "no order of the mandatory terminals meets the precedences on these legs")
+        return done("optimal", order, cost, cost, nodes=nodes)
+    work = 0.5 * max(0.0, deadline - time.perf_counter()) * T * T / mst_s if deadline is not None else 0.0
+    low = _open_bound(D, C, pi, directed, path, g, cand, ncand, pos, int(state[_DEPTH]), cost, min(work, 5e7))
+    return _mission_stopped(done, found, best, best_path, max(low, root_lb), nodes)
+
+
+def _mission_stopped(done: Any, found: bool, best: np.ndarray, best_path: np.ndarray, bound: float,
+                     nodes: int = 0) -> Any:
+    """A mission search stopped by the deadline: the walk found as ``feasible``, else ``unknown``."""
+    if found:
+        cost = float(best[0])
+        return done("feasible", [int(v) for v in best_path], cost,
+                    min(bound, cost) if math.isfinite(bound) else None, "time limit reached", nodes)
+    return done("unknown", bound=bound if math.isfinite(bound) else None,
+                message="time limit reached before a walk was found", nodes=nodes)
 
 
 def _past(stop: float | None) -> bool:
@@ -440,4 +592,6 @@ SPEC = SolverSpec(
     max_k=None,
     estimate=estimator("bnb"),
     description="depth-first branch and bound over the closure, Held–Karp bounds, dominance; anytime",
+    constraints=frozenset({"precedence", "legs", "budget", "start_time"}),
+    mission_run=solve_mission,
 )

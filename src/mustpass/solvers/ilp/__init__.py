@@ -65,9 +65,10 @@ from __future__ import annotations
 
 from mustpass.solvers.calibration import estimator
 from mustpass.solvers.ilp.loop import solve_ilp
+from mustpass.solvers.ilp.mission import solve_mission
 from mustpass.solvers.spec import SolverSpec
 
-__all__ = ["solve_ilp"]
+__all__ = ["solve_ilp", "solve_mission"]
 
 
 SPEC = SolverSpec(
@@ -78,4 +79,6 @@ SPEC = SolverSpec(
     max_k=None,
     estimate=estimator("ilp"),
     description="HiGHS branch and cut over the closure (lazy subtour cuts, min-cut separation at the root); exact and anytime",
+    constraints=frozenset({"precedence", "legs", "budget", "start_time"}),
+    mission_run=solve_mission,
 )

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -19,12 +19,14 @@ from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.ilp.model import Model
-from mustpass.solvers.ilp.separation import decompose, greedy_from_lp, patch_cycles, separate_fractional
+from mustpass.solvers.ilp.separation import (decompose, greedy_from_lp, patch_cycles, separate_fractional,
+                                             separate_precedence, violated_prefixes)
+from mustpass.solvers.precedence import repair_order
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.backends import backend, run_until
 from mustpass.solvers.result import REPORT_MARGIN, walk_result
 
-__all__ = ["solve_ilp"]
+__all__ = ["solve_ilp", "branch_and_cut", "highs_in_time"]
 
 _MAX_FOUND = 200  # integer solutions kept per MIP solve for cutting their subtours
 _ROOT_STALL = 20  # root rounds without bound progress before the MIP rounds start
@@ -54,6 +56,8 @@ class _Run:
         its reduced costs (``None`` without).
     fixed:
         Columns fixed by reduced costs.
+    preds:
+        ``preds[b]``: the terminals to serve before ``b`` (``None``: no precedence).
     first_lp_s:
         Seconds of the first root LP solve: a MIP solve, which solves the root LP
         again after its presolve, is not started with less time left.
@@ -63,8 +67,10 @@ class _Run:
         The counters handed back in ``SolverResult.extra``.
     """
 
-    def __init__(self, inst: Instance, model: Model, deadline: float | None, t0: float) -> None:
-        self.closure = inst.closure
+    def __init__(self, order_cost: Callable[[list[int]], float], model: Model, deadline: float | None, t0: float,
+                 preds: tuple[tuple[int, ...], ...] | None = None) -> None:
+        self.order_cost = order_cost
+        self.preds = preds
         self.model = model
         self.deadline = deadline
         self.t0 = t0
@@ -122,11 +128,14 @@ class _Run:
     # -- incumbent and bound --
 
     def offer(self, order: list[int]) -> None:
-        """Take ``order`` as the incumbent if it is a tour cheaper than the incumbent."""
+        """Take ``order`` as the incumbent if it is a tour cheaper than the incumbent (with
+        precedences, once repaired to meet them: :func:`~mustpass.solvers.precedence.repair_order`)."""
         T = self.model.T
         if len(order) != T or order[0] != 0 or order[-1] != T - 1 or len(set(order)) != T:
             return  # not a permutation of the terminals: never hand it out
-        c = self.closure.order_cost(order)
+        if self.preds is not None:
+            order = repair_order(order, self.preds)
+        c = self.order_cost(order)
         if c < self.best_cost - 1e-12 * max(1.0, abs(c)):
             self.best_order, self.best_cost = list(order), c
             self.incumbents.append((time.perf_counter() - self.t0, c))
@@ -262,19 +271,56 @@ def solve_ilp(
 
     stop = None if deadline is None else deadline - REPORT_MARGIN
     heuristic = heuristic_order(D, deadline=stop)
-    # HiGHS is imported in the background and not waited for past the time a model
-    # and a first LP need (see mustpass.warmup); no model is built that
-    # cannot be built in time.
-    build_s = _BUILD_S_PER_COLUMN * T * T / (2 if symmetric else 1)
-    if stop is not None and (backend("highspy", stop - time.perf_counter() - build_s - _FIRST_LP_S) is None
-                             or stop - time.perf_counter() < build_s):
+    if not highs_in_time(T, symmetric, stop):
         return walk_result(inst, heuristic, "time limit reached before HiGHS could start; heuristic walk",
                            extra={"rounds": 0, "root_rounds": 0, "time_s": time.perf_counter() - t0})
-    model = Model(D, symmetric, log)
+    return branch_and_cut(D, symmetric, closure.order_cost, heuristic, stop, t0, root_cuts=root_cuts,
+                          max_root_rounds=max_root_rounds, max_rounds=max_rounds, solution_cuts=solution_cuts,
+                          reduced_cost_fixing=reduced_cost_fixing, highs_options=highs_options, log=log,
+                          log_rounds=log_rounds)
+
+
+def highs_in_time(T: int, symmetric: bool, stop: float | None) -> bool:
+    """Whether HiGHS and a model over ``T`` terminals can be ready before ``stop``.
+
+    HiGHS is imported in the background and not waited for past the time a model
+    and a first LP need (see :mod:`mustpass.warmup`); no model is built that
+    cannot be built in time.
+    """
+    build_s = _BUILD_S_PER_COLUMN * T * T / (2 if symmetric else 1)
+    return stop is None or (backend("highspy", stop - time.perf_counter() - build_s - _FIRST_LP_S) is not None
+                            and stop - time.perf_counter() >= build_s)
+
+
+def branch_and_cut(
+    D: np.ndarray,
+    symmetric: bool,
+    order_cost: Callable[[list[int]], float],
+    first: list[int],
+    stop: float | None,
+    t0: float,
+    *,
+    pairs: tuple[tuple[int, int], ...] = (),
+    preds: tuple[tuple[int, ...], ...] | None = None,
+    root_cuts: bool = True,
+    max_root_rounds: int = 500,
+    max_rounds: int | None = None,
+    solution_cuts: bool = True,
+    reduced_cost_fixing: bool = True,
+    highs_options: dict[str, Any] | None = None,
+    log: bool = False,
+    log_rounds: bool = False,
+) -> SolverResult:
+    """The root rounds and the MIP rounds over the leg costs ``D`` (``T >= 4`` terminals), from
+    the tour ``first``, until ``stop``; ``order_cost`` prices a tour. ``pairs``: terminals
+    ``(a, b)`` with ``a`` served before ``b`` (``preds`` the same as lists), separated as
+    precedence cuts (:meth:`~mustpass.solvers.ilp.model.Model.add_precedence_cuts`). The
+    options are those of :func:`solve_ilp`."""
+    model = Model(D, symmetric, log, pairs)
     for key, val in (highs_options or {}).items():
         model.h.setOptionValue(key, val)
-    run = _Run(inst, model, stop, t0)
-    run.offer(heuristic)
+    run = _Run(order_cost, model, stop, t0, preds if pairs else None)
+    run.offer(first)
     model.h.cbMipInterrupt.subscribe(run.interrupt)
     if stop is not None:
         model.h.cbSimplexInterrupt.subscribe(run.interrupt)
@@ -332,8 +378,11 @@ def _root(run: _Run, root_cuts: bool, max_root_rounds: int) -> SolverResult | No
             return run.timed_out()
         t = time.perf_counter()
         sets = separate_fractional(model, run.root_x)
+        added = model.add_cuts(sets) if sets else 0
+        if not added and model.pairs:  # the subtours are closed: the precedences, by max-flow
+            added = model.add_precedence_cuts(separate_precedence(model, run.root_x))
         separation_s = time.perf_counter() - t
-        if not sets or model.add_cuts(sets) == 0:
+        if not added:
             break
     extra["root_bound"] = run.lower
     extra["root_cuts"] = model.cuts
@@ -389,34 +438,41 @@ def _mip_rounds(run: _Run, reduced_cost_fixing: bool, max_rounds: int | None, lo
             run.lower = max(run.lower, mip_bound)
         elif st not in (Hs.kTimeLimit, Hs.kInterrupt):
             return run.stopped(f"HiGHS stopped: {h.modelStatusToString(st)}")
-        cut_sets, final_is_tour = _take_solutions(run, sols, st == Hs.kOptimal)
+        cut_sets, prec_sets, final_is_tour = _take_solutions(run, sols, st == Hs.kOptimal)
         if st != Hs.kOptimal:
             model.add_cuts(cut_sets)
+            model.add_precedence_cuts(prec_sets)
             return run.timed_out()
         if final_is_tour or run.proved():
             return run.result(Status.OPTIMAL, "")
-        if model.add_cuts(cut_sets) == 0:
+        if model.add_cuts(cut_sets) + model.add_precedence_cuts(prec_sets) == 0:
             # An optimum that is neither a tour nor cut off: should not happen.
             return run.stopped("HiGHS returned a solution that could not be separated")
         if max_rounds is not None and extra["rounds"] >= max_rounds:
             return run.stopped(f"round limit reached after {extra['rounds']} MIP solves")
 
 
-def _take_solutions(run: _Run, sols: list[np.ndarray], last_is_optimum: bool) -> tuple[list[np.ndarray], bool]:
+def _take_solutions(run: _Run, sols: list[np.ndarray],
+                    last_is_optimum: bool) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
     """Offer the tours among the integer solutions ``sols`` (and the patched tour of
-    each with subtours); returns the subtours' node sets and whether the last
-    solution, the MIP optimum when ``last_is_optimum``, is a tour."""
+    each with subtours); returns the subtours' node sets, the precedence cut sets (the
+    prefix of the ``s -> d`` path up to each ``b`` not served after its ``a``) and
+    whether the last solution, the MIP optimum when ``last_is_optimum``, is a tour
+    that meets the precedences."""
     T = run.model.T
     cut_sets = []
+    prec_sets: list[np.ndarray] = []
     final_is_tour = False
     for i, x in enumerate(sols):
         dec = decompose(run.model, x)
         if dec is None:
             continue
         path, cycles = dec
+        broken = violated_prefixes(T, path, run.model.pairs)
+        prec_sets.extend(broken)
         if not cycles:
             run.offer(path)
-            if i == len(sols) - 1 and last_is_optimum:
+            if i == len(sols) - 1 and last_is_optimum and not broken:
                 final_is_tour = True
             continue
         for cyc in cycles:
@@ -424,4 +480,4 @@ def _take_solutions(run: _Run, sols: list[np.ndarray], last_is_optimum: bool) ->
             S[cyc] = True
             cut_sets.append(S)
         run.offer(patch_cycles(run.model.D, path, cycles, run.model.symmetric, deadline=run.deadline))
-    return cut_sets, final_is_tour
+    return cut_sets, prec_sets, final_is_tour

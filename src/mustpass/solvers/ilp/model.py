@@ -65,13 +65,18 @@ class Model:
         A terminal has no usable column: no circuit exists.
     cuts:
         Subtour cuts added so far; ``seen`` their node sets (as bytes).
+    pairs:
+        Precedences ``(a, b)``: ``a`` is served before ``b`` (both waypoints).
+    precedence_cuts:
+        Precedence cuts added so far; ``precedence_seen`` their sets (as bytes).
     """
 
-    def __init__(self, D: np.ndarray, symmetric: bool, log: bool) -> None:
+    def __init__(self, D: np.ndarray, symmetric: bool, log: bool, pairs: tuple[tuple[int, int], ...] = ()) -> None:
         import highspy
 
         T = D.shape[0]
         self.T = T
+        self.pairs = tuple(pairs)
         self.D = D
         self.symmetric = symmetric
         ii, jj = np.meshgrid(np.arange(T), np.arange(T), indexing="ij")
@@ -109,6 +114,8 @@ class Model:
         self.h = h
         self.cuts = 0
         self.seen: set[bytes] = set()
+        self.precedence_cuts = 0
+        self.precedence_seen: set[bytes] = set()
         self.inf = highspy.kHighsInf
 
     def _degree_rows(self) -> list[tuple[np.ndarray, float, float]]:
@@ -165,6 +172,49 @@ class Model:
             forms.append((np.flatnonzero(ins_t != ins_h), 2.0, self.inf))
         else:
             forms.append((np.flatnonzero(~ins_t & ins_h), 1.0, self.inf))
+        nonempty = [f for f in forms if f[0].size] or forms[-1:]
+        return min(nonempty, key=lambda f: f[0].size)
+
+
+    def add_precedence_cuts(self, sets: list[np.ndarray]) -> int:
+        """Precedence cuts for the sets ``sets`` (boolean masks holding ``s`` and some ``b``,
+        neither ``d`` nor that ``b``'s ``a``); returns how many were new.
+
+        The path starts in ``S`` at ``s``, leaves it for ``a``, comes back for ``b`` and
+        leaves it again for ``d``: it crosses ``S``'s boundary at least 3 times, leaving it
+        at least twice. Directed: ``x(delta+(S)) >= 2``, or equivalently (out-degree 1 in
+        ``S``) ``x(E(S)) <= |S| - 2``, or (in-degree 1 in ``S`` but at ``s``)
+        ``x(delta-(S)) >= 1``. Symmetric: the path's crossings, that is ``x(delta(S))``
+        without the fixed edge ``{s, d}`` (which crosses too, closing the circuit), are at
+        least 3; with it every node of ``S`` has degree 2, so ``x(E(S)) <= |S| - 2``, and
+        the same for the complement.
+        """
+        rows = []
+        for S in sets:
+            S = np.asarray(S, dtype=bool)
+            key = S.tobytes()
+            if key in self.precedence_seen or not S[0] or S[self.T - 1]:
+                continue
+            self.precedence_seen.add(key)
+            rows.append(self._precedence_row(S))
+        self._add(rows, self.h)
+        self.precedence_cuts += len(rows)
+        return len(rows)
+
+    def _precedence_row(self, S: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """The sparsest of the equivalent forms of the precedence cut for ``S`` (see
+        :meth:`add_precedence_cuts`); an empty form is never chosen."""
+        ins_t, ins_h = S[self.tails], S[self.heads]
+        size = int(S.sum())
+        forms: list[tuple[np.ndarray, float, float]] = [(np.flatnonzero(ins_t & ins_h), -self.inf, size - 2.0)]
+        if self.symmetric:
+            forms.append((np.flatnonzero(~ins_t & ~ins_h), -self.inf, self.T - size - 2.0))
+            cross = ins_t != ins_h
+            cross[self.index[0, self.T - 1]] = False
+            forms.append((np.flatnonzero(cross), 3.0, self.inf))
+        else:
+            forms.append((np.flatnonzero(~ins_t & ins_h), 1.0, self.inf))
+            forms.append((np.flatnonzero(ins_t & ~ins_h), 2.0, self.inf))
         nonempty = [f for f in forms if f[0].size] or forms[-1:]
         return min(nonempty, key=lambda f: f[0].size)
 

@@ -3,6 +3,9 @@
 * :func:`separate_fractional`: violated subtour cuts of an LP solution, exactly
   (support components, then Stoer–Wagner minimum cuts on the symmetric model or
   one max-flow ``s -> t`` per terminal on the directed one);
+* :func:`separate_precedence`: violated precedence cuts of an LP solution, exactly
+  (one max-flow per precedence);
+* :func:`violated_prefixes`: precedence cuts of an integer solution;
 * :func:`decompose`: the ``s -> d`` path and the subtours of an integer solution;
 * :func:`patch_cycles`: a tour from such a path and its subtours;
 * :func:`greedy_from_lp`: a tour built greedily from an LP solution.
@@ -19,12 +22,14 @@ from mustpass.search.heuristics import improve_order
 from mustpass.solvers.ilp.model import Model
 from mustpass._kernels import load_kernels
 
-__all__ = ["stoer_wagner_cuts", "components", "separate_fractional", "decompose", "patch_cycles", "greedy_from_lp"]
+__all__ = ["stoer_wagner_cuts", "components", "separate_fractional", "separate_precedence", "violated_prefixes",
+           "decompose", "patch_cycles", "greedy_from_lp"]
 
 _ON = 0.5  # integrality threshold for a binary
 _SUPPORT = 1e-6  # LP values below this are treated as 0 in separation
 _VIOLATION = 1e-3  # a fractional cut must be violated by this much to be added
 _FLOW_SCALE = 1 << 20  # integer capacities for scipy's max-flow
+_FLOW_UNBOUNDED = 1 << 30  # an arc no minimum cut may cross (a flow never exceeds a few T * _FLOW_SCALE)
 
 
 @numba.njit(cache=True)
@@ -131,6 +136,56 @@ def separate_fractional(model: Model, x: np.ndarray) -> list[np.ndarray]:
             continue
         covered |= S
         out.append(S)
+    return out
+
+
+def separate_precedence(model: Model, x: np.ndarray) -> list[np.ndarray]:
+    """Violated precedence cuts of an LP solution, exactly: for each pair ``(a, b)`` the least
+    ``x(delta+(S))`` (symmetric: ``x(delta(S))`` without the fixed edge) over the sets ``S``
+    holding ``s`` and ``b`` but neither ``a`` nor ``d``, a maximum flow ``s -> d`` with
+    unbounded arcs ``s -> b`` and ``a -> d``; a set whose cut is below 2 (symmetric: 3) is
+    returned (see :meth:`~mustpass.solvers.ilp.model.Model.add_precedence_cuts`)."""
+    T = model.T
+    on = x > _SUPPORT
+    tails, heads = model.tails[on], model.heads[on]
+    flow = np.round(x[on] * _FLOW_SCALE).astype(np.int64)
+    cap = np.zeros((T, T), dtype=np.int64)
+    cap[tails, heads] = flow
+    if model.symmetric:
+        cap[heads, tails] = flow
+        cap[0, T - 1] = cap[T - 1, 0] = 0
+    need = ((3.0 if model.symmetric else 2.0) - _VIOLATION) * _FLOW_SCALE
+    out: list[np.ndarray] = []
+    seen: set[bytes] = set()
+    for a, b in model.pairs:
+        c = cap.copy()
+        c[0, b] = c[a, T - 1] = _FLOW_UNBOUNDED
+        res = maximum_flow(csr_matrix(c.astype(np.int32)), 0, T - 1)
+        if res.flow_value >= need:
+            continue
+        R = c - res.flow.toarray()
+        reach = breadth_first_order(csr_matrix(R > 0), 0, directed=True, return_predecessors=False)
+        S = np.zeros(T, dtype=bool)
+        S[reach] = True
+        key = S.tobytes()
+        if S[T - 1] or S[a] or not S[b] or key in seen:  # cannot happen: the unbounded arcs keep them
+            continue
+        seen.add(key)
+        out.append(S)
+    return out
+
+
+def violated_prefixes(T: int, path: list[int], pairs: tuple[tuple[int, int], ...]) -> list[np.ndarray]:
+    """For each pair ``(a, b)`` with ``b`` on the ``s -> d`` path of an integer solution and ``a``
+    not before it (later on the path, or on a subtour), the prefix of the path up to ``b``: a set
+    holding ``s`` and ``b`` but neither ``a`` nor ``d``, that the solution leaves once only."""
+    pos = {v: i for i, v in enumerate(path)}
+    out = []
+    for a, b in pairs:
+        if b in pos and not (a in pos and pos[a] < pos[b]):
+            S = np.zeros(T, dtype=bool)
+            S[path[: pos[b] + 1]] = True
+            out.append(S)
     return out
 
 
