@@ -1,0 +1,616 @@
+"""``orienteering``: exact branch and cut for missions with optional waypoints and no clock.
+
+Orienteering (``objective="reward"``: the most reward served within the budget, ties to the lower
+cost) and prize collecting (``objective="cost"``: walk cost plus the rewards left unserved), with
+mandatory waypoints, a fixed or open end and the legs as the matrix gives them (directed or not).
+Time windows and precedence are refused by :func:`accepts` (service times and the start time matter
+only under windows, so they are ignored).
+
+Notes
+-----
+The model is the node-selection formulation of Fischetti, Salazar and Toth (1998), in its directed
+form: a binary ``x[u, v]`` per usable leg (finite cost and time, not into the start, not out of the
+end), a binary ``y[v]`` per optional waypoint (``y = 1`` for the start, the end and the mandatory
+waypoints), and
+
+* degree rows: ``x(delta+(v)) = y[v]`` for every terminal but the end, ``x(delta-(v)) = y[v]`` for
+  every terminal but the start;
+* the budget row ``sum cost[u, v] x[u, v] <= budget``;
+* generalised subtour cuts ``x(delta-(S)) >= y[k]`` for every set ``S`` without the start and every
+  ``k`` in ``S`` (a served ``k`` is reached from the start, so the walk enters ``S``), added lazily by
+  a SCIP constraint handler: on integral points by the cycles off the start-end path, on fractional
+  points by the components of the support graph and then exactly, by a maximum flow from the start
+  to each ``k`` (the minimum cut's sink side is ``S``).
+
+An integral point without cycles is one walk; the handler sums its legs in walk order with floats,
+as :func:`~mustpass.solvers.missions.problem.evaluate_order` does, and when the sum exceeds the
+budget (a walk inside SCIP's feasibility tolerance but over the float budget) cuts that leg set off
+with ``x(walk) <= |walk| - 1`` (every walk using those legs costs at least as much). The budget then
+holds exactly as the reference checks it.
+
+Before the model: with ``D`` the shortest leg costs between terminals (Floyd-Warshall), an optional
+waypoint ``v`` with ``D[0, v] + D[v, end] > budget`` goes, and so does a leg ``u -> v`` with
+``D[0, u] + cost[u, v] + D[v, end] > budget``; a mandatory waypoint that cannot fit, or that keeps no
+leg in or out, makes the mission infeasible.
+
+Objectives (SCIP minimises): ``"cost"``: ``sum cost x + sum reward[v] (1 - y[v])``; ``"reward"``:
+``-(M sum reward[v] y[v] - sum cost x)`` with ``M`` above any feasible walk's cost (the budget, or the
+sum of the largest leg out of each terminal), so the reward comes first and ties go to the lower
+cost. A first walk from a greedy insertion (ratio of reward to added cost, within the budget) and
+2-opt is handed to SCIP as its first solution.
+
+Result: the order of SCIP's best walk, re-checked with ``evaluate_order``, whose value is reported.
+``"optimal"`` when SCIP proves it, ``"infeasible"`` when SCIP (or the reductions) prove no walk
+exists, else ``"feasible"`` with a proved bound (an upper bound on the reward: ``(bound_M + M - 1) /
+M`` from SCIP's dual bound on the weighted objective, never above the total reward; a lower bound on
+the cost), or ``"unknown"`` without a walk by the deadline.
+
+Example::
+
+    from mustpass.solvers.missions.problem import problem_from_matrix
+    C = [[0, 2, 2, 3], [2, 0, 1, 2], [2, 1, 0, 2], [3, 2, 2, 0]]
+    p = problem_from_matrix(C, optional={1: 5.0, 2: 4.0}, objective="reward", budget=5)
+    r = solve_orienteering(p)
+    r.status, r.order, r.value       # "optimal", [0, 1, 2, 3], 9.0
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from mustpass.errors import SolverError
+from mustpass.solvers.missions.orienteering_kernel import separate
+from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order
+
+__all__ = ["accepts", "solve_orienteering"]
+
+#: Values below this count as zero in the LP point (support graph, integrality).
+_EPS = 1e-6
+#: A cut counts as violated when the LP point misses it by more than this.
+_VIOLATION = 1e-4
+#: Relative and absolute slack of the budget in the reductions (the exact check is the handler's).
+_BUDGET_SLACK = 1e-9
+_BRANCH_Y = True
+
+
+def accepts(problem: MissionProblem) -> bool:
+    """Whether :func:`solve_orienteering` takes ``problem``: objective ``"reward"`` or ``"cost"``, no
+    finite time window and no precedence (service times and the start time only matter under windows).
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> accepts(problem_from_matrix([[0, 1], [1, 0]], objective="reward", budget=3))
+    True
+    >>> accepts(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1], windows={1: (0, 5)}))
+    False
+    """
+    if not isinstance(problem, MissionProblem):
+        return False
+    return (problem.objective in ("reward", "cost") and not problem.precedence
+            and not bool(np.isfinite(problem.earliest).any()) and not bool(np.isfinite(problem.latest).any()))
+
+
+def _shortest(W: np.ndarray) -> np.ndarray:
+    """All-pairs shortest distances over the finite entries of ``W`` (Floyd-Warshall, zero diagonal)."""
+    D = np.array(W, dtype=float)
+    np.fill_diagonal(D, 0.0)
+    for k in range(D.shape[0]):
+        np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
+    return D
+
+
+def _walk_cost(C: np.ndarray, order: list[int]) -> float:
+    """The walk's cost summed leg by leg in walk order (as the reference sums it)."""
+    c = 0.0
+    for u, v in itertools.pairwise(order):
+        c += float(C[u, v])
+    return c
+
+
+def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray) -> list[int] | None:
+    """A first walk: the mandatory waypoints by cheapest insertion, then optional ones by the best
+    ratio of gain to added cost while the budget holds, each insertion followed by 2-opt; ``None`` when
+    the mandatory waypoints alone break the budget or find no legs."""
+    T = p.T
+    end = T - 1
+    budget = math.inf if p.budget is None else float(p.budget)
+    order = [0, end]
+
+    def two_opt(o: list[int]) -> list[int]:
+        # reversing o[i..j]: the legs inside run backwards, so both directions' prefix sums serve
+        while len(o) >= 4:
+            a = np.array(o)
+            fw = np.concatenate([[0.0], np.cumsum(C[a[:-1], a[1:]])])
+            bw = np.concatenate([[0.0], np.cumsum(C[a[1:], a[:-1]])])
+            L = len(o)
+            i = np.arange(1, L - 2)[:, None]
+            j = np.arange(2, L - 1)[None, :]
+            with np.errstate(invalid="ignore"):
+                delta = (C[a[i - 1], a[j]] + (bw[j] - bw[i]) + C[a[i], a[j + 1]]
+                         - C[a[i - 1], a[i]] - (fw[j] - fw[i]) - C[a[j], a[j + 1]])
+            delta = np.where((j > i) & np.isfinite(delta), delta, 0.0)
+            k = int(np.argmin(delta))
+            if delta.flat[k] >= -1e-9:
+                break
+            bi, bj = divmod(k, delta.shape[1])
+            bi, bj = bi + 1, bj + 2
+            cand = o[:bi] + o[bi:bj + 1][::-1] + o[bj + 1:]
+            if not _walk_cost(C, cand) < _walk_cost(C, o):
+                break
+            o = cand
+        return o
+
+    def best_insert(o: list[int], v: int) -> tuple[float, int]:
+        a = np.array(o[:-1])
+        b = np.array(o[1:])
+        add = C[a, v] + C[v, b] - C[a, b]
+        i = int(np.argmin(add))
+        return float(add[i]), i + 1
+
+    for v in np.flatnonzero(p.mandatory).tolist():
+        add, i = best_insert(order, v)
+        if not math.isfinite(add):
+            return None
+        order.insert(i, v)
+        order = two_opt(order)
+    cost = _walk_cost(C, order)
+    if not math.isfinite(cost) or cost > budget:
+        return None
+    left = set(np.flatnonzero(p.optional & usable).tolist())
+    while left:
+        best = None
+        for v in left:
+            add, i = best_insert(order, v)
+            if not math.isfinite(add) or cost + add > budget:
+                continue
+            r = float(p.reward[v])
+            if r <= 0 or (p.objective == "cost" and add >= r):
+                continue
+            key = r / max(add, 1e-12)
+            if best is None or key > best[0]:
+                best = (key, v, i)
+        if best is None:
+            break
+        _, v, i = best
+        trial = two_opt(order[:i] + [v] + order[i:])
+        if _walk_cost(C, trial) > budget:
+            break
+        order = trial
+        cost = _walk_cost(C, order)
+        left.discard(v)
+    return order
+
+
+class _Model:
+    """The SCIP model of one mission and its subtour constraint handler."""
+
+    def __init__(self, p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None,
+                 log: bool, scip_params: dict[str, Any] | None = None) -> None:
+        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
+
+        self.p = p
+        T = self.T = p.T
+        end = T - 1
+        self.C = np.where(leg, p.cost, np.inf)
+        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(leg))
+        self.n = len(self.tails)
+        self.arc = {(int(u), int(v)): c for c, (u, v) in enumerate(zip(self.tails, self.heads))}
+        self.deadline = deadline
+        self.budget = None if p.budget is None else float(p.budget)
+        self.extra: dict[str, Any] = {"cuts_integral": 0, "cuts_lp": 0, "budget_nogoods": 0, "separation_s": 0.0}
+        cost = p.cost[self.tails, self.heads].astype(float)
+        self.served = np.flatnonzero(p.optional & usable)  # the waypoints with a y variable
+        rew = p.reward[self.served].astype(float)
+        if p.objective == "reward":
+            if self.budget is not None:
+                cmax = self.budget
+            else:
+                cmax = float(sum(float(self.C[u][np.isfinite(self.C[u])].max(initial=0.0)) for u in range(T)))
+            self.cmax = cmax
+            self.M = float(math.floor(cmax) + 1.0)
+            y_obj = -self.M * rew
+        else:
+            self.cmax = 0.0
+            self.M = 1.0
+            y_obj = -rew
+        m = Model()
+        if not log:
+            m.hideOutput()
+        m.setParam("timing/clocktype", 2)
+        m.setParam("misc/allowstrongdualreds", False)
+        m.setParam("misc/allowweakdualreds", False)
+        m.setParam("presolving/maxrestarts", 0)
+        m.setPresolve(SCIP_PARAMSETTING.OFF)
+        m.setSeparating(SCIP_PARAMSETTING.OFF)  # SCIP's own cuts cost more time than they save here
+        m.setParam("limits/gap", 0.0)
+        m.setParam("limits/absgap", 0.0)
+        self.x = [m.addVar(name=f"x{u}_{v}", vtype="B", obj=float(c))
+                  for u, v, c in zip(self.tails.tolist(), self.heads.tolist(), cost.tolist())]
+        self.y: dict[int, Any] = {int(v): m.addVar(name=f"y{v}", vtype="B", obj=float(o))
+                                  for v, o in zip(self.served.tolist(), y_obj.tolist())}
+        out: list[list[int]] = [[] for _ in range(T)]
+        into: list[list[int]] = [[] for _ in range(T)]
+        for c, (u, v) in enumerate(zip(self.tails.tolist(), self.heads.tolist())):
+            out[u].append(c)
+            into[v].append(c)
+        for v in range(T):
+            if v != end and (v == 0 or v in self.y or p.mandatory[v]):
+                yv = self.y.get(v, 1.0)
+                m.addCons(quicksum(self.x[c] for c in out[v]) == yv, name=f"out{v}")
+            if v != 0 and (v == end or v in self.y or p.mandatory[v]):
+                yv = self.y.get(v, 1.0)
+                m.addCons(quicksum(self.x[c] for c in into[v]) == yv, name=f"in{v}")
+        if self.budget is not None:
+            m.addCons(quicksum(c * x for c, x in zip(cost.tolist(), self.x)) <= self.budget, name="budget")
+        # the two-terminal subtours: x[u, v] + x[v, u] <= y[u]
+        for (u, v), c in self.arc.items():
+            if u < v and (v, u) in self.arc and u != 0 and v != end:
+                c2 = self.arc[v, u]
+                for w in (u, v):
+                    m.addCons(self.x[c] + self.x[c2] <= self.y.get(w, 1.0), name=f"two{u}_{v}_{w}",
+                              removable=True)
+        if _BRANCH_Y:
+            for var in self.y.values():
+                m.chgVarBranchPriority(var, 10)
+        for k, val in (scip_params or {}).items():
+            if k == "separating":
+                m.setSeparating(getattr(SCIP_PARAMSETTING, val))
+            elif k == "heuristics":
+                m.setHeuristics(getattr(SCIP_PARAMSETTING, val))
+            else:
+                m.setParam(k, val)
+        self.handler = _Subtours(self)
+        m.includeConshdlr(self.handler, "gsec", "generalised subtour elimination", sepapriority=1_000_000,
+                          enfopriority=-1, chckpriority=-1, sepafreq=1, propfreq=-1, eagerfreq=-1,
+                          maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
+        self.m = m
+        self.tx: list[Any] = []
+        self.sets = np.zeros((T, T), dtype=np.bool_)
+        self.ks = np.zeros(T, dtype=np.int64)
+        self.ty: dict[int, Any] = {}
+
+    # ---- points and walks
+    def values(self, sol: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)`` of ``sol`` (``None``: the current LP point); ``y`` has one entry per terminal."""
+        m = self.m
+        y = np.zeros(self.T)
+        y[0] = y[self.T - 1] = 1.0
+        y[self.p.mandatory] = 1.0
+        if sol is None and self.tx:
+            x = np.fromiter((v.getLPSol() for v in self.tx), dtype=np.float64, count=self.n)
+            for v, var in self.ty.items():
+                y[v] = var.getLPSol()
+        else:
+            xs = self.tx or self.x
+            ys = self.ty or self.y
+            x = np.array([m.getSolVal(sol, v) for v in xs], dtype=np.float64)
+            for v, var in ys.items():
+                y[v] = m.getSolVal(sol, var)
+        return x, y
+
+    def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]]:
+        """The start-end path of an integral point and the node sets of its other cycles."""
+        T, end = self.T, self.T - 1
+        on = np.flatnonzero(x > 0.5)
+        succ = {int(self.tails[c]): int(self.heads[c]) for c in on}
+        path = [0]
+        seen = {0}
+        while path[-1] != end and path[-1] in succ and succ[path[-1]] not in seen:
+            path.append(succ[path[-1]])
+            seen.add(path[-1])
+        cycles = []
+        rest = [u for u in succ if u not in seen]
+        done: set[int] = set()
+        for u in rest:
+            if u in done:
+                continue
+            cyc = [u]
+            done.add(u)
+            w = succ.get(u)
+            while w is not None and w not in done and w not in seen:
+                cyc.append(w)
+                done.add(w)
+                w = succ.get(w)
+            S = np.zeros(T, dtype=bool)
+            S[cyc] = True
+            cycles.append(S)
+        return path, cycles
+
+    # ---- cuts
+    def cut_columns(self, S: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(S[self.heads] & ~S[self.tails])
+
+    def add_gsec(self, S: np.ndarray, k: int, force: bool) -> bool:
+        """Add ``x(delta-(S)) >= y[k]`` as a global cut; whether SCIP found the node infeasible."""
+        m = self.m
+        idx = self.cut_columns(S)
+        yk = self.ty.get(k)
+        row = m.createEmptyRowUnspec(name="gsec", lhs=0.0 if yk is not None else 1.0, rhs=None, local=False,
+                                     removable=True)
+        m.cacheRowExtensions(row)
+        for c in idx.tolist():
+            m.addVarToRow(row, self.tx[c], 1.0)
+        if yk is not None:
+            m.addVarToRow(row, yk, -1.0)
+        m.flushRowExtensions(row)
+        infeasible = m.addCut(row, forcecut=force)
+        m.addPoolCut(row)
+        m.releaseRow(row)
+        return bool(infeasible)
+
+    def add_nogood(self, cols: list[int]) -> bool:
+        m = self.m
+        row = m.createEmptyRowUnspec(name="nogood", lhs=None, rhs=float(len(cols) - 1), local=False,
+                                     removable=False)
+        m.cacheRowExtensions(row)
+        for c in cols:
+            m.addVarToRow(row, self.tx[c], 1.0)
+        m.flushRowExtensions(row)
+        infeasible = m.addCut(row, forcecut=True)
+        m.addPoolCut(row)
+        m.releaseRow(row)
+        self.extra["budget_nogoods"] += 1
+        return bool(infeasible)
+
+    def violated(self, x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, int]]:
+        """Violated cuts ``(S, k)`` of an LP point (:func:`~mustpass.solvers.missions.orienteering_kernel.separate`)."""
+        n = separate(self.T, self.tails, self.heads, x, y, _EPS, _VIOLATION, self.sets, self.ks)
+        out = []
+        for i in range(n):
+            S = self.sets[i].copy()
+            k = int(self.ks[i])
+            if float(x[self.cut_columns(S)].sum()) < y[k] - _VIOLATION:
+                out.append((S, k))
+        return out
+
+    def offer(self, order: list[int]) -> bool:
+        """Give SCIP the walk ``order``; whether it took it."""
+        m = self.m
+        cols = []
+        for a, b in itertools.pairwise(order):
+            if (a, b) not in self.arc:
+                return False
+            cols.append(self.arc[a, b])
+        sol = m.createSol()
+        for c in cols:
+            m.setSolVal(sol, self.x[c], 1.0)
+        for v in order[1:-1]:
+            if v in self.y:
+                m.setSolVal(sol, self.y[v], 1.0)
+        return bool(m.addSol(sol, free=True))
+
+
+def _handler_base() -> type:
+    from pyscipopt import Conshdlr
+
+    return Conshdlr
+
+
+class _Subtours(_handler_base()):  # type: ignore[misc]
+    """Generalised subtour elimination and the exact float budget: check, enforcement, separation."""
+
+    def __init__(self, model: _Model) -> None:
+        self.mm = model
+
+    def consinitsol(self, constraints):
+        mm = self.mm
+        m = self.model
+        mm.tx = [m.getTransformedVar(v) for v in mm.x]
+        mm.ty = {k: m.getTransformedVar(v) for k, v in mm.y.items()}
+
+    def _integral(self, x: np.ndarray, y: np.ndarray) -> bool:
+        return bool(np.all(np.abs(x - np.round(x)) <= _EPS) and np.all(np.abs(y - np.round(y)) <= _EPS))
+
+    def _over_budget(self, path: list[int]) -> bool:
+        mm = self.mm
+        return mm.budget is not None and _walk_cost(mm.p.cost, path) > mm.budget
+
+    def conscheck(self, constraints, solution, checkintegrality, checklprows, printreason, completely):
+        from pyscipopt import SCIP_RESULT
+
+        mm = self.mm
+        x, y = mm.values(solution)
+        if not self._integral(x, y):
+            return {"result": SCIP_RESULT.INFEASIBLE}
+        path, cycles = mm.walk(x)
+        ok = not cycles and path[-1] == mm.T - 1 and not self._over_budget(path)
+        return {"result": SCIP_RESULT.FEASIBLE if ok else SCIP_RESULT.INFEASIBLE}
+
+    def _enforce(self) -> dict[str, Any]:
+        from pyscipopt import SCIP_RESULT
+
+        mm = self.mm
+        x, y = mm.values(None)
+        if self._integral(x, y):
+            path, cycles = mm.walk(x)
+            if cycles:
+                mm.extra["cuts_integral"] += len(cycles)
+                for S in cycles:
+                    k = int(np.flatnonzero(S)[0])
+                    if mm.add_gsec(S, k, force=True):
+                        return {"result": SCIP_RESULT.CUTOFF}
+                return {"result": SCIP_RESULT.SEPARATED}
+            if path[-1] != mm.T - 1:  # pragma: no cover - the degree rows rule this out
+                return {"result": SCIP_RESULT.INFEASIBLE}
+            if self._over_budget(path):
+                cols = [mm.arc[a, b] for a, b in itertools.pairwise(path)]
+                if mm.add_nogood(cols):
+                    return {"result": SCIP_RESULT.CUTOFF}
+                return {"result": SCIP_RESULT.SEPARATED}
+            return {"result": SCIP_RESULT.FEASIBLE}
+        cuts = mm.violated(x, y)
+        if not cuts:
+            return {"result": SCIP_RESULT.FEASIBLE}
+        mm.extra["cuts_lp"] += len(cuts)
+        for S, k in cuts:
+            if mm.add_gsec(S, k, force=True):
+                return {"result": SCIP_RESULT.CUTOFF}
+        return {"result": SCIP_RESULT.SEPARATED}
+
+    def consenfolp(self, constraints, nusefulconss, solinfeasible):
+        return self._enforce()
+
+    def consenfops(self, constraints, nusefulconss, solinfeasible, objinfeasible):
+        from pyscipopt import SCIP_RESULT
+
+        mm = self.mm
+        x, y = mm.values(None)
+        if not self._integral(x, y):
+            return {"result": SCIP_RESULT.INFEASIBLE}
+        path, cycles = mm.walk(x)
+        ok = not cycles and path[-1] == mm.T - 1 and not self._over_budget(path)
+        return {"result": SCIP_RESULT.FEASIBLE if ok else SCIP_RESULT.INFEASIBLE}
+
+    def conssepalp(self, constraints, nusefulconss):
+        from pyscipopt import SCIP_RESULT
+
+        mm = self.mm
+        t0 = time.perf_counter()
+        x, y = mm.values(None)
+        cuts = mm.violated(x, y)
+        mm.extra["separation_s"] += time.perf_counter() - t0
+        if not cuts:
+            return {"result": SCIP_RESULT.DIDNOTFIND}
+        mm.extra["cuts_lp"] += len(cuts)
+        for S, k in cuts:
+            if mm.add_gsec(S, k, force=False):
+                return {"result": SCIP_RESULT.CUTOFF}
+        return {"result": SCIP_RESULT.SEPARATED}
+
+    def conslock(self, constraint, locktype, nlockspos, nlocksneg):
+        pass
+
+
+def _result(p: MissionProblem, status: str, order: list[int] | None, bound: float | None, message: str,
+            nodes: int, extra: dict[str, Any], t0: float) -> MissionResult:
+    extra["seconds"] = time.perf_counter() - t0
+    if order is None:
+        return MissionResult(status, bound=bound, message=message, nodes=nodes, extra=extra)
+    check = evaluate_order(p, order)
+    if not check.feasible:  # pragma: no cover - the handler checks the walk as the reference does
+        return MissionResult("unknown", order=order, message=f"the walk fails the reference check: {check.reason}",
+                             nodes=nodes, extra=extra)
+    value = float(check.value)  # type: ignore[arg-type]
+    if status == "optimal":
+        bound = value
+    return MissionResult(status, order=order, value=value, bound=bound, message=message, nodes=nodes, extra=extra)
+
+
+def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None, log: bool = False,
+                       scip_params: dict[str, Any] | None = None) -> MissionResult:
+    """Solve an orienteering or prize-collecting ``problem`` exactly (see the module Notes).
+
+    Parameters
+    ----------
+    problem:
+        A mission that :func:`accepts` takes.
+    deadline:
+        Absolute ``time.perf_counter()`` by which to return; ``None``: no limit.
+    log:
+        Show SCIP's log.
+
+    Returns
+    -------
+    MissionResult
+        ``order`` (served terminals from 0 to ``T-1``), ``value`` (from ``evaluate_order``), ``bound``
+        and ``status``; ``extra`` holds SCIP's status and counters, the cuts added and the seconds.
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> C = [[0, 2, 2, 3], [2, 0, 1, 2], [2, 1, 0, 2], [3, 2, 2, 0]]
+    >>> r = solve_orienteering(problem_from_matrix(C, optional={1: 5.0, 2: 4.0}, objective="reward", budget=4))
+    >>> r.status, r.order, r.value
+    ('optimal', [0, 1, 3], 5.0)
+    """
+    t0 = time.perf_counter()
+    if not isinstance(problem, MissionProblem):
+        raise SolverError(f"solve_orienteering needs a MissionProblem, not {type(problem).__name__}")
+    if not accepts(problem):
+        raise SolverError("solve_orienteering takes objective 'reward' or 'cost' without time windows or "
+                          f"precedence; this mission has objective {problem.objective!r}"
+                          f"{', windows' if np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any() else ''}"
+                          f"{', precedence' if problem.precedence else ''}")
+    p = problem
+    T = p.T
+    end = T - 1
+    extra: dict[str, Any] = {}
+    if p.budget is not None and p.budget < 0:
+        return _result(p, "infeasible", None, None, f"the budget {p.budget:g} is negative", 0, extra, t0)
+    usable = p.mandatory | p.optional
+    usable[[0, end]] = True
+    leg = np.isfinite(p.cost) & np.isfinite(p.time)
+    leg[:, 0] = False
+    leg[end, :] = False
+    np.fill_diagonal(leg, False)
+    leg &= usable[:, None] & usable[None, :]
+    if p.budget is not None:
+        D = _shortest(np.where(leg, p.cost, np.inf))
+        slack = float(p.budget) * (1 + _BUDGET_SLACK) + _BUDGET_SLACK
+        fits = D[0] + D[:, end] <= slack
+        fits[0] = fits[end] = bool(D[0, end] <= slack)
+        bad = np.flatnonzero(p.mandatory & ~fits)
+        if bad.size or not fits[0]:
+            v = int(bad[0]) if bad.size else end
+            return _result(p, "infeasible", None, None,
+                           f"terminal {v} cannot be reached and left within the budget {p.budget:g}", 0, extra, t0)
+        usable &= fits
+        leg &= usable[:, None] & usable[None, :]
+        with np.errstate(invalid="ignore"):
+            leg &= (D[0][:, None] + np.where(leg, p.cost, np.inf) + D[:, end][None, :]) <= slack
+    must = [0, *np.flatnonzero(p.mandatory).tolist(), end]
+    for v in must:
+        if (v != end and not leg[v].any()) or (v != 0 and not leg[:, v].any()):
+            side = "out of" if v != end and not leg[v].any() else "into"
+            return _result(p, "infeasible", None, None, f"terminal {v} must be served but has no usable leg {side} it",
+                           0, extra, t0)
+    if deadline is not None and deadline <= time.perf_counter():
+        return _result(p, "unknown", None, None, "deadline reached before the solve", 0, extra, t0)
+
+    first = _greedy(p, np.where(leg, p.cost, np.inf), usable)
+    if first is not None and not evaluate_order(p, first).feasible:
+        first = None
+    mm = _Model(p, leg, usable, deadline, log, scip_params)
+    extra["arcs"] = mm.n
+    extra["optional_kept"] = len(mm.served)
+    if first is not None:
+        extra["first_walk"] = mm.offer(first)
+    m = mm.m
+    if deadline is not None:
+        m.setParam("limits/time", max(0.0, deadline - time.perf_counter()))
+    extra["build_s"] = time.perf_counter() - t0
+    m.optimize()
+    status = m.getStatus()
+    extra.update(mm.extra)
+    extra["scip_status"] = status
+    nodes = int(m.getNNodes())
+    order = None
+    if m.getNSols() > 0:
+        x, _ = mm.values(m.getBestSol())
+        path, cycles = mm.walk(x)
+        if not cycles and path[-1] == end:
+            order = path
+    if status == "infeasible":
+        return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
+                       nodes, extra, t0)
+    dual = float(m.getDualbound())
+    total = float(p.reward[mm.served].sum())
+    bound: float | None
+    if not math.isfinite(dual) or abs(dual) >= 1e19:
+        bound = None
+    elif p.objective == "reward":
+        bound = min(total, (-dual + mm.cmax) / mm.M)
+    else:
+        bound = dual + float(p.reward[p.optional].sum())
+    if status == "optimal" and order is not None:
+        return _result(p, "optimal", order, bound, "", nodes, extra, t0)
+    if order is not None:
+        return _result(p, "feasible", order, bound, f"SCIP stopped ({status}) before proving optimality",
+                       nodes, extra, t0)
+    return _result(p, "unknown", None, bound, f"SCIP stopped ({status}) without a walk", nodes, extra, t0)

@@ -1,0 +1,132 @@
+"""The subtour separation of :mod:`mustpass.solvers.missions.orienteering`, compiled with numba.
+
+:func:`separate` finds generalised subtour cuts ``x(delta-(S)) >= y[k]`` (``S`` without the start,
+``k`` in ``S``) violated by an LP point: first the weak components of the support graph that miss the
+start (no leg enters them, so any ``k`` with ``y[k] > 0`` violates); when there are none, for each
+``k`` by decreasing ``y[k]`` (skipping those in a set already found) a maximum flow from the start to
+``k`` over the capacities ``x`` (Edmonds-Karp on the dense residual matrix, stopped as soon as the
+flow reaches ``y[k]``): a flow below ``y[k]`` gives the sink side of the minimum cut as ``S``, with
+``k`` replaced by the member of ``S`` of largest ``y``.
+
+The caller owns the buffers: ``sets[i]`` is the membership row of cut ``i`` and ``ks[i]`` its ``k``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["separate"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _find(parent: np.ndarray, a: int) -> int:
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True, nogil=True)
+def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.ndarray, eps: float,
+             viol: float, sets: np.ndarray, ks: np.ndarray) -> int:
+    """The number of violated cuts written to ``sets`` / ``ks`` (by at least ``viol``); arcs with
+    ``x <= eps`` are left out of the support."""
+    cap = np.zeros((T, T))
+    parent = np.arange(T)
+    for c in range(tails.shape[0]):
+        if x[c] > eps:
+            u, v = tails[c], heads[c]
+            cap[u, v] += x[c]
+            ru, rv = _find(parent, u), _find(parent, v)
+            if ru != rv:
+                parent[ru] = rv
+    n = 0
+    root = _find(parent, 0)
+    comp = np.empty(T, dtype=np.int64)
+    for v in range(T):
+        comp[v] = _find(parent, v)
+    for r in range(T):
+        if r == root:
+            continue
+        best = -1
+        for v in range(T):
+            if comp[v] == r and (best < 0 or y[v] > y[best]):
+                best = v
+        if best >= 0 and y[best] > viol:
+            for v in range(T):
+                sets[n, v] = comp[v] == r
+            ks[n] = best
+            n += 1
+    if n > 0:
+        return n
+    order = np.argsort(-y)
+    covered = np.zeros(T, dtype=np.bool_)
+    res = np.empty((T, T))
+    pred = np.empty(T, dtype=np.int64)
+    queue = np.empty(T, dtype=np.int64)
+    for idx in range(T):
+        k = order[idx]
+        if k == 0 or y[k] <= viol or covered[k]:
+            continue
+        res[:, :] = cap
+        flow = 0.0
+        while flow < y[k] - viol:
+            for v in range(T):
+                pred[v] = -1
+            pred[0] = 0
+            head, tail = 0, 1
+            queue[0] = 0
+            while head < tail and pred[k] < 0:
+                u = queue[head]
+                head += 1
+                for w in range(T):
+                    if pred[w] < 0 and res[u, w] > 1e-12:
+                        pred[w] = u
+                        queue[tail] = w
+                        tail += 1
+            if pred[k] < 0:
+                break
+            aug = np.inf
+            w = k
+            while w != 0:
+                u = pred[w]
+                if res[u, w] < aug:
+                    aug = res[u, w]
+                w = u
+            w = k
+            while w != 0:
+                u = pred[w]
+                res[u, w] -= aug
+                res[w, u] += aug
+                w = u
+            flow += aug
+        if flow >= y[k] - viol:
+            continue
+        # the sink side: terminals the last search did not reach
+        best = k
+        for v in range(T):
+            inside = pred[v] < 0
+            sets[n, v] = inside
+            if inside:
+                covered[v] = True
+                if y[v] > y[best]:
+                    best = v
+        ks[n] = best
+        n += 1
+    return n
+
+
+def _warm() -> None:
+    tails = np.array([0, 1], dtype=np.int64)
+    heads = np.array([1, 2], dtype=np.int64)
+    x = np.array([0.5, 0.5])
+    y = np.array([1.0, 0.5, 1.0])
+    sets = np.zeros((3, 3), dtype=np.bool_)
+    ks = np.zeros(3, dtype=np.int64)
+    separate(3, tails, heads, x, y, 1e-6, 1e-4, sets, ks)
+
+
+from mustpass._kernels import load_kernels  # noqa: E402
+
+load_kernels(__name__, _warm)
