@@ -548,7 +548,7 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
         head = small_kernel.sweep(
             head, head + _SMALL_CHUNK, int(top[0]) + _SMALL_CHUNK_LABELS, queue, tail, queued, n, term,
             pmask, mlist, needmask, optmask, P.C, P.Tm, P.tmin, P.cclos_end, P.early, P.late, P.serv,
-            P.minin, P.reward, P.T - 1, P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
+            P.minin, P.reward, P.optlb, P.T - 1, P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
             inc, *buf,
         )
         if head == small_kernel.OVERFLOW:

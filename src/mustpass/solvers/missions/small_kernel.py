@@ -32,7 +32,7 @@ def sweep(
     head: int, stop: int, room: int, queue: np.ndarray, tail: np.ndarray, queued: np.ndarray, n: int,
     term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, needmask: int, optmask: int,
     C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray, cclos_end: np.ndarray, early: np.ndarray,
-    late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, end: int,
+    late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, optlb: np.ndarray, end: int,
     budget: float, btol: float, rlost: float, objective: int, use_cost: bool, use_time: bool,
     off: np.ndarray, cnt: np.ndarray, live: np.ndarray, pCost: np.ndarray, pTime: np.ndarray,
     pPar: np.ndarray, pLast: np.ndarray, top: np.ndarray, inc: np.ndarray, bufC: np.ndarray,
@@ -43,7 +43,8 @@ def sweep(
 
     ``queue[:tail[0]]`` lists the subsets (bit ``j``: local waypoint ``j``) queued so far, ``queued``
     marks them. ``term[j]``: the terminal of local waypoint ``j``; ``pmask[j]``: its precedence
-    predecessors (local bits); ``mlist``: the local waypoints in ``needmask`` (those every walk serves);
+    predecessors (local bits); ``optlb[t]``: the least an optional terminal ``t`` left adds to the cost
+    objective (its reward, or a leg into it); ``mlist``: the local waypoints in ``needmask`` (those every walk serves);
     ``optmask``: the optional ones. State ``(S, j)`` is ``S * n + j``: ``cnt`` labels from pool index
     ``off``; ``live[S]``: some state of ``S`` holds a label. The pool (``pCost``, ``pTime``, ``pPar``,
     ``pLast``) holds the start's label at index 0; ``top[0]`` is its size. ``inc = [value, cost,
@@ -64,12 +65,22 @@ def sweep(
             _complete(0, -1, 0, needmask, optmask, C, Tm, early, late, reward, end, budget, rlost,
                       objective, pCost, pTime, inc, term)
         else:
-            # the cost still to pay at least: one leg into each mandatory waypoint left and the end
+            # the cost still to pay at least: one leg into each mandatory waypoint left and the end;
+            # for the cost objective, each optional one left adds its leg in or its reward
             lbm = minin[end]
-            if budget < _INF:
+            lbo = 0.0
+            if budget < _INF or objective == 0:
                 for r in range(nm):
                     if not (S >> mlist[r]) & 1:
                         lbm += minin[term[mlist[r]]]
+            if objective == 0:
+                r = optmask & ~S
+                m = 0
+                while r:
+                    if r & 1:
+                        lbo += optlb[term[m]]
+                    r >>= 1
+                    m += 1
             for j in range(n):
                 if not (S >> j) & 1:
                     continue
@@ -130,6 +141,11 @@ def sweep(
                         c2 = pCost[q] + lc
                         if c2 > ccap:
                             continue
+                        if objective == 0 and inc[2] != 0.0:
+                            # the incumbent cut: no completion of this label is strictly better
+                            togo = lbm + lbo if lbm + lbo > cclos_end[tj] else cclos_end[tj]
+                            if c2 + togo + rlost > inc[0] + 1e-9 * (abs(inc[0]) if abs(inc[0]) > 1.0 else 1.0):
+                                continue
                         a = pTime[q] + lt
                         st = a if a > early[tj] else early[tj]
                         if st > late[tj]:
