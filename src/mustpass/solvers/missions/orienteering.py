@@ -76,6 +76,10 @@ _VIOLATION = 1e-4
 #: Relative and absolute slack of the budget in the reductions (the exact check is the handler's).
 _BUDGET_SLACK = 1e-9
 _BRANCH_Y = True
+_TWO_PHASE = True
+_TWO_CYCLE_ROWS = True
+#: Relative slack of the reward row of the second phase (float sums of the rewards).
+_REWARD_TOL = 1e-9
 
 
 def accepts(problem: MissionProblem) -> bool:
@@ -149,7 +153,8 @@ def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray) -> list[int] |
     def best_insert(o: list[int], v: int) -> tuple[float, int]:
         a = np.array(o[:-1])
         b = np.array(o[1:])
-        add = C[a, v] + C[v, b] - C[a, b]
+        with np.errstate(invalid="ignore"):
+            add = np.where(np.isfinite(C[a, b]), C[a, v] + C[v, b] - C[a, b], np.inf)
         i = int(np.argmin(add))
         return float(add[i]), i + 1
 
@@ -191,7 +196,8 @@ class _Model:
     """The SCIP model of one mission and its subtour constraint handler."""
 
     def __init__(self, p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None,
-                 log: bool, scip_params: dict[str, Any] | None = None) -> None:
+                 log: bool, scip_params: dict[str, Any] | None = None, mode: str = "weighted",
+                 reward_at_least: float | None = None) -> None:
         from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
         self.p = p
@@ -207,7 +213,10 @@ class _Model:
         cost = p.cost[self.tails, self.heads].astype(float)
         self.served = np.flatnonzero(p.optional & usable)  # the waypoints with a y variable
         rew = p.reward[self.served].astype(float)
-        if p.objective == "reward":
+        self.cmax = 0.0
+        self.M = 1.0
+        x_obj = cost
+        if mode == "weighted":  # reward first, then the lower cost
             if self.budget is not None:
                 cmax = self.budget
             else:
@@ -215,10 +224,13 @@ class _Model:
             self.cmax = cmax
             self.M = float(math.floor(cmax) + 1.0)
             y_obj = -self.M * rew
-        else:
-            self.cmax = 0.0
-            self.M = 1.0
+        elif mode == "reward":  # the reward alone: integral rewards make the objective integral
             y_obj = -rew
+            x_obj = np.zeros_like(cost)
+        elif mode == "cost":  # the walk cost, and the rewards left out (prize collecting)
+            y_obj = -rew
+        else:  # "cost_at_reward": the walk cost among the walks serving at least reward_at_least
+            y_obj = np.zeros_like(rew)
         m = Model()
         if not log:
             m.hideOutput()
@@ -231,7 +243,7 @@ class _Model:
         m.setParam("limits/gap", 0.0)
         m.setParam("limits/absgap", 0.0)
         self.x = [m.addVar(name=f"x{u}_{v}", vtype="B", obj=float(c))
-                  for u, v, c in zip(self.tails.tolist(), self.heads.tolist(), cost.tolist())]
+                  for u, v, c in zip(self.tails.tolist(), self.heads.tolist(), x_obj.tolist())]
         self.y: dict[int, Any] = {int(v): m.addVar(name=f"y{v}", vtype="B", obj=float(o))
                                   for v, o in zip(self.served.tolist(), y_obj.tolist())}
         out: list[list[int]] = [[] for _ in range(T)]
@@ -248,8 +260,11 @@ class _Model:
                 m.addCons(quicksum(self.x[c] for c in into[v]) == yv, name=f"in{v}")
         if self.budget is not None:
             m.addCons(quicksum(c * x for c, x in zip(cost.tolist(), self.x)) <= self.budget, name="budget")
+        if reward_at_least is not None:
+            m.addCons(quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), rew.tolist()))
+                      >= reward_at_least, name="reward")
         # the two-terminal subtours: x[u, v] + x[v, u] <= y[u]
-        for (u, v), c in self.arc.items():
+        for (u, v), c in (self.arc.items() if _TWO_CYCLE_ROWS else ()):
             if u < v and (v, u) in self.arc and u != 0 and v != end:
                 c2 = self.arc[v, u]
                 for w in (u, v):
@@ -576,38 +591,75 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     first = _greedy(p, np.where(leg, p.cost, np.inf), usable)
     if first is not None and not evaluate_order(p, first).feasible:
         first = None
-    mm = _Model(p, leg, usable, deadline, log, scip_params)
+    if p.objective == "cost" or not _TWO_PHASE:
+        mode = "cost" if p.objective == "cost" else "weighted"
+        status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, mode, None, first, extra)
+        if status == "infeasible":
+            return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
+                           nodes, extra, t0)
+        bound: float | None = None
+        if dual is not None:
+            if p.objective == "reward":
+                bound = min(float(p.reward[mm.served].sum()), (-dual + mm.cmax) / mm.M)
+            else:
+                bound = dual + float(p.reward[p.optional].sum())
+        return _finish(p, status, order, bound, nodes, extra, t0)
+    # reward: first the best reward alone, then the lowest cost among the walks that serve it
+    status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, "reward", None, first, extra)
+    extra["phase1_nodes"] = nodes
+    extra["phase1_s"] = time.perf_counter() - t0
+    if status == "infeasible":
+        return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
+                       nodes, extra, t0)
+    bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual)
+    if status != "optimal" or order is None:
+        return _finish(p, status, order, bound, nodes, extra, t0)
+    best = evaluate_order(p, order).reward
+    tol = _REWARD_TOL * max(1.0, abs(best))
+    status2, order2, _, nodes2, _ = _run(p, leg, usable, deadline, log, scip_params, "cost_at_reward", best - tol,
+                                         order, extra)
+    extra["phase2_nodes"] = nodes2
+    nodes += nodes2
+    if order2 is not None:
+        check = evaluate_order(p, order2)
+        if check.feasible and check.reward >= best and check.cost <= evaluate_order(p, order).cost:
+            order = order2
+    res = _result(p, "optimal", order, best, "", nodes, extra, t0)
+    if status2 != "optimal":
+        res.message = "the best reward is proved; the lowest cost among its walks is not"
+    return res
+
+
+def _run(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None, log: bool,
+         scip_params: dict[str, Any] | None, mode: str, reward_at_least: float | None, first: list[int] | None,
+         extra: dict[str, Any]) -> tuple[str, list[int] | None, float | None, int, _Model]:
+    """One SCIP solve: its status, best walk, dual bound (``None``: none), nodes and model."""
+    mm = _Model(p, leg, usable, deadline, log, scip_params, mode, reward_at_least)
     extra["arcs"] = mm.n
     extra["optional_kept"] = len(mm.served)
     if first is not None:
-        extra["first_walk"] = mm.offer(first)
+        extra[f"first_walk_{mode}"] = mm.offer(first)
     m = mm.m
     if deadline is not None:
         m.setParam("limits/time", max(0.0, deadline - time.perf_counter()))
-    extra["build_s"] = time.perf_counter() - t0
     m.optimize()
     status = m.getStatus()
-    extra.update(mm.extra)
-    extra["scip_status"] = status
+    for k, v in mm.extra.items():
+        extra[k] = extra.get(k, 0) + v
+    extra[f"scip_status_{mode}"] = status
     nodes = int(m.getNNodes())
     order = None
     if m.getNSols() > 0:
         x, _ = mm.values(m.getBestSol())
         path, cycles = mm.walk(x)
-        if not cycles and path[-1] == end:
+        if not cycles and path[-1] == p.T - 1:
             order = path
-    if status == "infeasible":
-        return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
-                       nodes, extra, t0)
     dual = float(m.getDualbound())
-    total = float(p.reward[mm.served].sum())
-    bound: float | None
-    if not math.isfinite(dual) or abs(dual) >= 1e19:
-        bound = None
-    elif p.objective == "reward":
-        bound = min(total, (-dual + mm.cmax) / mm.M)
-    else:
-        bound = dual + float(p.reward[p.optional].sum())
+    return status, order, (dual if math.isfinite(dual) and abs(dual) < 1e19 else None), nodes, mm
+
+
+def _finish(p: MissionProblem, status: str, order: list[int] | None, bound: float | None, nodes: int,
+            extra: dict[str, Any], t0: float) -> MissionResult:
     if status == "optimal" and order is not None:
         return _result(p, "optimal", order, bound, "", nodes, extra, t0)
     if order is not None:

@@ -1,0 +1,203 @@
+"""The orienteering engine (:func:`mustpass.solvers.missions.orienteering.solve_orienteering`).
+
+Against the brute-force oracle (``tests/_mission_oracle.py``) on a few hundred small random missions
+with optional waypoints: both objectives (``"reward"`` with a budget, ``"cost"`` prize collecting,
+with or without a budget), open, closed and fixed ends, directed and undirected graphs, direct and
+shortest-path legs, missing legs, integral weights (ties) and float ones, budgets planted around a
+walk and budgets too small for the mandatory waypoints. The engine must prove the oracle's value,
+its walk must pass ``evaluate_order`` with that value, and with ``"reward"`` it must cost what the
+oracle's walk costs (ties go to the cheaper walk). On the published Tsiligirides sets (shared data),
+a few instances must be proved at their best-known scores.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from _mission_build import build_mission
+from _mission_oracle import mission_oracle
+from mustpass.errors import MustpassError
+from mustpass.io import read_orienteering
+from mustpass.solvers.missions.orienteering import accepts, solve_orienteering
+from mustpass.solvers.missions.problem import evaluate_order, problem_from_matrix
+
+
+def _mission(seed: int) -> dict:
+    """A random mission with optional waypoints (keyword arguments of the oracle and the builder)."""
+    rnd = np.random.default_rng(seed)
+    n = int(rnd.integers(3, 10))
+    directed = bool(rnd.random() < 0.5)
+    G: nx.Graph = nx.DiGraph() if directed else nx.Graph()
+    G.add_nodes_from(range(n))
+    density = float(rnd.choice([0.5, 0.8, 1.0]))
+    floats = bool(rnd.random() < 0.5)
+    for u in range(n):
+        for v in range(n):
+            if u != v and (directed or u < v) and rnd.random() < density:
+                w = float(rnd.uniform(0, 20)) if floats else int(rnd.integers(0, 20))
+                G.add_edge(u, v, weight=w)
+    legs = str(rnd.choice(["shortest", "direct"]))
+    start = int(rnd.integers(n))
+    end = [None, start, int(rnd.integers(n))][int(rnd.integers(3))]
+    others = [int(v) for v in rnd.permutation(n) if v != start]
+    n_mand = int(rnd.choice([0, 0, 1, 2]))
+    mandatory = others[:n_mand]
+    rest = others[n_mand:]
+    n_opt = int(rnd.integers(1, min(6, len(rest)) + 1)) if rest else 0
+    rewards = rnd.uniform(0, 30, n_opt) if rnd.random() < 0.3 else rnd.integers(0, 6, n_opt) * 5
+    optional = {int(v): float(r) for v, r in zip(rest[:n_opt], rewards)}
+    objective = str(rnd.choice(["reward", "reward", "cost"]))
+    budget: float | None = None
+    if objective == "reward" or rnd.random() < 0.3:
+        # planted around one random walk; now and then far too small
+        scale = float(rnd.choice([0.0, 0.3, 0.6, 1.0, 1.5]))
+        total = sum(d["weight"] for _, _, d in G.edges(data=True)) / max(1, G.number_of_edges())
+        budget = scale * total * (1 + len(optional) + len(mandatory)) * float(rnd.uniform(0.5, 1.0))
+        if not floats:
+            budget = float(int(budget))
+    return {"G": G, "start": start, "end": end, "mandatory": mandatory, "optional": optional,
+            "objective": objective, "budget": budget, "legs": legs}
+
+
+def _terminal_order(nodes: list, order: list, open_end: bool) -> list[int]:
+    """The terminal indices of an oracle order (graph nodes) on the builder's terminals."""
+    T = len(nodes)
+    idx = [0]
+    for v in order[1: len(order) if open_end else -1]:
+        idx.append(next(i for i in range(1, T - 1) if nodes[i] == v))
+    return idx + [T - 1]
+
+
+def _agree(case: dict) -> str:
+    G = case.pop("G")
+    value, order = mission_oracle(G, **case)
+    problem, nodes = build_mission(G, **case)
+    assert accepts(problem)
+    res = solve_orienteering(problem)
+    if value is None:
+        assert res.status == "infeasible", (res, case)
+        assert res.order is None
+        return "infeasible"
+    assert res.status == "optimal", (res, value, order, case)
+    check = evaluate_order(problem, res.order)
+    assert check.feasible, (check.reason, res, case)
+    assert math.isclose(res.value, value, rel_tol=1e-9, abs_tol=1e-9), (res, value, order, case)
+    assert res.value == check.value and res.bound == res.value
+    ref = evaluate_order(problem, _terminal_order(nodes, order, case["end"] is None))
+    assert ref.feasible and math.isclose(ref.value, value, rel_tol=1e-9, abs_tol=1e-9), (ref, order, case)
+    if case["objective"] == "reward":  # ties go to the cheaper walk
+        # (with float rewards the oracle compares sums taken in different orders, so a tie may
+        # fall to its costlier walk by the last bit of the reward: the engine's is never costlier)
+        assert check.cost <= ref.cost + 1e-9 * max(1.0, ref.cost), (res, order, case)
+        if all(float(r).is_integer() for r in case["optional"].values()):
+            assert math.isclose(check.cost, ref.cost, rel_tol=1e-9, abs_tol=1e-9), (res, order, case)
+    return "optimal"
+
+
+@pytest.mark.parametrize("block", range(10))
+def test_matches_oracle(block: int) -> None:
+    seen = {"optimal": 0, "infeasible": 0}
+    for seed in range(30 * block, 30 * block + 30):
+        seen[_agree(_mission(seed))] += 1
+    assert seen["optimal"] > 0
+
+
+def test_random_missions_cover_the_cases() -> None:
+    """The generator reaches every kind the engine must handle (so the oracle test means something)."""
+    kinds = set()
+    for seed in range(300):
+        c = _mission(seed)
+        kinds.add(("directed", c["G"].is_directed()))
+        kinds.add(("end", "open" if c["end"] is None else "closed" if c["end"] == c["start"] else "fixed"))
+        kinds.add(("objective", c["objective"]))
+        kinds.add(("mandatory", bool(c["mandatory"])))
+        kinds.add(("budget", c["budget"] is not None))
+        value, _ = mission_oracle(c["G"], c["start"], c["end"], c["mandatory"], optional=c["optional"],
+                                  objective=c["objective"], budget=c["budget"], legs=c["legs"])
+        kinds.add(("infeasible", value is None))
+        if value is None and c["mandatory"]:
+            kinds.add(("infeasible with mandatory", True))
+    for k in [("directed", True), ("directed", False), ("end", "open"), ("end", "closed"), ("end", "fixed"),
+              ("objective", "reward"), ("objective", "cost"), ("mandatory", True), ("budget", True),
+              ("budget", False), ("infeasible", True), ("infeasible", False), ("infeasible with mandatory", True)]:
+        assert k in kinds, k
+
+
+def test_budget_is_checked_as_the_reference_sums_it() -> None:
+    """A walk over the budget by less than the LP tolerance is refused (cut off by its legs)."""
+    C = [[0, 1.0, 1.5], [1.0, 0, 1.0 + 1e-8], [1.5, 1.0 + 1e-8, 0]]
+    p = problem_from_matrix(C, optional={1: 10.0}, objective="reward", budget=2.0)
+    res = solve_orienteering(p)
+    assert res.status == "optimal" and res.order == [0, 2] and res.value == 0.0
+    p = problem_from_matrix(C, optional={1: 10.0}, objective="reward", budget=2.0 + 1e-8)
+    res = solve_orienteering(p)
+    assert res.status == "optimal" and res.order == [0, 1, 2] and res.value == 10.0
+
+
+def test_prize_collecting_skips_a_waypoint_worth_less_than_its_detour() -> None:
+    C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 8.0}, objective="cost"))
+    assert res.status == "optimal" and res.order == [0, 2] and res.value == 9.0
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 10.0}, objective="cost"))
+    assert res.status == "optimal" and res.order == [0, 1, 2] and res.value == 10.0
+
+
+def test_mandatory_out_of_budget_is_infeasible() -> None:
+    C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
+    res = solve_orienteering(problem_from_matrix(C, mandatory=[1], objective="reward", budget=9.0))
+    assert res.status == "infeasible" and res.order is None and "budget" in res.message
+
+
+def test_accepts_and_refuses() -> None:
+    C = [[0, 1, 2], [1, 0, 1], [2, 1, 0]]
+    assert accepts(problem_from_matrix(C, optional={1: 1.0}, objective="reward", budget=3))
+    assert accepts(problem_from_matrix(C, optional={1: 1.0}, objective="cost", open_end=True))
+    for p in (problem_from_matrix(C, optional={1: 1.0}, windows={1: (0, 4)}, objective="reward", budget=3),
+              problem_from_matrix(C, optional={1: 1.0}, precedence=[(1, 2)], objective="cost"),
+              problem_from_matrix(C, optional={1: 1.0}, objective="arrival")):
+        assert not accepts(p)
+        with pytest.raises(MustpassError, match="solve_orienteering takes"):
+            solve_orienteering(p)
+    with pytest.raises(MustpassError, match="needs a MissionProblem"):
+        solve_orienteering(C)  # type: ignore[arg-type]
+
+
+def _tsiligirides(shared_data, name: str):
+    set_no = name.split("_")[2]
+    d = read_orienteering(shared_data / "orienteering" / f"Tsiligirides_{set_no}" / f"{name}.txt")
+    kw = d.kwargs
+    problem, _ = build_mission(d.graph, d.start, d.end, d.mandatory, optional=kw["optional"],
+                               objective=kw["objective"], budget=kw["budget"], legs="direct")
+    return problem, d.published
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("name", ["tsiligirides_problem_1_budget_05", "tsiligirides_problem_1_budget_40",
+                                  "tsiligirides_problem_2_budget_25", "tsiligirides_problem_2_budget_40",
+                                  "tsiligirides_problem_3_budget_050", "tsiligirides_problem_3_budget_110"])
+def test_tsiligirides_best_known(shared_data, name: str) -> None:
+    problem, published = _tsiligirides(shared_data, name)
+    res = solve_orienteering(problem, deadline=time.perf_counter() + 30)
+    assert res.status == "optimal", res
+    assert res.value == published
+    check = evaluate_order(problem, res.order)
+    assert check.feasible and check.reward == published and check.cost <= problem.budget
+
+
+@pytest.mark.shared_data
+def test_tsiligirides_deadline_gives_a_walk_and_a_bound(shared_data) -> None:
+    problem, published = _tsiligirides(shared_data, "tsiligirides_problem_3_budget_095")
+    res = solve_orienteering(problem, deadline=time.perf_counter() + 0.05)
+    assert res.status in ("feasible", "optimal", "unknown")
+    if res.order is not None:
+        assert evaluate_order(problem, res.order).feasible
+        assert res.value <= published
+    if res.bound is not None:
+        assert res.bound >= published - 1e-9
+    res = solve_orienteering(problem, deadline=time.perf_counter() - 1.0)
+    assert res.status == "unknown" and res.order is None
