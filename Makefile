@@ -57,6 +57,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/clocks.py --quick --out $(BENCH)/clocks.md
 	$(PY) benchmarks/crosscheck.py --n 200 --out $(BENCH)/crosscheck.md
 	$(PY) benchmarks/fuzz_volume.py --scale 1 --out $(BENCH)/fuzz.md
+	$(PY) benchmarks/missions_crosscheck.py --quick --out $(BENCH)/missions_crosscheck.md
 	@echo "results: $(BENCH)/"
 
 # The documentation site (mkdocs.yml, pages in docs/): built into site/ with
