@@ -390,6 +390,7 @@ def solve_mission(
     deadline: float | None = None,
     subgradient_iters: int = 300,
     chunk: int | None = None,
+    heuristic: bool = True,
 ) -> Any:
     """The mission engine of ``bnb``: precedences (and direct legs, a budget) with the cost objective.
 
@@ -397,7 +398,8 @@ def solve_mission(
     all mandatory, with a fixed end and no windows or service times (else
     :class:`~mustpass.errors.SolverError` names what is not taken). The search is the one of
     :func:`solve_bnb` over the problem's leg costs, a child taken only once its predecessors are
-    on the path (see the module notes). Returns a
+    on the path (see the module notes); ``heuristic=False`` starts it without the first walk
+    (:func:`~mustpass.solvers.precedence.start_order`), so that the search finds its own. Returns a
     :class:`~mustpass.solvers.missions.problem.MissionResult`: ``"optimal"``, ``"infeasible"``
     (proved), or on time-out ``"feasible"`` / ``"unknown"`` with a lower bound.
 
@@ -443,8 +445,8 @@ def solve_mission(
     fin = np.isfinite(D)
     scale = float(np.abs(D[fin]).max()) if fin.any() else 1.0
     eps = 1e-9 * max(1.0, scale)
-    order0 = start_order(red, deadline=stop)
-    ub = order_cost(D, order0)
+    order0 = start_order(red, deadline=stop) if heuristic else list(range(T))
+    ub = order_cost(D, order0) if heuristic else math.inf
     extra["heuristic_cost"] = ub
     found = math.isfinite(ub) and (budget is None or ub <= budget)
     # Without a first walk the search looks for one within the budget (a cap just above it).

@@ -181,6 +181,8 @@ class _Run:
         """The result with ``status``, the incumbent and the bound (capped at the incumbent)."""
         extra = self.extra
         extra["cuts"] = self.model.cuts
+        if self.model.pairs:
+            extra["precedence_cuts"] = self.model.precedence_cuts
         extra.setdefault("root_cuts", self.model.cuts)
         extra["time_s"] = time.perf_counter() - self.t0
         nodes, incumbents = extra["mip_nodes"], self.incumbents
@@ -296,7 +298,7 @@ def branch_and_cut(
     D: np.ndarray,
     symmetric: bool,
     order_cost: Callable[[list[int]], float],
-    first: list[int],
+    first: list[int] | None,
     stop: float | None,
     t0: float,
     *,
@@ -312,7 +314,7 @@ def branch_and_cut(
     log_rounds: bool = False,
 ) -> SolverResult:
     """The root rounds and the MIP rounds over the leg costs ``D`` (``T >= 4`` terminals), from
-    the tour ``first``, until ``stop``; ``order_cost`` prices a tour. ``pairs``: terminals
+    the tour ``first`` (``None``: none), until ``stop``; ``order_cost`` prices a tour. ``pairs``: terminals
     ``(a, b)`` with ``a`` served before ``b`` (``preds`` the same as lists), separated as
     precedence cuts (:meth:`~mustpass.solvers.ilp.model.Model.add_precedence_cuts`). The
     options are those of :func:`solve_ilp`."""
@@ -320,7 +322,8 @@ def branch_and_cut(
     for key, val in (highs_options or {}).items():
         model.h.setOptionValue(key, val)
     run = _Run(order_cost, model, stop, t0, preds if pairs else None)
-    run.offer(first)
+    if first is not None:
+        run.offer(first)
     model.h.cbMipInterrupt.subscribe(run.interrupt)
     if stop is not None:
         model.h.cbSimplexInterrupt.subscribe(run.interrupt)

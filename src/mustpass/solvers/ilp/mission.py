@@ -33,6 +33,7 @@ def solve_mission(
     formulation: str = "auto",
     highs_options: dict[str, Any] | None = None,
     log: bool = False,
+    heuristic: bool = True,
 ) -> Any:
     """The mission engine of ``ilp``: precedences (and direct legs, a budget) with the cost objective.
 
@@ -40,7 +41,9 @@ def solve_mission(
     all mandatory, with a fixed end and no windows or service times (else
     :class:`~mustpass.errors.SolverError` names what is not taken). ``formulation``: ``"auto"``
     (the symmetric model when the leg costs are symmetric, else the directed one), ``"symmetric"``
-    or ``"directed"``; the other options are those of :func:`~mustpass.solvers.ilp.solve_ilp`.
+    or ``"directed"``; ``heuristic=False``: no first walk from
+    :func:`~mustpass.solvers.precedence.start_order` (the walks come from the relaxations); the
+    other options are those of :func:`~mustpass.solvers.ilp.solve_ilp`.
     Returns a :class:`~mustpass.solvers.missions.problem.MissionResult`.
 
     Examples
@@ -88,13 +91,13 @@ def solve_mission(
             return done("infeasible", message=over)
         return done("optimal", order, c, c)
     stop = None if deadline is None else deadline - REPORT_MARGIN
-    first = start_order(red, deadline=stop)
-    first_cost = cost_of(first)
+    first = start_order(red, deadline=stop) if heuristic else list(range(T))
+    first_cost = cost_of(first) if heuristic else math.inf
     if not highs_in_time(T, symmetric, stop):
         if math.isfinite(first_cost) and (budget is None or first_cost <= budget):
             return done("feasible", first, first_cost, message="time limit reached before HiGHS could start")
         return done("unknown", message="time limit reached before HiGHS could start")
-    res = branch_and_cut(D, symmetric, cost_of, first, stop, t0, pairs=red.pairs, preds=red.preds,
+    res = branch_and_cut(D, symmetric, cost_of, first if heuristic else None, stop, t0, pairs=red.pairs, preds=red.preds,
                          root_cuts=root_cuts, reduced_cost_fixing=reduced_cost_fixing, highs_options=highs_options,
                          log=log)
     extra = dict(res.extra)
