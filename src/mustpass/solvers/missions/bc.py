@@ -1,0 +1,702 @@
+"""Exact branch and cut for cost missions with time windows and precedence (ATSP-TW, SOP).
+
+Notes
+-----
+Every waypoint is mandatory and the end is fixed, so a walk is a Hamiltonian path ``0 -> T-1`` over
+the terminals (a tour when the start and the end are one node: the end is its own terminal). The model
+(Ascheuer, Fischetti & Grötschel 2001 for the ATSP-TW; Ascheuer, Jünger & Reinelt 2000 for the SOP)
+has one binary per usable arc ``i -> j`` at cost ``cost[i, j]``, out-degree 1 at every terminal but the
+end, in-degree 1 at every terminal but the start, and ``x_ij + x_ji <= 1``.
+
+*Preprocessing.* The precedence pairs are closed transitively (a cycle: infeasible). With ``D`` the
+shortest-path closure of ``service[u] + time[u, v]`` (a lower bound on the time from the start of
+service at ``u`` to the arrival at ``v``), the bounds ``E[v] <= start of service at v <= L[v]`` are
+tightened until they settle: ``E[v] >= E[0] + D[0, v]``, ``E[b] >= E[a] + D[a, b]`` and ``L[a] <= L[b] -
+D[a, b]`` for ``a`` before ``b``, ``L[v] <= L[end] - D[v, end]``; and ``j`` cannot precede ``i`` when
+``E[j] + D[j, i] > L[i]``, which puts ``i`` before ``j``. An arc ``i -> j`` is removed when the windows
+forbid it (``E[i] + service[i] + time[i, j] > L[j]``), when ``j`` comes before ``i`` or some ``k`` must
+lie between them. Every comparison keeps a tolerance ``tol`` (relative ``1e-9`` of the data's
+magnitude), so float rounding never removes a walk that :func:`evaluate_order` accepts.
+
+*Cuts* (a SCIP constraint handler: check, LP and pseudo enforcement, LP separation):
+
+* subtour elimination ``x(delta-(S)) >= 1`` for ``S`` without the start: by cycles on integral points,
+  exactly by maximum flow on fractional ones (:func:`~mustpass.solvers.bac.edges.violated_sets`);
+* precedence cuts ``x(delta+(S)) >= 2`` for ``S`` holding the start and ``b`` but neither ``a`` nor the
+  end, ``a`` before ``b`` (the walk leaves ``S``, comes back for ``b`` after ``a``, and leaves again): on
+  integral points the prefix before ``a``, on fractional ones exactly for the pairs of the transitive
+  reduction (:func:`~mustpass.solvers.missions.bc_kernel.precedence_cuts`);
+* infeasible-path cuts in tournament form: a sub-path ``P = (v_1, ..., v_k)`` that breaks a window
+  however early it starts (from ``E[v_1]``) gives ``sum_{p < q} x(v_p, v_q) <= k - 2``; a set of ``k -
+  1`` such arcs on ``k`` terminals of a path is that path itself, so the form is valid wherever the
+  plain one is. On integral points the shortest such sub-path ending where the schedule breaks; on
+  fractional points the chains of arcs above 1/2;
+* a walk that passes these but fails :func:`evaluate_order` (a budget, a rounding tie) is cut off by a
+  no-good row over its arcs.
+
+The first incumbent comes from a short run of the label-setting engine
+(:func:`~mustpass.solvers.missions.dp.solve_mission_dp`) when ``warm="dp"``: when that run proves the
+optimum (or infeasibility) it is returned as it is, with ``extra["proof"] == "dp"``. Costs that are
+integral after scaling by ``10**k`` (``k <= 4``) are scaled to integers for SCIP, which then rounds its
+bound up. The order returned is always re-checked with :func:`evaluate_order`, whose value is
+reported; ``optimal`` needs SCIP's proof and that value within the tolerance of the bound.
+PySCIPOpt is imported only when this module is.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pyscipopt import SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
+
+from mustpass._kernels import load_kernels
+from mustpass.errors import MustpassError
+from mustpass.solvers.bac.edges import Edges, violated_sets
+from mustpass.solvers.missions import bc_kernel
+from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order
+
+__all__ = ["accepts", "solve_mission_bc"]
+
+_EPS = 1e-6  # integrality
+_VIOLATION = 1e-3  # a fractional cut is added when violated by this much
+_DP_SHARE = 0.1  # share of the time the first dp run may take
+_DP_MAX_S = 3.0  # and its most seconds
+_CUTS_PER_ROUND = 50
+
+
+def accepts(problem: MissionProblem) -> bool:
+    """Whether :func:`solve_mission_bc` solves ``problem``: the ``cost`` objective, every waypoint
+    mandatory, a fixed end (windows, service, precedence and a budget allowed).
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> accepts(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1]))
+    True
+    >>> accepts(problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], optional=[1]))
+    False
+    """
+    T = problem.T
+    return (problem.objective == "cost" and not problem.open_end and not bool(problem.optional.any())
+            and bool(problem.mandatory[1:T - 1].all()))
+
+
+@dataclass
+class _Prep:
+    """What preprocessing derives from a problem (see the module's Notes)."""
+
+    T: int
+    tol: float
+    before: np.ndarray  # (T, T) bool: before[a, b], a is served before b (transitively closed)
+    E: np.ndarray  # lower bounds on the start of service
+    L: np.ndarray  # upper bounds on the start of service
+    arcs: np.ndarray  # (T, T) bool: usable arcs
+    pairs: list[tuple[int, int]] = field(default_factory=list)  # the transitive reduction, waypoints only
+
+
+def _closure(M: np.ndarray) -> np.ndarray:
+    D = M.copy()
+    np.fill_diagonal(D, 0.0)
+    for k in range(D.shape[0]):
+        np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
+    return D
+
+
+def _close(P: np.ndarray) -> np.ndarray:
+    P = P.copy()
+    for k in range(P.shape[0]):
+        P |= P[:, k:k + 1] & P[k:k + 1, :]
+    return P
+
+
+def _prepare(p: MissionProblem) -> _Prep | str:
+    """The preprocessed model, or why the mission is infeasible."""
+    T, end = p.T, p.T - 1
+    C, Tm = p.cost, p.time
+    fin = np.isfinite(C) & np.isfinite(Tm)
+    np.fill_diagonal(fin, False)
+    mags = [abs(float(p.start_time)), 1.0]
+    for a in (Tm[fin], p.service, p.earliest, p.latest, C[fin]):
+        f = np.abs(a[np.isfinite(a)])
+        if f.size:
+            mags.append(float(f.max()))
+    tol = 1e-9 * max(mags) * T
+    P = np.zeros((T, T), dtype=bool)
+    for a, b in p.precedence:
+        a, b = int(a), int(b)
+        if a == 0:
+            continue
+        if a == b or b == 0 or a == end:
+            return f"precedence ({a}, {b}) can never hold"
+        P[a, b] = True
+    P[0, 1:] = True
+    P[:end, end] = True
+    W = np.where(fin, Tm + p.service[:, None], np.inf)
+    D = _closure(W)
+    E = p.earliest.astype(float).copy()
+    L = p.latest.astype(float).copy()
+    E[0] = max(float(p.start_time), float(p.earliest[0]))
+    for v in range(1, T):
+        if not math.isfinite(D[0, v]) or not math.isfinite(D[v, end]):
+            return f"terminal {v} lies on no walk from the start to the end"
+    back = np.where(np.isfinite(D), -D, -np.inf)  # -D, with no path: -inf (never nan against inf)
+    for _ in range(T + 2):
+        P = _close(P)
+        if P.diagonal().any():
+            v = int(np.flatnonzero(P.diagonal())[0])
+            return f"terminal {v} must be served before itself (a precedence cycle, windows included)"
+        E_new = np.maximum(E, np.max(np.where(P, E[:, None] + D, -np.inf), axis=0))
+        E_new[0] = E[0]
+        L_new = np.minimum(L, np.min(np.where(P, L[None, :] + back, np.inf), axis=1))
+        bad = np.flatnonzero(E_new > L_new + tol)
+        if bad.size:
+            v = int(bad[0])
+            return f"terminal {v} cannot be served within its window"
+        # j cannot precede i when E[j] + D[j, i] > L[i]: then i comes before j
+        cannot = (E_new[:, None] + D) > L_new[None, :] + tol  # cannot[j, i]
+        forced = cannot.T.copy()  # forced[i, j]: i before j
+        np.fill_diagonal(forced, False)
+        forced[:, 0] = forced[end, :] = False
+        # both impossible: neither order works
+        both = forced & forced.T
+        if both.any():
+            i, j = (int(v) for v in np.argwhere(both)[0])
+            return f"terminals {i} and {j} cannot both be served within their windows in either order"
+        stable = (np.array_equal(E_new, E) and np.array_equal(L_new, L) and not (forced & ~P).any())
+        E, L = E_new, L_new
+        P |= forced
+        if stable:
+            break
+    P = _close(P)
+    if P.diagonal().any():
+        v = int(np.flatnonzero(P.diagonal())[0])
+        return f"terminal {v} must be served before itself (a precedence cycle, windows included)"
+    Pi = P.astype(np.int64)
+    between = (Pi @ Pi) > 0  # some k lies between i and j
+    arcs = fin.copy()
+    arcs[:, 0] = False
+    arcs[end, :] = False
+    if T > 2:
+        arcs[0, end] = False
+    arcs &= ~P.T  # j before i: no arc i -> j
+    arcs &= ~between
+    with np.errstate(invalid="ignore"):
+        arcs &= ~(E[:, None] + p.service[:, None] + Tm > L[None, :] + tol)
+    out_deg = arcs.sum(axis=1)
+    in_deg = arcs.sum(axis=0)
+    for v in range(T):
+        if v < end and out_deg[v] == 0:
+            return f"terminal {v} has no leg left to leave it by"
+        if v > 0 and in_deg[v] == 0:
+            return f"terminal {v} has no leg left to reach it by"
+    inner = P.copy()
+    inner[0, :] = False
+    inner[:, end] = False
+    reduction = inner & ~((inner.astype(np.int64) @ inner.astype(np.int64)) > 0)
+    pairs = [(int(a), int(b)) for a, b in np.argwhere(reduction)]
+    return _Prep(T=T, tol=tol, before=P, E=E, L=L, arcs=arcs, pairs=pairs)
+
+
+def _scale(C: np.ndarray) -> int:
+    """``10**k`` (``k <= 4``) that makes every finite cost integral, or 0."""
+    vals = C[np.isfinite(C)]
+    for k in range(5):
+        s = 10.0**k
+        if np.all(np.abs(vals * s - np.round(vals * s)) <= 1e-9 * np.maximum(1.0, np.abs(vals * s))):
+            return int(s)
+    return 0
+
+
+class _Model:
+    """SCIP over the usable arcs of a preprocessed mission, with the cut routines."""
+
+    def __init__(self, p: MissionProblem, prep: _Prep, deadline: float | None, log: bool) -> None:
+        self.p = p
+        self.prep = prep
+        self.deadline = deadline
+        T = prep.T
+        self.T = T
+        tails, heads = np.nonzero(prep.arcs)
+        self.tails = tails.astype(np.int64)
+        self.heads = heads.astype(np.int64)
+        n = self.tails.size
+        self.index = np.full((T, T), -1, dtype=np.int64)
+        self.index[self.tails, self.heads] = np.arange(n)
+        self.edges = Edges(T, self.tails, self.heads, p.cost[self.tails, self.heads].astype(float), False)
+        self.scale = _scale(p.cost[self.tails, self.heads])
+        self.extra: dict[str, Any] = {"subtour_cuts": 0, "precedence_cuts": 0, "path_cuts": 0, "nogood_cuts": 0,
+                                      "separation_s": 0.0, "columns": int(n), "cost_scale": self.scale}
+        pa = np.array([a for a, _ in prep.pairs], dtype=np.int64)
+        pb = np.array([b for _, b in prep.pairs], dtype=np.int64)
+        self.pa, self.pb = pa, pb
+        self.timed = bool(np.isfinite(prep.L).any())
+        m = Model()
+        if not log:
+            m.hideOutput()
+        m.setPresolve(SCIP_PARAMSETTING.OFF)
+        m.setParam("timing/clocktype", 2)
+        m.setParam("misc/allowstrongdualreds", False)
+        m.setParam("misc/allowweakdualreds", False)
+        m.setParam("presolving/maxrestarts", 0)
+        m.setParam("limits/gap", 0.0)
+        m.setParam("lp/threads", 1)
+        obj = p.cost[self.tails, self.heads].astype(float)
+        if self.scale:
+            obj = np.round(obj * self.scale)
+        self.vars = [m.addVar(name=f"x{c}", vtype="B", obj=float(obj[c])) for c in range(n)]
+        xs = self.vars
+        outs: list[list[int]] = [[] for _ in range(T)]
+        ins: list[list[int]] = [[] for _ in range(T)]
+        for c, (a, b) in enumerate(zip(self.tails.tolist(), self.heads.tolist())):
+            outs[a].append(c)
+            ins[b].append(c)
+        for v in range(T - 1):
+            m.addCons(quicksum(xs[c] for c in outs[v]) == 1, name=f"out{v}")
+        for v in range(1, T):
+            m.addCons(quicksum(xs[c] for c in ins[v]) == 1, name=f"in{v}")
+        for c, (a, b) in enumerate(zip(self.tails.tolist(), self.heads.tolist())):
+            r = self.index[b, a]
+            if a < b and r >= 0:
+                m.addCons(xs[c] + xs[r] <= 1, name=f"two{a}_{b}")
+        if p.budget is not None:
+            m.addCons(quicksum(float(p.cost[a, b]) * xs[c] for c, (a, b) in
+                               enumerate(zip(self.tails.tolist(), self.heads.tolist())))
+                      <= float(p.budget) + prep.tol, name="budget")
+        if self.scale:
+            m.setObjIntegral()
+        self.handler = _Handler(self)
+        m.includeConshdlr(self.handler, "missioncuts", "subtour, precedence and infeasible-path cuts",
+                          sepapriority=1_000_000, enfopriority=-1, chckpriority=-1, sepafreq=1, propfreq=-1,
+                          eagerfreq=-1, maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
+        self.m = m
+        self.tvars: list[Any] = []
+
+    # ----- points and walks
+
+    def values(self, sol: Any) -> np.ndarray:
+        m = self.m
+        if sol is None and self.tvars:
+            return np.fromiter((v.getLPSol() for v in self.tvars), dtype=np.float64, count=len(self.tvars))
+        return np.array([m.getSolVal(sol, v) for v in (self.tvars or self.vars)], dtype=np.float64)
+
+    def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]] | None:
+        """The path from the start and the cycles (node masks) of an integral point."""
+        T = self.T
+        nxt = np.full(T, -1, dtype=np.int64)
+        for c in np.flatnonzero(x > 0.5):
+            nxt[self.tails[c]] = self.heads[c]
+        seen = np.zeros(T, dtype=bool)
+        path = [0]
+        seen[0] = True
+        while path[-1] != T - 1:
+            v = int(nxt[path[-1]])
+            if v < 0 or seen[v]:
+                return None
+            seen[v] = True
+            path.append(v)
+        cycles = []
+        for s in range(T):
+            if seen[s]:
+                continue
+            S = np.zeros(T, dtype=bool)
+            v = s
+            while True:
+                if v < 0 or seen[v]:
+                    return None
+                if S[v]:
+                    break
+                S[v] = True
+                v = int(nxt[v])
+            if v != s:  # a tail into a cycle: not a 1-in-1-out point
+                return None
+            seen |= S
+            cycles.append(S)
+        return path, cycles
+
+    # ----- cut finding
+
+    def precedence_violation(self, path: list[int]) -> np.ndarray | None:
+        """The prefix set before ``a`` of a pair ``(a, b)`` that ``path`` serves in the wrong order."""
+        pos = np.empty(self.T, dtype=np.int64)
+        pos[np.asarray(path)] = np.arange(len(path))
+        P = self.prep.before
+        wrong = P & (pos[:, None] > pos[None, :])
+        if not wrong.any():
+            return None
+        a, _ = (int(v) for v in np.argwhere(wrong)[0])
+        S = np.zeros(self.T, dtype=bool)
+        S[np.asarray(path[:pos[a]])] = True
+        return S
+
+    def infeasible_subpath(self, path: list[int]) -> list[int] | None:
+        """The shortest sub-path ending where the walk's schedule first breaks a bound, that breaks a
+        bound however early it starts."""
+        p, prep = self.p, self.prep
+        E, L, tol = prep.E, prep.L, prep.tol
+        serv, Tm = p.service, p.time
+        t = E[0]
+        fail = -1
+        for k in range(1, len(path)):
+            u, v = path[k - 1], path[k]
+            t = max(t + serv[u] + Tm[u, v], E[v] - tol)
+            if t > L[v] + tol:
+                fail = k
+                break
+            t = max(t, E[v] - tol)
+        if fail < 0:
+            return None
+        for i in range(fail - 1, -1, -1):
+            t = E[path[i]] - tol if i else E[0]
+            for k in range(i + 1, fail + 1):
+                u, v = path[k - 1], path[k]
+                t = max(t + serv[u] + Tm[u, v], E[v] - tol)
+                if t > L[v] + tol:
+                    return path[i:k + 1]
+        return path[:fail + 1]
+
+    def tournament(self, sub: list[int]) -> np.ndarray:
+        cols = [self.index[u, v] for i, u in enumerate(sub) for v in sub[i + 1:]]
+        return np.array([c for c in cols if c >= 0], dtype=np.int64)
+
+    def fractional_paths(self, x: np.ndarray) -> list[list[int]]:
+        """Infeasible sub-paths among the chains of arcs above 1/2."""
+        if not self.timed:
+            return []
+        T = self.T
+        nxt = np.full(T, -1, dtype=np.int64)
+        has_in = np.zeros(T, dtype=bool)
+        for c in np.flatnonzero(x > 0.5):
+            nxt[self.tails[c]] = self.heads[c]
+            has_in[self.heads[c]] = True
+        out = []
+        for s in range(T):
+            if has_in[s] or nxt[s] < 0:
+                continue
+            chain = [s]
+            while nxt[chain[-1]] >= 0 and len(chain) <= T:
+                chain.append(int(nxt[chain[-1]]))
+            # every window failure along the chain, each by its shortest infeasible sub-path
+            start = 0
+            while start < len(chain) - 1:
+                sub = self._first_failure(chain, start)
+                if sub is None:
+                    break
+                out.append(chain[sub[0]:sub[1] + 1])
+                start = sub[0] + 1
+        return out
+
+    def _first_failure(self, chain: list[int], start: int) -> tuple[int, int] | None:
+        p, prep = self.p, self.prep
+        E, L, tol = prep.E, prep.L, prep.tol
+        best = None
+        for i in range(start, len(chain) - 1):
+            t = E[chain[i]] - tol if chain[i] else E[0]
+            for k in range(i + 1, len(chain)):
+                u, v = chain[k - 1], chain[k]
+                t = max(t + p.service[u] + p.time[u, v], E[v] - tol)
+                if t > L[v] + tol:
+                    if best is None or k - i < best[1] - best[0]:
+                        best = (i, k)
+                    break
+            if best is not None and best[0] < i:
+                break
+        return best
+
+    # ----- rows
+
+    def add_row(self, cols: np.ndarray, lhs: float | None, rhs: float | None, x: np.ndarray, force: bool,
+                kind: str) -> str:
+        """``lhs <= sum x[cols] <= rhs`` as a global cut when ``x`` violates it: ``"cutoff"``,
+        ``"added"`` or ``"skip"``."""
+        val = float(x[cols].sum()) if cols.size else 0.0
+        margin = 1e-6 if force else _VIOLATION
+        if (lhs is None or val >= lhs - margin) and (rhs is None or val <= rhs + margin):
+            return "skip"
+        m = self.m
+        row = m.createEmptyRowUnspec(name=kind, lhs=lhs, rhs=rhs, local=False, removable=True)
+        m.cacheRowExtensions(row)
+        for c in cols.tolist():
+            m.addVarToRow(row, self.tvars[c], 1.0)
+        m.flushRowExtensions(row)
+        infeasible = m.addCut(row, forcecut=force)
+        m.addPoolCut(row)
+        m.releaseRow(row)
+        self.extra[f"{kind}_cuts"] += 1
+        return "cutoff" if infeasible else "added"
+
+    def out_of(self, S: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(S[self.tails] & ~S[self.heads])
+
+    def into(self, S: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(~S[self.tails] & S[self.heads])
+
+    def separate(self, x: np.ndarray, force: bool) -> str:
+        """Cuts violated by a fractional point: ``"cutoff"``, ``"added"`` or ``"none"``."""
+        added = False
+        for S in violated_sets(self.edges, x):
+            if S[0]:
+                S = ~S
+            r = self.add_row(self.into(S), 1.0, None, x, force, "subtour")
+            if r == "cutoff":
+                return r
+            added |= r == "added"
+        if added:
+            return "added"
+        if self.pa.size:
+            cap = np.zeros((self.T, self.T))
+            on = x > _EPS
+            cap[self.tails[on], self.heads[on]] = x[on]
+            sets = np.zeros((_CUTS_PER_ROUND, self.T), dtype=np.bool_)
+            k = bc_kernel.precedence_cuts(cap, self.pa, self.pb, 2.0 - _VIOLATION, sets)
+            for S in sets[:k]:
+                r = self.add_row(self.out_of(S), 2.0, None, x, force, "precedence")
+                if r == "cutoff":
+                    return r
+                added |= r == "added"
+        for sub in self.fractional_paths(x):
+            r = self.add_row(self.tournament(sub), None, float(len(sub) - 2), x, force, "path")
+            if r == "cutoff":
+                return r
+            added |= r == "added"
+        return "added" if added else "none"
+
+    def enforce_integral(self, x: np.ndarray) -> str:
+        """Cuts violated by an integral point: ``"feasible"``, ``"cutoff"``, ``"added"``."""
+        w = self.walk(x)
+        if w is None:
+            return "infeasible"
+        path, cycles = w
+        if cycles:
+            res = "infeasible"
+            for S in cycles:
+                r = self.add_row(self.into(S), 1.0, None, x, True, "subtour")
+                if r == "cutoff":
+                    return r
+                if r == "added":
+                    res = "added"
+            return res
+        S = self.precedence_violation(path)
+        if S is not None:
+            r = self.add_row(self.out_of(S), 2.0, None, x, True, "precedence")
+            if r != "skip":
+                return r
+        sub = self.infeasible_subpath(path) if self.timed else None
+        if sub is not None:
+            r = self.add_row(self.tournament(sub), None, float(len(sub) - 2), x, True, "path")
+            if r != "skip":
+                return r
+        if S is None and evaluate_order(self.p, path).feasible:
+            return "feasible"
+        cols = np.array([self.index[u, v] for u, v in itertools.pairwise(path)], dtype=np.int64)
+        r = self.add_row(cols, None, float(len(cols) - 1), x, True, "nogood")
+        return "infeasible" if r == "skip" else r
+
+    def feasible(self, x: np.ndarray) -> bool:
+        if np.any(np.abs(x - np.round(x)) > _EPS):
+            return False
+        w = self.walk(x)
+        if w is None or w[1]:
+            return False
+        return evaluate_order(self.p, w[0]).feasible
+
+    # ----- running
+
+    def add_order(self, order: list[int]) -> bool:
+        cols = [int(self.index[u, v]) for u, v in itertools.pairwise(order)]
+        if any(c < 0 for c in cols):
+            return False
+        m = self.m
+        sol = m.createSol()
+        for c in cols:
+            m.setSolVal(sol, self.vars[c], 1.0)
+        return bool(m.addSol(sol, free=True))
+
+    def solve(self) -> None:
+        m = self.m
+        if self.deadline is not None:
+            m.setParam("limits/time", max(0.0, self.deadline - time.perf_counter()))
+        m.optimize()
+
+    def best_order(self) -> list[int] | None:
+        m = self.m
+        if m.getNSols() == 0:
+            return None
+        sol = m.getBestSol()
+        x = np.array([m.getSolVal(sol, v) for v in self.vars])
+        w = self.walk(x)
+        if w is None or w[1]:
+            return None
+        return w[0]
+
+    def dual_bound(self) -> float:
+        b = float(self.m.getDualbound())
+        if not math.isfinite(b) or abs(b) >= 1e19:
+            return -math.inf
+        if self.scale:
+            return math.ceil(b - 1e-6) / self.scale
+        return b
+
+
+class _Handler(Conshdlr):
+    """The lazy rows of :class:`_Model`: check, enforcement (LP and pseudo points) and separation."""
+
+    def __init__(self, mm: _Model) -> None:
+        self.mm = mm
+
+    def consinitsol(self, constraints):
+        mm, m = self.mm, self.model
+        mm.tvars = [m.getTransformedVar(v) for v in mm.vars]
+
+    def conscheck(self, constraints, solution, checkintegrality, checklprows, printreason, completely):
+        ok = self.mm.feasible(self.mm.values(solution))
+        return {"result": SCIP_RESULT.FEASIBLE if ok else SCIP_RESULT.INFEASIBLE}
+
+    def consenfolp(self, constraints, nusefulconss, solinfeasible):
+        mm = self.mm
+        x = mm.values(None)
+        t0 = time.perf_counter()
+        if np.all(np.abs(x - np.round(x)) <= _EPS):
+            r = mm.enforce_integral(x)
+        else:
+            r = mm.separate(x, force=True)
+            r = {"none": "infeasible"}.get(r, r)
+        mm.extra["separation_s"] += time.perf_counter() - t0
+        return {"result": {"feasible": SCIP_RESULT.FEASIBLE, "cutoff": SCIP_RESULT.CUTOFF,
+                           "added": SCIP_RESULT.SEPARATED, "infeasible": SCIP_RESULT.INFEASIBLE}[r]}
+
+    def consenfops(self, constraints, nusefulconss, solinfeasible, objinfeasible):
+        ok = self.mm.feasible(self.mm.values(None))
+        return {"result": SCIP_RESULT.FEASIBLE if ok else SCIP_RESULT.INFEASIBLE}
+
+    def conssepalp(self, constraints, nusefulconss):
+        mm = self.mm
+        t0 = time.perf_counter()
+        x = mm.values(None)
+        if np.all(np.abs(x - np.round(x)) <= _EPS):
+            r = mm.enforce_integral(x)
+            r = {"feasible": "none", "infeasible": "none"}.get(r, r)
+        else:
+            r = mm.separate(x, force=False)
+        mm.extra["separation_s"] += time.perf_counter() - t0
+        return {"result": {"none": SCIP_RESULT.DIDNOTFIND, "cutoff": SCIP_RESULT.CUTOFF,
+                           "added": SCIP_RESULT.SEPARATED}[r]}
+
+    def conslock(self, constraint, locktype, nlockspos, nlocksneg):
+        pass
+
+
+def _result(p: MissionProblem, status: str, order: list[int] | None, bound: float | None, message: str,
+            extra: dict[str, Any], nodes: int = 0) -> MissionResult:
+    """The result, with ``order`` re-checked by :func:`evaluate_order` (its value reported)."""
+    if status == "infeasible":
+        return MissionResult("infeasible", message=message, extra=extra, nodes=nodes)
+    value = None
+    if order is not None:
+        check = evaluate_order(p, order)
+        if check.feasible:
+            value = check.value
+        else:
+            order = None
+    if order is None:
+        return MissionResult("unknown", bound=bound, message=message or "no walk found", extra=extra, nodes=nodes)
+    if bound is not None:
+        bound = min(bound, value)
+    if status == "optimal":
+        tol = 1e-6 * max(1.0, abs(value))
+        if bound is None or value > bound + tol:
+            status = "feasible"
+            message = message or "the walk does not meet the proved bound"
+        else:
+            bound = value
+    return MissionResult(status, order=order, value=value, bound=bound, message=message, extra=extra, nodes=nodes)
+
+
+def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, warm: str = "dp",
+                     log: bool = False) -> MissionResult:
+    """Branch and cut with SCIP for a cost mission on mandatory waypoints (see the module's Notes).
+
+    Parameters
+    ----------
+    deadline:
+        ``time.perf_counter()`` value to stop at: the best walk found is returned with SCIP's bound
+        (``feasible``), or ``unknown`` without a walk.
+    warm:
+        ``"dp"``: a first walk from a short run of the label-setting engine (a tenth of the time, at most
+        3 s; it returns at once when that run proves); ``"none"``: SCIP alone.
+    log:
+        SCIP's output.
+
+    Examples
+    --------
+    >>> from mustpass.solvers.missions.problem import problem_from_matrix
+    >>> p = problem_from_matrix([[0, 1, 5, 9], [1, 0, 1, 5], [5, 1, 0, 1], [9, 5, 1, 0]],
+    ...                         mandatory=[1, 2], windows={1: (6, 9), 2: (0, 5)})
+    >>> r = solve_mission_bc(p, warm="none")
+    >>> r.status, r.order, r.value
+    ('optimal', [0, 2, 1, 3], 11.0)
+    """
+    if not accepts(problem):
+        raise MustpassError("the bc engine takes the cost objective with every waypoint mandatory and a fixed end")
+    if warm not in ("dp", "none"):
+        raise MustpassError(f"warm must be 'dp' or 'none', not {warm!r}")
+    t0 = time.perf_counter()
+    T = problem.T
+    extra: dict[str, Any] = {}
+    if T <= 3:
+        order = list(range(T))
+        check = evaluate_order(problem, order)
+        extra["time_s"] = time.perf_counter() - t0
+        if not check.feasible:
+            return MissionResult("infeasible", message=check.reason, extra=extra)
+        return MissionResult("optimal", order=order, value=check.value, bound=check.value, extra=extra)
+    prep = _prepare(problem)
+    extra["prepare_s"] = time.perf_counter() - t0
+    if isinstance(prep, str):
+        extra["time_s"] = time.perf_counter() - t0
+        return MissionResult("infeasible", message=prep, extra=extra)
+    first: list[int] | None = None
+    if warm == "dp":
+        from mustpass.solvers.missions.dp import solve_mission_dp
+
+        left = math.inf if deadline is None else deadline - time.perf_counter()
+        slice_s = min(_DP_MAX_S, _DP_SHARE * left) if math.isfinite(left) else _DP_MAX_S
+        try:
+            r = solve_mission_dp(problem, deadline=time.perf_counter() + max(slice_s, 0.0))
+        except MustpassError as exc:  # a memory limit: SCIP goes on alone
+            extra["dp_error"] = str(exc)
+        else:
+            extra["dp_s"] = time.perf_counter() - t0 - extra["prepare_s"]
+            if r.status in ("optimal", "infeasible"):
+                extra["proof"] = "dp"
+                extra["time_s"] = time.perf_counter() - t0
+                return _result(problem, r.status, r.order, r.bound, r.message, extra, r.nodes)
+            first = r.order
+            extra["dp_value"] = r.value
+    mm = _Model(problem, prep, deadline, log)
+    if first is not None:
+        extra["start_accepted"] = mm.add_order(first)
+    extra["proof"] = "bc"
+    mm.solve()
+    m = mm.m
+    status = m.getStatus()
+    extra.update(mm.extra)
+    extra.update({"scip_status": status, "tree_nodes": int(m.getNNodes()), "time_s": time.perf_counter() - t0})
+    order = mm.best_order() or first
+    nodes = int(m.getNNodes())
+    if status == "infeasible":
+        return _result(problem, "infeasible", None, None, "SCIP proved that no walk meets every constraint",
+                       extra, nodes)
+    bound = mm.dual_bound()
+    bound_or_none = bound if math.isfinite(bound) else None
+    if status == "optimal":
+        return _result(problem, "optimal", order, bound_or_none, "", extra, nodes)
+    msg = "time limit reached" if status in ("timelimit", "userinterrupt") else f"SCIP stopped: {status}"
+    return _result(problem, "feasible", order, bound_or_none, msg, extra, nodes)
+
+
+load_kernels(__name__, bc_kernel._warm)

@@ -1,0 +1,82 @@
+"""The precedence-cut separation of :mod:`mustpass.solvers.missions.bc`, compiled with numba.
+
+:func:`precedence_cuts` finds, for each pair ``(a, b)`` (``a`` served before ``b``), the set ``S``
+holding the start and ``b`` but neither ``a`` nor the end with the least ``x(delta+(S))``: a maximum
+flow from the start to the end over the capacities ``x`` with unbounded arcs ``start -> b`` and
+``a -> end`` (Edmonds-Karp on the dense residual matrix, stopped once the flow reaches ``need``). A flow
+below ``need`` gives the source side of the minimum cut as ``S``.
+
+The caller owns the buffer: ``sets[i]`` is the membership row of cut ``i``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["precedence_cuts"]
+
+_UNBOUNDED = 1e9
+_RESIDUAL = 1e-9
+
+
+@numba.njit(cache=True, nogil=True)
+def precedence_cuts(cap: np.ndarray, pa: np.ndarray, pb: np.ndarray, need: float, sets: np.ndarray) -> int:
+    """The number of violated precedence cuts written to ``sets`` (``x(delta+(S)) < need``)."""
+    T = cap.shape[0]
+    end = T - 1
+    R = np.empty((T, T))
+    parent = np.empty(T, dtype=np.int64)
+    queue = np.empty(T, dtype=np.int64)
+    n = 0
+    for k in range(pa.shape[0]):
+        a = pa[k]
+        b = pb[k]
+        R[:, :] = cap
+        R[0, b] = _UNBOUNDED
+        R[a, end] = _UNBOUNDED
+        flow = 0.0
+        while True:
+            parent[:] = -1
+            parent[0] = 0
+            head = 0
+            tail = 1
+            queue[0] = 0
+            while head < tail and parent[end] < 0:
+                u = queue[head]
+                head += 1
+                for v in range(T):
+                    if parent[v] < 0 and R[u, v] > _RESIDUAL:
+                        parent[v] = u
+                        queue[tail] = v
+                        tail += 1
+            if parent[end] < 0 or flow >= need:
+                break
+            f = 1e300
+            v = end
+            while v != 0:
+                u = parent[v]
+                if R[u, v] < f:
+                    f = R[u, v]
+                v = u
+            v = end
+            while v != 0:
+                u = parent[v]
+                R[u, v] -= f
+                R[v, u] += f
+                v = u
+            flow += f
+        if flow < need and parent[end] < 0:
+            for v in range(T):
+                sets[n, v] = parent[v] >= 0
+            n += 1
+            if n >= sets.shape[0]:
+                break
+    return n
+
+
+def _warm() -> None:
+    cap = np.zeros((3, 3))
+    cap[0, 1] = cap[1, 2] = 1.0
+    precedence_cuts(cap, np.array([1], dtype=np.int64), np.array([1], dtype=np.int64), 2.0,
+                    np.zeros((1, 3), dtype=np.bool_))
