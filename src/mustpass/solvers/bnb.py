@@ -34,6 +34,22 @@ Value ordering: the root's children are ranked by a
 the kernel children come nearest-first (``inner="nearest"``) or in a seeded random
 order (``inner="random"``), or by the ordering's own priority matrix
 (``inner="ordering"``, e.g. the network applied at every terminal, batched).
+
+Precedence (:func:`solve_mission`): a mission with precedences ``a`` before ``b``
+(and, optionally, direct legs and a budget; cost objective, every waypoint
+mandatory, a fixed end) is searched over its leg costs by the same kernel. A child
+``v`` is taken only when every predecessor of ``v`` is on the path (a list per
+terminal). The rest stays sound: the Held–Karp bound over the unvisited terminals
+ignores precedence and so bounds the precedence-feasible completions too; the
+transposition table's (visited set, last terminal) allows the same completions
+whatever the order inside the set; the swap rule is skipped when ``a`` must precede
+``cur`` (the swapped prefix ``x, cur, a`` would break it, and the rest of the
+order is unchanged). A precedence cycle is refused before the search. The first
+incumbent is the heuristic walk made to meet the precedences (a stable topological
+sort of it, then precedence-keeping or-opt,
+:func:`~mustpass.solvers.precedence.start_order`); with a budget, a walk over it
+is no incumbent and the search looks for one below the budget. On time-out the
+bound is the least over the open children, as for the bare problem.
 """
 
 from __future__ import annotations

@@ -47,6 +47,27 @@ reduced-cost fixing by about 2x on undirected graphs; no MIP start is given
 measurements, and what else was tried and dropped, are in
 ``benchmarks/results/ilp_notes.md``.
 
+Precedence (:func:`~mustpass.solvers.ilp.mission.solve_mission`): for a pair
+``a`` before ``b`` (both waypoints) and a set ``S`` holding ``s`` and ``b`` but
+neither ``a`` nor ``d``, the path starts in ``S``, leaves it to serve ``a``,
+comes back to serve ``b`` and leaves again for ``d``: it leaves ``S`` at least
+twice. Directed model: ``x(delta+(S)) >= 2`` (the implicit ``d -> s`` arc enters
+``S`` and is not counted); with out-degree 1 in ``S`` this is ``x(E(S)) <= |S| -
+2``, and with in-degree 1 in ``S`` but at ``s``, ``x(delta-(S)) >= 1``.
+Symmetric model: the path crosses ``S``'s boundary an odd number of times, so at
+least 3; the fixed edge ``{s, d}`` crosses it too (``s`` in ``S``, ``d`` not),
+so the cut over the path's columns, the fixed one left out, is ``>= 3``
+(``x(delta(S)) >= 4`` with it), equivalently ``x(E(S)) <= |S| - 2`` and the same
+for the complement; the sparsest form is added. The cuts are separated on every
+integer solution (``S`` the prefix of its ``s -> d`` path up to each ``b``
+served without its ``a`` before it, subtours or not) and at the root, once no
+subtour cut is violated, exactly by one max-flow ``s -> d`` per pair with
+unbounded arcs ``s -> b`` and ``a -> d``. An integer optimum is a tour only when
+it also meets every precedence. Tours found on the way (the heuristic walk, the
+patched and greedy tours) are made to meet the precedences before they are
+offered. A budget is checked against the proved optimum (or a lower bound above
+it proves the mission infeasible).
+
 The package holds the model (:mod:`~mustpass.solvers.ilp.model`), the
 separation routines (:mod:`~mustpass.solvers.ilp.separation`) and the run
 (:mod:`~mustpass.solvers.ilp.loop`).
