@@ -214,6 +214,29 @@ def test_dense_matches_the_stagewise_sweep(seed: int, n: int) -> None:
         assert check.feasible and _close(check.value, a.value), check.reason
 
 
+def test_prize_collecting_dense_sweep_from_a_beam_seed_matches_the_stagewise_sweep() -> None:
+    """With optional waypoints under the cost objective the dense sweep starts from a beam's
+    walk: the optimum is the same as the stage-wise sweep's, and a seed that is optimal stands."""
+    sources = {"beam0": 0, "dense": 0}
+    for seed in range(60):
+        rnd = np.random.default_rng(seed)
+        T = int(rnd.integers(10, 15))
+        xy = rnd.random((T, 2)) * 100
+        C = np.round(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)))
+        ways = list(rnd.permutation(range(1, T - 1)))
+        k = int(rnd.integers(0, 5))
+        problem = problem_from_matrix(C, mandatory=[int(v) for v in ways[:k]],
+                                      optional={int(v): float(rnd.integers(0, 60)) for v in ways[k:]},
+                                      objective="cost", open_end=bool(seed % 3 == 0))
+        a = solve_mission_dp(problem)
+        with mock.patch.object(dp, "_SMALL_MAX", -1):
+            b = solve_mission_dp(problem)
+        assert a.status == b.status == "optimal" and _close(a.value, b.value), (seed, a, b)
+        assert a.extra["sweep"] == "dense" and evaluate_order(problem, a.order).feasible
+        sources[a.extra["incumbent_from"]] += 1
+    assert sources["beam0"] > 0 and sources["dense"] > 0, sources
+
+
 class _Clock:
     """A stand-in for the ``time`` module whose clock ticks once per reading."""
 

@@ -84,6 +84,8 @@ _BEAM_MIN = 10  # servable waypoints below which the exact sweep runs alone
 
 #: At most this many servable waypoints: the dense subset sweep runs first (see the module's Notes).
 _SMALL_MAX = 16
+#: Servable waypoints from which a prize-collecting dense sweep starts from a beam's walk.
+_SEED_MIN = 8
 _SMALL_LABELS = 16  # Pareto labels a state of the dense sweep may hold (at most 127); more: the stage-wise sweep
 _SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
 _SMALL_CHUNK_LABELS = 1 << 16  # and labels
@@ -498,9 +500,12 @@ def _root_bound(P: _Prep) -> float:
     return P.orem0
 
 
-def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int] | None, int] | None:
+def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray, list[int]] | None = None,
+           ) -> tuple[str, list[int] | None, int] | None:
     """The dense subset sweep: ``(state, order, labels)``, ``state`` ``"done"`` or ``"deadline"``;
-    ``None`` when a state overflows its Pareto buffer or the tables would pass ``limit`` bytes."""
+    ``None`` when a state overflows its Pareto buffer or the tables would pass ``limit`` bytes.
+    ``seed``: an incumbent ``(inc, order)`` found before (the stage-wise kernel's ``inc``), which the
+    sweep's cuts start from and which stands unless a strictly better walk is found."""
     n = int(P.cand.size)
     term = P.cand.astype(np.int64)
     local = {int(t): i for i, t in enumerate(term)}
@@ -539,6 +544,9 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
     pool[3][0] = -1
     top = np.ones(1, dtype=np.int64)
     inc = np.zeros(4)
+    if seed is not None:  # the stage-wise kernel's layout: [value, cost, reward, found]
+        inc[0], inc[1], inc[2] = seed[0][0], seed[0][1], 1.0
+        inc[3] = -1.0  # the seed's walk, not a label of the pool
     kmax = min(_SMALL_LABELS, 127)  # a state's label count is an int8
     buf = (np.empty(kmax), np.empty(kmax), np.empty(kmax, dtype=np.int64))
     head = 0
@@ -562,7 +570,9 @@ def _dense(P: _Prep, limit: int, deadline: float | None) -> tuple[str, list[int]
                 new[: old.size] = old
                 pool[k] = new
     order = None
-    if inc[2] != 0.0:
+    if inc[2] != 0.0 and inc[3] < 0:
+        order = seed[1]
+    elif inc[2] != 0.0:
         order = []
         q = int(inc[3])
         while q > 0:
@@ -614,12 +624,22 @@ def solve_mission_dp(
     dense = None
     if n <= _SMALL_MAX and (deadline is None or n < _BEAM_MIN
                             or deadline - _time.perf_counter() >= _SMALL_STATE_S * n * 2**n):
-        dense = _dense(P, limit, deadline)
+        seed, created = None, 0
+        if P.objective == 0 and P.isopt.any() and n >= _SEED_MIN:
+            # prize-collecting: a beam's walk first, for the sweep's incumbent cut
+            inc = np.zeros(4)
+            sw = _Sweep(P, inc, limit, deadline)
+            sw.run(beam=BEAM_WIDTH, key=0)
+            created = sw.created
+            if sw.best_order is not None:
+                seed = (inc, sw.best_order)
+        dense = _dense(P, limit, deadline, seed)
     if dense is not None:
-        state, best, created = dense
+        state, best, labels = dense
+        source = "" if best is None else ("beam0" if seed is not None and best is seed[1] else "dense")
         extra = {"sweep": "dense", "stages": int(P.cand.size) + 1 if state == "done" else 0, "seconds": 0.0,
-                 "incumbent_from": "dense" if best is not None else ""}
-        return _result(problem, state, best, _root_bound(P), created, extra, t0)
+                 "incumbent_from": source}
+        return _result(problem, state, best, _root_bound(P), created + labels, extra, t0)
     return _staged(problem, P, limit, deadline, t0)
 
 
