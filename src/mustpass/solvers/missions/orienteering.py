@@ -78,6 +78,11 @@ _BUDGET_SLACK = 1e-9
 _BRANCH_Y = True
 _TWO_PHASE = True
 _TWO_CYCLE_ROWS = True
+_UNDIRECTED = True
+#: SCIP's primal heuristics that cost more than they found on the Tsiligirides sets (the first walk
+#: comes from the greedy insertion; the others stay on).
+_HEURISTICS_OFF = ("randrounding", "feaspump", "conflictdiving", "farkasdiving", "alns", "rens", "shifting",
+                   "locks")
 #: Relative slack of the reward row of the second phase (float sums of the rewards).
 _REWARD_TOL = 1e-9
 
@@ -107,6 +112,17 @@ def _shortest(W: np.ndarray) -> np.ndarray:
     for k in range(D.shape[0]):
         np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
     return D
+
+
+def _symmetric(p: MissionProblem, leg: np.ndarray) -> bool:
+    """Whether the legs between waypoints go both ways at one cost (legs into the start and out of the
+    end are never walked, so a leg ``0 -> v`` or ``v -> end`` is an edge as it stands)."""
+    W = slice(1, p.T - 1)
+    L = leg[W, W]
+    if p.T < 3 or not np.array_equal(L, L.T):
+        return False
+    C = np.where(L, p.cost[W, W], 0.0)
+    return bool(np.array_equal(C, C.T))
 
 
 def _walk_cost(C: np.ndarray, order: list[int]) -> float:
@@ -154,7 +170,7 @@ def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray) -> list[int] |
         a = np.array(o[:-1])
         b = np.array(o[1:])
         with np.errstate(invalid="ignore"):
-            add = np.where(np.isfinite(C[a, b]), C[a, v] + C[v, b] - C[a, b], np.inf)
+            add = C[a, v] + C[v, b] - np.where(np.isfinite(C[a, b]), C[a, b], 0.0)  # a missing leg mended
         i = int(np.argmin(add))
         return float(add[i]), i + 1
 
@@ -204,9 +220,16 @@ class _Model:
         T = self.T = p.T
         end = T - 1
         self.C = np.where(leg, p.cost, np.inf)
-        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(leg))
+        self.symmetric = _symmetric(p, leg) if _UNDIRECTED else False
+        cols = np.triu(leg, 1) if self.symmetric else leg
+        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(cols))
         self.n = len(self.tails)
         self.arc = {(int(u), int(v)): c for c, (u, v) in enumerate(zip(self.tails, self.heads))}
+        if self.symmetric:  # the flow network of the separation: both directions, the end tied to the start
+            self.ftails = np.concatenate([self.tails, self.heads, [0, end]]).astype(np.int64)
+            self.fheads = np.concatenate([self.heads, self.tails, [end, 0]]).astype(np.int64)
+        else:
+            self.ftails, self.fheads = self.tails, self.heads
         self.deadline = deadline
         self.budget = None if p.budget is None else float(p.budget)
         self.extra: dict[str, Any] = {"cuts_integral": 0, "cuts_lp": 0, "budget_nogoods": 0, "separation_s": 0.0}
@@ -242,6 +265,8 @@ class _Model:
         m.setSeparating(SCIP_PARAMSETTING.OFF)  # SCIP's own cuts cost more time than they save here
         m.setParam("limits/gap", 0.0)
         m.setParam("limits/absgap", 0.0)
+        for h in _HEURISTICS_OFF:
+            m.setParam(f"heuristics/{h}/freq", -1)
         self.x = [m.addVar(name=f"x{u}_{v}", vtype="B", obj=float(c))
                   for u, v, c in zip(self.tails.tolist(), self.heads.tolist(), x_obj.tolist())]
         self.y: dict[int, Any] = {int(v): m.addVar(name=f"y{v}", vtype="B", obj=float(o))
@@ -252,6 +277,13 @@ class _Model:
             out[u].append(c)
             into[v].append(c)
         for v in range(T):
+            if self.symmetric:
+                if v in (0, end):
+                    m.addCons(quicksum(self.x[c] for c in out[v] + into[v]) == 1, name=f"deg{v}")
+                elif v in self.y or p.mandatory[v]:
+                    m.addCons(quicksum(self.x[c] for c in out[v] + into[v]) == 2 * self.y.get(v, 1.0),
+                              name=f"deg{v}")
+                continue
             if v != end and (v == 0 or v in self.y or p.mandatory[v]):
                 yv = self.y.get(v, 1.0)
                 m.addCons(quicksum(self.x[c] for c in out[v]) == yv, name=f"out{v}")
@@ -264,7 +296,7 @@ class _Model:
             m.addCons(quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), rew.tolist()))
                       >= reward_at_least, name="reward")
         # the two-terminal subtours: x[u, v] + x[v, u] <= y[u]
-        for (u, v), c in (self.arc.items() if _TWO_CYCLE_ROWS else ()):
+        for (u, v), c in (self.arc.items() if _TWO_CYCLE_ROWS and not self.symmetric else ()):
             if u < v and (v, u) in self.arc and u != 0 and v != end:
                 c2 = self.arc[v, u]
                 for w in (u, v):
@@ -313,7 +345,32 @@ class _Model:
         """The start-end path of an integral point and the node sets of its other cycles."""
         T, end = self.T, self.T - 1
         on = np.flatnonzero(x > 0.5)
-        succ = {int(self.tails[c]): int(self.heads[c]) for c in on}
+        if self.symmetric:
+            nbr: dict[int, list[int]] = {}
+            for c in on.tolist():
+                u, v = int(self.tails[c]), int(self.heads[c])
+                nbr.setdefault(u, []).append(v)
+                nbr.setdefault(v, []).append(u)
+            succ = {}
+            prev, u = -1, 0
+            while u != end and u in nbr:  # orient the path from the start
+                nxt = [w for w in nbr[u] if w != prev]
+                if not nxt or nxt[0] in succ or nxt[0] == 0:
+                    break
+                succ[u] = nxt[0]
+                prev, u = u, nxt[0]
+            for r in nbr:  # orient the other cycles
+                if r in succ or r == end or r == 0 or any(succ.get(q) == r for q in nbr[r]):
+                    continue
+                prev, u = -1, r
+                while u not in succ:
+                    nxt = [w for w in nbr[u] if w != prev]
+                    if not nxt:
+                        break
+                    succ[u] = nxt[0]
+                    prev, u = u, nxt[0]
+        else:
+            succ = {int(self.tails[c]): int(self.heads[c]) for c in on}
         path = [0]
         seen = {0}
         while path[-1] != end and path[-1] in succ and succ[path[-1]] not in seen:
@@ -339,6 +396,8 @@ class _Model:
 
     # ---- cuts
     def cut_columns(self, S: np.ndarray) -> np.ndarray:
+        if self.symmetric:
+            return np.flatnonzero(S[self.heads] != S[self.tails])
         return np.flatnonzero(S[self.heads] & ~S[self.tails])
 
     def add_gsec(self, S: np.ndarray, k: int, force: bool) -> bool:
@@ -346,13 +405,14 @@ class _Model:
         m = self.m
         idx = self.cut_columns(S)
         yk = self.ty.get(k)
-        row = m.createEmptyRowUnspec(name="gsec", lhs=0.0 if yk is not None else 1.0, rhs=None, local=False,
+        f = 2.0 if self.symmetric else 1.0
+        row = m.createEmptyRowUnspec(name="gsec", lhs=0.0 if yk is not None else f, rhs=None, local=False,
                                      removable=True)
         m.cacheRowExtensions(row)
         for c in idx.tolist():
             m.addVarToRow(row, self.tx[c], 1.0)
         if yk is not None:
-            m.addVarToRow(row, yk, -1.0)
+            m.addVarToRow(row, yk, -f)
         m.flushRowExtensions(row)
         infeasible = m.addCut(row, forcecut=force)
         m.addPoolCut(row)
@@ -375,12 +435,16 @@ class _Model:
 
     def violated(self, x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, int]]:
         """Violated cuts ``(S, k)`` of an LP point (:func:`~mustpass.solvers.missions.orienteering_kernel.separate`)."""
-        n = separate(self.T, self.tails, self.heads, x, y, _EPS, _VIOLATION, self.sets, self.ks)
+        f = 2.0 if self.symmetric else 1.0
+        fx = np.concatenate([x, x, [3.0, 3.0]]) if self.symmetric else x
+        n = separate(self.T, self.ftails, self.fheads, fx, y, f, _EPS, _VIOLATION, self.sets, self.ks)
         out = []
         for i in range(n):
             S = self.sets[i].copy()
             k = int(self.ks[i])
-            if float(x[self.cut_columns(S)].sum()) < y[k] - _VIOLATION:
+            if S[0] or S[self.T - 1]:  # pragma: no cover - the flow network ties the end to the start
+                continue
+            if float(x[self.cut_columns(S)].sum()) < f * y[k] - _VIOLATION:
                 out.append((S, k))
         return out
 
@@ -389,9 +453,10 @@ class _Model:
         m = self.m
         cols = []
         for a, b in itertools.pairwise(order):
-            if (a, b) not in self.arc:
+            key = (min(a, b), max(a, b)) if self.symmetric else (a, b)
+            if key not in self.arc:
                 return False
-            cols.append(self.arc[a, b])
+            cols.append(self.arc[key])
         sol = m.createSol()
         for c in cols:
             m.setSolVal(sol, self.x[c], 1.0)
@@ -454,7 +519,8 @@ class _Subtours(_handler_base()):  # type: ignore[misc]
             if path[-1] != mm.T - 1:  # pragma: no cover - the degree rows rule this out
                 return {"result": SCIP_RESULT.INFEASIBLE}
             if self._over_budget(path):
-                cols = [mm.arc[a, b] for a, b in itertools.pairwise(path)]
+                cols = [mm.arc[(min(a, b), max(a, b)) if mm.symmetric else (a, b)]
+                        for a, b in itertools.pairwise(path)]
                 if mm.add_nogood(cols):
                     return {"result": SCIP_RESULT.CUTOFF}
                 return {"result": SCIP_RESULT.SEPARATED}

@@ -28,10 +28,11 @@ def _find(parent: np.ndarray, a: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.ndarray, eps: float,
-             viol: float, sets: np.ndarray, ks: np.ndarray) -> int:
-    """The number of violated cuts written to ``sets`` / ``ks`` (by at least ``viol``); arcs with
-    ``x <= eps`` are left out of the support."""
+def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.ndarray, factor: float,
+             eps: float, viol: float, sets: np.ndarray, ks: np.ndarray) -> int:
+    """The number of cuts ``flow into S >= factor * y[k]`` violated by at least ``viol``, written to
+    ``sets`` / ``ks``; arcs with ``x <= eps`` are left out of the support. ``factor`` is 1 on directed
+    legs and 2 on edges (given as both arcs), where the walk crosses into ``S`` and back out."""
     cap = np.zeros((T, T))
     parent = np.arange(T)
     for c in range(tails.shape[0]):
@@ -71,7 +72,8 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
             continue
         res[:, :] = cap
         flow = 0.0
-        while flow < y[k] - viol:
+        need = factor * y[k] - viol
+        while flow < need:
             for v in range(T):
                 pred[v] = -1
             pred[0] = 0
@@ -101,7 +103,7 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
                 res[w, u] += aug
                 w = u
             flow += aug
-        if flow >= y[k] - viol:
+        if flow >= need:
             continue
         # the sink side: terminals the last search did not reach
         best = k
@@ -124,7 +126,7 @@ def _warm() -> None:
     y = np.array([1.0, 0.5, 1.0])
     sets = np.zeros((3, 3), dtype=np.bool_)
     ks = np.zeros(3, dtype=np.int64)
-    separate(3, tails, heads, x, y, 1e-6, 1e-4, sets, ks)
+    separate(3, tails, heads, x, y, 1.0, 1e-6, 1e-4, sets, ks)
 
 
 from mustpass._kernels import load_kernels  # noqa: E402
