@@ -21,7 +21,7 @@ magnitude), so float rounding never removes a walk that :func:`evaluate_order` a
 *Cuts* (a SCIP constraint handler: check, LP and pseudo enforcement, LP separation):
 
 * subtour elimination ``x(delta-(S)) >= 1`` for ``S`` without the start: by cycles on integral points,
-  exactly by maximum flow on fractional ones (:func:`~mustpass.solvers.bac.edges.violated_sets`);
+  exactly by maximum flow on fractional ones (:func:`~mustpass.solvers.missions.bc_kernel.subtour_cuts`);
 * precedence cuts ``x(delta+(S)) >= 2`` for ``S`` holding the start and ``b`` but neither ``a`` nor the
   end, ``a`` before ``b`` (the walk leaves ``S``, comes back for ``b`` after ``a``, and leaves again): on
   integral points the prefix before ``a``, on fractional ones exactly for the pairs of the transitive
@@ -56,7 +56,6 @@ from pyscipopt import SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
 
 from mustpass._kernels import load_kernels
 from mustpass.errors import MustpassError
-from mustpass.solvers.bac.edges import Edges, violated_sets
 from mustpass.solvers.missions import bc_kernel
 from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order
 
@@ -215,7 +214,8 @@ def _scale(C: np.ndarray) -> int:
 class _Model:
     """SCIP over the usable arcs of a preprocessed mission, with the cut routines."""
 
-    def __init__(self, p: MissionProblem, prep: _Prep, deadline: float | None, log: bool) -> None:
+    def __init__(self, p: MissionProblem, prep: _Prep, deadline: float | None, log: bool,
+                 times: bool = True) -> None:
         self.p = p
         self.prep = prep
         self.deadline = deadline
@@ -227,7 +227,6 @@ class _Model:
         n = self.tails.size
         self.index = np.full((T, T), -1, dtype=np.int64)
         self.index[self.tails, self.heads] = np.arange(n)
-        self.edges = Edges(T, self.tails, self.heads, p.cost[self.tails, self.heads].astype(float), False)
         self.scale = _scale(p.cost[self.tails, self.heads])
         self.extra: dict[str, Any] = {"subtour_cuts": 0, "precedence_cuts": 0, "path_cuts": 0, "nogood_cuts": 0,
                                       "separation_s": 0.0, "columns": int(n), "cost_scale": self.scale}
@@ -263,6 +262,13 @@ class _Model:
             r = self.index[b, a]
             if a < b and r >= 0:
                 m.addCons(xs[c] + xs[r] <= 1, name=f"two{a}_{b}")
+        if self.timed and math.isfinite(prep.L[T - 1]):
+            # the walk's duration: arrival at the end >= E[0] + sum of service and travel on its legs
+            dur = p.service[self.tails] + p.time[self.tails, self.heads]
+            m.addCons(quicksum(float(dur[c]) * xs[c] for c in range(n)) <= float(prep.L[T - 1] - prep.E[0]) + prep.tol,
+                      name="duration")
+        if times and self.timed:
+            self._add_times(m)
         if p.budget is not None:
             m.addCons(quicksum(float(p.cost[a, b]) * xs[c] for c, (a, b) in
                                enumerate(zip(self.tails.tolist(), self.heads.tolist())))
@@ -275,6 +281,27 @@ class _Model:
                           eagerfreq=-1, maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
         self.m = m
         self.tvars: list[Any] = []
+
+    def _add_times(self, m: Model) -> None:
+        """Start-of-service variables ``t[v]`` in ``[E[v], L[v]]`` and, per arc, ``t[j] >= t[i] +
+        service[i] + time[i, j] - M (1 - x_ij)`` with ``M = L[i] + service[i] + time[i, j] - E[j]``
+        (no row when ``M <= 0``: the bound holds anyway). Every walk that :func:`evaluate_order` accepts
+        meets them with its own schedule."""
+        p, prep = self.p, self.prep
+        E, L = prep.E, prep.L
+        fin = L[np.isfinite(L)]
+        horizon = float(fin.max()) if fin.size else 0.0
+        hi = np.where(np.isfinite(L), L, horizon)
+        tol = prep.tol
+        t = [m.addVar(name=f"t{v}", vtype="C", lb=float(E[v]) - tol, ub=float(max(hi[v], E[v])) + tol)
+             for v in range(self.T)]
+        for c, (a, b) in enumerate(zip(self.tails.tolist(), self.heads.tolist())):
+            d = float(p.service[a] + p.time[a, b])
+            M = float(hi[a]) + d - float(E[b])
+            if M <= prep.tol:
+                continue
+            m.addCons(t[b] - t[a] - M * self.vars[c] >= d - M, name=f"time{a}_{b}")
+        self.times = t
 
     # ----- points and walks
 
@@ -364,48 +391,38 @@ class _Model:
         return np.array([c for c in cols if c >= 0], dtype=np.int64)
 
     def fractional_paths(self, x: np.ndarray) -> list[list[int]]:
-        """Infeasible sub-paths among the chains of arcs above 1/2."""
+        """Infeasible paths of the support whose arcs' slack ``sum (1 - x)`` is below 1 (their plain
+        cut is violated), each stopped where its schedule first breaks a bound."""
         if not self.timed:
             return []
         T = self.T
-        nxt = np.full(T, -1, dtype=np.int64)
-        has_in = np.zeros(T, dtype=bool)
-        for c in np.flatnonzero(x > 0.5):
-            nxt[self.tails[c]] = self.heads[c]
-            has_in[self.heads[c]] = True
-        out = []
-        for s in range(T):
-            if has_in[s] or nxt[s] < 0:
-                continue
-            chain = [s]
-            while nxt[chain[-1]] >= 0 and len(chain) <= T:
-                chain.append(int(nxt[chain[-1]]))
-            # every window failure along the chain, each by its shortest infeasible sub-path
-            start = 0
-            while start < len(chain) - 1:
-                sub = self._first_failure(chain, start)
-                if sub is None:
-                    break
-                out.append(chain[sub[0]:sub[1] + 1])
-                start = sub[0] + 1
-        return out
-
-    def _first_failure(self, chain: list[int], start: int) -> tuple[int, int] | None:
+        on = np.flatnonzero(x > _EPS)
+        succ: list[list[tuple[int, float]]] = [[] for _ in range(T)]
+        for c in on.tolist():
+            succ[int(self.tails[c])].append((int(self.heads[c]), 1.0 - float(x[c])))
         p, prep = self.p, self.prep
-        E, L, tol = prep.E, prep.L, prep.tol
-        best = None
-        for i in range(start, len(chain) - 1):
-            t = E[chain[i]] - tol if chain[i] else E[0]
-            for k in range(i + 1, len(chain)):
-                u, v = chain[k - 1], chain[k]
-                t = max(t + p.service[u] + p.time[u, v], E[v] - tol)
-                if t > L[v] + tol:
-                    if best is None or k - i < best[1] - best[0]:
-                        best = (i, k)
-                    break
-            if best is not None and best[0] < i:
-                break
-        return best
+        E, L, tol, serv, Tm = prep.E, prep.L, prep.tol, p.service, p.time
+        out: list[list[int]] = []
+        budget = [20_000]  # extensions per call
+
+        def grow(path: list[int], t: float, slack: float) -> None:
+            u = path[-1]
+            for v, sl in succ[u]:
+                if slack + sl >= 1.0 - _VIOLATION or v in path or budget[0] <= 0 or len(out) >= _CUTS_PER_ROUND:
+                    continue
+                budget[0] -= 1
+                tv = max(t + serv[u] + Tm[u, v], E[v] - tol)
+                path.append(v)
+                if tv > L[v] + tol:
+                    out.append(list(path))
+                else:
+                    grow(path, tv, slack + sl)
+                path.pop()
+
+        for s in range(T - 1):
+            if succ[s]:
+                grow([s], E[s] - tol if s else E[0], 0.0)
+        return out
 
     # ----- rows
 
@@ -438,9 +455,12 @@ class _Model:
     def separate(self, x: np.ndarray, force: bool) -> str:
         """Cuts violated by a fractional point: ``"cutoff"``, ``"added"`` or ``"none"``."""
         added = False
-        for S in violated_sets(self.edges, x):
-            if S[0]:
-                S = ~S
+        cap = np.zeros((self.T, self.T))
+        on = x > _EPS
+        cap[self.tails[on], self.heads[on]] = x[on]
+        sets = np.zeros((self.T, self.T), dtype=np.bool_)
+        k = bc_kernel.subtour_cuts(cap, 1.0 - _VIOLATION, sets)
+        for S in sets[:k]:
             r = self.add_row(self.into(S), 1.0, None, x, force, "subtour")
             if r == "cutoff":
                 return r
@@ -448,9 +468,6 @@ class _Model:
         if added:
             return "added"
         if self.pa.size:
-            cap = np.zeros((self.T, self.T))
-            on = x > _EPS
-            cap[self.tails[on], self.heads[on]] = x[on]
             sets = np.zeros((_CUTS_PER_ROUND, self.T), dtype=np.bool_)
             k = bc_kernel.precedence_cuts(cap, self.pa, self.pb, 2.0 - _VIOLATION, sets)
             for S in sets[:k]:
@@ -617,7 +634,7 @@ def _result(p: MissionProblem, status: str, order: list[int] | None, bound: floa
 
 
 def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, warm: str = "dp",
-                     log: bool = False) -> MissionResult:
+                     times: bool = True, log: bool = False) -> MissionResult:
     """Branch and cut with SCIP for a cost mission on mandatory waypoints (see the module's Notes).
 
     Parameters
@@ -677,7 +694,7 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
                 return _result(problem, r.status, r.order, r.bound, r.message, extra, r.nodes)
             first = r.order
             extra["dp_value"] = r.value
-    mm = _Model(problem, prep, deadline, log)
+    mm = _Model(problem, prep, deadline, log, times)
     if first is not None:
         extra["start_accepted"] = mm.add_order(first)
     extra["proof"] = "bc"

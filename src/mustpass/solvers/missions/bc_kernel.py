@@ -1,4 +1,10 @@
-"""The precedence-cut separation of :mod:`mustpass.solvers.missions.bc`, compiled with numba.
+"""The cut separation of :mod:`mustpass.solvers.missions.bc`, compiled with numba.
+
+:func:`subtour_cuts` finds subtour cuts ``x(delta-(S)) >= 1`` (``S`` without the start) violated by an
+LP point: the weak components of the support that miss the start, else for each terminal ``k`` not yet
+in a set found, a maximum flow from the start to ``k`` over the capacities ``x`` (Edmonds-Karp on the
+dense residual matrix, stopped once the flow reaches ``need``): a flow below ``need`` gives the sink
+side of the minimum cut as ``S``.
 
 :func:`precedence_cuts` finds, for each pair ``(a, b)`` (``a`` served before ``b``), the set ``S``
 holding the start and ``b`` but neither ``a`` nor the end with the least ``x(delta+(S))``: a maximum
@@ -14,7 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["precedence_cuts"]
+__all__ = ["precedence_cuts", "subtour_cuts"]
 
 _UNBOUNDED = 1e9
 _RESIDUAL = 1e-9
@@ -75,8 +81,91 @@ def precedence_cuts(cap: np.ndarray, pa: np.ndarray, pb: np.ndarray, need: float
     return n
 
 
+@numba.njit(cache=True, nogil=True)
+def _find(parent: np.ndarray, a: int) -> int:
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True, nogil=True)
+def subtour_cuts(cap: np.ndarray, need: float, sets: np.ndarray) -> int:
+    """The number of violated subtour cuts written to ``sets`` (``x(delta-(S)) < need``)."""
+    T = cap.shape[0]
+    parent = np.arange(T)
+    for u in range(T):
+        for v in range(T):
+            if cap[u, v] > _RESIDUAL:
+                ru, rv = _find(parent, u), _find(parent, v)
+                if ru != rv:
+                    parent[ru] = rv
+    root = _find(parent, 0)
+    n = 0
+    comp = np.empty(T, dtype=np.int64)
+    for v in range(T):
+        comp[v] = _find(parent, v)
+    for r in range(T):
+        if r == root or comp[r] != r or n >= sets.shape[0]:
+            continue
+        for v in range(T):
+            sets[n, v] = comp[v] == r
+        n += 1
+    if n > 0:
+        return n
+    covered = np.zeros(T, dtype=np.bool_)
+    R = np.empty((T, T))
+    parent = np.empty(T, dtype=np.int64)
+    queue = np.empty(T, dtype=np.int64)
+    for k in range(1, T):
+        if covered[k]:
+            continue
+        R[:, :] = cap
+        flow = 0.0
+        while True:
+            parent[:] = -1
+            parent[0] = 0
+            head = 0
+            tail = 1
+            queue[0] = 0
+            while head < tail and parent[k] < 0:
+                u = queue[head]
+                head += 1
+                for v in range(T):
+                    if parent[v] < 0 and R[u, v] > _RESIDUAL:
+                        parent[v] = u
+                        queue[tail] = v
+                        tail += 1
+            if parent[k] < 0 or flow >= need:
+                break
+            f = 1e300
+            v = k
+            while v != 0:
+                u = parent[v]
+                if R[u, v] < f:
+                    f = R[u, v]
+                v = u
+            v = k
+            while v != 0:
+                u = parent[v]
+                R[u, v] -= f
+                R[v, u] += f
+                v = u
+            flow += f
+        if flow < need and parent[k] < 0:
+            for v in range(T):
+                sets[n, v] = parent[v] < 0
+                if parent[v] < 0:
+                    covered[v] = True
+            n += 1
+            if n >= sets.shape[0]:
+                break
+    return n
+
+
 def _warm() -> None:
     cap = np.zeros((3, 3))
     cap[0, 1] = cap[1, 2] = 1.0
     precedence_cuts(cap, np.array([1], dtype=np.int64), np.array([1], dtype=np.int64), 2.0,
                     np.zeros((1, 3), dtype=np.bool_))
+    subtour_cuts(cap, 1.0, np.zeros((3, 3), dtype=np.bool_))
