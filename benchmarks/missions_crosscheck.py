@@ -43,6 +43,7 @@ import argparse
 import importlib.util
 import math
 import random
+import re
 import signal
 import sys
 import time
@@ -69,8 +70,8 @@ OUT = ROOT / "benchmarks" / "results" / "missions_crosscheck.md"
 #: error; :data:`HANG_SECONDS` stops a solve that does not return.
 LIMIT_SECONDS = 60.0
 HANG_SECONDS = 300
-#: Disagreements and errors listed in full in the result file.
-LISTED = 50
+#: Instances with a disagreement or an error listed in full in the result file.
+LISTED = 100
 
 
 def _load_oracle() -> Callable[..., tuple[float | None, list | None]]:
@@ -359,6 +360,36 @@ def run_one(case: Case, solvers: Sequence[str] | None, tally: Tally) -> None:
     tally.done += 1
 
 
+def _kind(verdict: str) -> str:
+    """A finding with its numbers (values, node ids) replaced by ``N``, to group alike ones."""
+    return re.sub(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", "N", verdict)
+
+
+def findings(tally: Tally, args: argparse.Namespace) -> str:
+    """The disagreements and errors: how many of each kind, then each instance (the first
+    :data:`LISTED`) with every solver's verdict, the command that rebuilds it and its text."""
+    by_seed: dict[int, tuple[Case, list[tuple[str, str]]]] = {}
+    kinds: dict[str, tuple[int, set[int], int]] = {}
+    for case, solver, verdict in tally.findings:
+        by_seed.setdefault(case.seed, (case, []))[1].append((solver, verdict))
+        n, seeds, first = kinds.get(_kind(verdict), (0, set(), case.seed))
+        kinds[_kind(verdict)] = (n + 1, seeds | {case.seed}, first)
+    table = markdown_table(["finding", "answers", "instances", "first seed"],
+                           [[k.replace("|", "\\|"), f"{n:,}", f"{len(seeds):,}", str(first)]
+                            for k, (n, seeds, first) in sorted(kinds.items(), key=lambda x: -x[1][0])])
+    lines = []
+    for seed, (case, verdicts) in list(by_seed.items())[:LISTED]:
+        said = "; ".join(f"`{solver}`: {verdict}" for solver, verdict in verdicts)
+        repro = (f"python benchmarks/missions_crosscheck.py --seed {seed} --n 1 --max-nodes {args.max_nodes} "
+                 f"--max-mandatory {args.max_mandatory} --max-optional {args.max_optional} --out FILE")
+        lines.append(f"* seed {seed}: {said}\n  * rebuild: `{repro}`\n  * instance: `{case.literal()}`")
+    more = len(by_seed) - LISTED
+    return ("## Disagreements and errors\n\n"
+            f"{len(tally.findings):,} answers on {len(by_seed):,} instances; by kind (numbers as `N`):\n\n"
+            + table + "\n\n" + "\n".join(lines) + "\n"
+            + (f"\n({more:,} more instances not listed.)\n" if more > 0 else ""))
+
+
 def report(tally: Tally, head: str, args: argparse.Namespace, elapsed: float, interrupted: bool) -> str:
     """The result file's text: the solver table, the coverage table, the findings."""
 
@@ -403,16 +434,7 @@ def report(tally: Tally, head: str, args: argparse.Namespace, elapsed: float, in
         "constraint is left out.\n\n" + coverage + "\n"
     )
     if tally.findings:
-        lines = []
-        for case, solver, verdict in tally.findings[:LISTED]:
-            repro = (f"python benchmarks/missions_crosscheck.py --seed {case.seed} --n 1 "
-                     f"--max-nodes {args.max_nodes} --max-mandatory {args.max_mandatory} "
-                     f"--max-optional {args.max_optional} --solvers {solver} --out FILE")
-            lines.append(f"* seed {case.seed}, `{solver}`: {verdict}\n  * rebuild: `{repro}`\n"
-                         f"  * instance: `{case.literal()}`")
-        more = len(tally.findings) - LISTED
-        text += ("\n## Disagreements and errors\n\n" + "\n".join(lines) + "\n"
-                 + (f"\n({more:,} more not listed.)\n" if more > 0 else ""))
+        text += "\n" + findings(tally, args)
     return text
 
 
@@ -444,7 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_one(instance(args.seed + k, args.max_nodes, args.max_mandatory, args.max_optional), only, tally)
             bar.update()
             if tally.findings:
-                bar.set_postfix_str(f"{len(tally.findings)} disagreement(s) or error(s)")
+                bar.set_postfix_str(f"{len(tally.findings)} disagreement(s) or error(s)", refresh=False)
     except KeyboardInterrupt:
         interrupted = True
     finally:

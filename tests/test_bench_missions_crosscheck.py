@@ -55,7 +55,9 @@ def test_a_planted_wrong_value_is_a_disagreement_with_its_reproducer(bench, tmp_
     assert planted and code == 1
     seed = planted[0]
     assert "**0 disagreement(s)" not in text
-    assert f"* seed {seed}, `dp`: objective" in text and "!= the oracle's" in text
+    entry = next(line for line in text.splitlines() if line.startswith(f"* seed {seed}: "))
+    assert "`dp`: objective" in entry and "`auto`: objective" in entry and "!= the oracle's" in entry
+    assert "| objective N != the oracle's N |" in text  # the kinds table
     assert f"--seed {seed} --n 1 " in text and "mustpass.solve(G, " in text
 
 
@@ -72,7 +74,8 @@ def test_a_planted_infeasible_is_a_disagreement(bench, tmp_path, monkeypatch) ->
 
     monkeypatch.setattr(bench, "oracle", wrong)
     code, text = _run(bench, tmp_path / "x.md", "--solvers", "dp")
-    assert code == 1 and f"* seed {planted[0]}, `dp`: status optimal" in text
+    assert code == 1 and f"* seed {planted[0]}: `dp`: status optimal" in text
+    assert "the oracle finds no walk" in text
 
 
 def test_ctrl_c_keeps_the_tally_so_far(bench, tmp_path, monkeypatch) -> None:
