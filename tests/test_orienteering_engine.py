@@ -12,6 +12,7 @@ a few instances must be proved at their best-known scores.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -201,3 +202,20 @@ def test_tsiligirides_deadline_gives_a_walk_and_a_bound(shared_data) -> None:
         assert res.bound >= published - 1e-9
     res = solve_orienteering(problem, deadline=time.perf_counter() - 1.0)
     assert res.status == "unknown" and res.order is None
+
+
+def test_no_waypoints() -> None:
+    res = solve_orienteering(problem_from_matrix([[0, 3], [3, 0]], objective="reward", budget=5))
+    assert res.status == "optimal" and res.order == [0, 1] and res.value == 0.0
+    res = solve_orienteering(problem_from_matrix([[0, 3], [3, 0]], objective="reward", budget=2))
+    assert res.status == "infeasible"
+
+
+def test_open_end_walks_into_the_end_for_nothing() -> None:
+    """With an open end the legs into the virtual end cost 0, whatever the matrix holds there."""
+    C = [[0, 2, 4, 0], [2, 0, 3, 0], [4, 3, 0, 0], [0, 0, 0, 0]]
+    p = problem_from_matrix(C, optional={1: 5.0, 2: 7.0}, objective="reward", budget=5, open_end=True)
+    q = dataclasses.replace(p, cost=np.where(np.arange(4) == 3, 9.0, p.cost))
+    for problem in (p, q):
+        res = solve_orienteering(problem)
+        assert res.status == "optimal" and res.order == [0, 1, 2, 3] and res.value == 12.0

@@ -56,6 +56,7 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -123,6 +124,15 @@ def _symmetric(p: MissionProblem, leg: np.ndarray) -> bool:
         return False
     C = np.where(L, p.cost[W, W], 0.0)
     return bool(np.array_equal(C, C.T))
+
+
+def _reward_unit(rew: np.ndarray) -> float:
+    """The greatest common divisor of the rewards when all are integers (then every walk's reward is a
+    multiple of it, and a bound may be rounded down to one); 0 otherwise."""
+    if rew.size == 0 or not np.all(rew == np.round(rew)) or np.max(np.abs(rew)) > 2**52:
+        return 0.0
+    g = int(np.gcd.reduce(np.round(rew).astype(np.int64)))
+    return float(g) if g > 0 else 0.0
 
 
 def _walk_cost(C: np.ndarray, order: list[int]) -> float:
@@ -238,6 +248,7 @@ class _Model:
         rew = p.reward[self.served].astype(float)
         self.cmax = 0.0
         self.M = 1.0
+        self.unit = 0.0  # > 0: the objective is integral in these units of reward
         x_obj = cost
         if mode == "weighted":  # reward first, then the lower cost
             if self.budget is not None:
@@ -247,8 +258,9 @@ class _Model:
             self.cmax = cmax
             self.M = float(math.floor(cmax) + 1.0)
             y_obj = -self.M * rew
-        elif mode == "reward":  # the reward alone: integral rewards make the objective integral
-            y_obj = -rew
+        elif mode == "reward":  # the reward alone, in units of the rewards' common divisor
+            self.unit = _reward_unit(rew)
+            y_obj = -rew / (self.unit or 1.0)
             x_obj = np.zeros_like(cost)
         elif mode == "cost":  # the walk cost, and the rewards left out (prize collecting)
             y_obj = -rew
@@ -318,6 +330,8 @@ class _Model:
             else:
                 m.setParam(k, val)
         self.handler = _Subtours(self)
+        if self.unit:
+            m.setObjIntegral()
         m.includeConshdlr(self.handler, "gsec", "generalised subtour elimination", sepapriority=1_000_000,
                           enfopriority=-1, chckpriority=-1, sepafreq=1, propfreq=-1, eagerfreq=-1,
                           maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
@@ -626,6 +640,11 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     p = problem
     T = p.T
     end = T - 1
+    if p.open_end and (np.any(p.cost[:end, end] != 0) or np.any(p.time[:end, end] != 0)):
+        # the reference walks the legs into a virtual end at no cost: so does the model
+        cost, tm = p.cost.copy(), p.time.copy()
+        cost[:, end] = tm[:, end] = 0.0
+        p = dataclasses.replace(p, cost=cost, time=tm)
     extra: dict[str, Any] = {}
     if p.budget is not None and p.budget < 0:
         return _result(p, "infeasible", None, None, f"the budget {p.budget:g} is negative", 0, extra, t0)
@@ -682,7 +701,7 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     if status == "infeasible":
         return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
                        nodes, extra, t0)
-    bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual)
+    bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual * (mm.unit or 1.0))
     if status != "optimal" or order is None:
         return _finish(p, status, order, bound, nodes, extra, t0)
     best = evaluate_order(p, order).reward
@@ -718,6 +737,7 @@ def _run(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float
     for k, v in mm.extra.items():
         extra[k] = extra.get(k, 0) + v
     extra[f"scip_status_{mode}"] = status
+    extra["lp_iterations"] = extra.get("lp_iterations", 0) + int(m.getNLPIterations())
     nodes = int(m.getNNodes())
     order = None
     if m.getNSols() > 0:
