@@ -158,13 +158,17 @@ def test_engines_on_the_problem_match_the_oracle() -> None:
 
     variants = [("bnb", {}), ("bnb", {"heuristic": False}), ("ilp", {}), ("ilp", {"formulation": "directed"}),
                 ("ilp", {"root_cuts": False, "heuristic": False}),
-                ("ilp", {"reduced_cost_fixing": False, "formulation": "directed", "heuristic": False})]
+                ("ilp", {"positions": False, "root_cuts": False, "heuristic": False}),
+                ("ilp", {"reduced_cost_fixing": False, "formulation": "directed", "positions": False,
+                         "heuristic": False})]
     cut = {"symmetric": 0, "directed": 0}
     for seed in range(80):
         G, s, end, mandatory, kw = mission(1000 + seed)
         problem, _ = build_mission(G, s, end, mandatory, **kw)
         expect, _ = mission_oracle(G, s, end, mandatory, **kw)
         for name, options in variants:
+            if options.get("positions") is False and not G.is_directed() and kw["legs"] == "shortest":
+                options = {**options, "formulation": "symmetric"}  # the cut loop on the symmetric model
             res = get_solver(name).mission_run(problem, deadline=None, **options)
             if res.extra.get("precedence_cuts"):
                 cut[res.extra["model"]] += 1

@@ -25,7 +25,8 @@ import numpy as np
 
 from mustpass.errors import SolverError
 
-__all__ = ["PrecedenceMission", "reduce_mission", "repair_order", "meets_precedence", "order_cost", "start_order"]
+__all__ = ["PrecedenceMission", "reduce_mission", "repair_order", "meets_precedence", "order_cost", "start_order",
+           "closed_pairs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +151,24 @@ def reduce_mission(problem: object, engine: str) -> PrecedenceMission | str:
     symmetric = bool(np.array_equal(fin, fin.T) and np.array_equal(D[fin], D.T[fin]))
     budget = None if p.budget is None else float(p.budget)  # type: ignore[attr-defined]
     return PrecedenceMission(D, terminals, tuple(pairs), tuple(tuple(sorted(q)) for q in preds), budget, symmetric)
+
+
+def closed_pairs(mission: PrecedenceMission) -> tuple[tuple[int, int], ...]:
+    """The pairs closed under transitivity (``a`` before ``b`` before ``c``: ``a`` before ``c``),
+    sorted.
+
+    >>> m = PrecedenceMission(np.zeros((5, 5)), [0, 1, 2, 3, 4], ((1, 2), (2, 3)), ((), (), (1,), (2,), ()),
+    ...                       None, True)
+    >>> closed_pairs(m)
+    ((1, 2), (1, 3), (2, 3))
+    """
+    n = mission.n
+    R = np.zeros((n, n), dtype=bool)
+    for a, b in mission.pairs:
+        R[a, b] = True
+    for v in range(n):
+        R |= R[:, v : v + 1] & R[v : v + 1, :]
+    return tuple((int(a), int(b)) for a, b in zip(*np.nonzero(R)))
 
 
 def _cycle(n: int, pairs: list[tuple[int, int]]) -> list[int]:

@@ -123,7 +123,7 @@ class _Run:
     def on_solution(self, e: Any) -> None:
         """``cbMipSolution``: keep the integer solution to cut its subtours."""
         if len(self.found) < _MAX_FOUND:
-            self.found.append(np.array(e.data_out.mip_solution, dtype=np.float64))
+            self.found.append(np.array(e.data_out.mip_solution, dtype=np.float64)[: self.model.n])
 
     # -- incumbent and bound --
 
@@ -312,13 +312,16 @@ def branch_and_cut(
     highs_options: dict[str, Any] | None = None,
     log: bool = False,
     log_rounds: bool = False,
+    positions: bool = False,
 ) -> SolverResult:
     """The root rounds and the MIP rounds over the leg costs ``D`` (``T >= 4`` terminals), from
     the tour ``first`` (``None``: none), until ``stop``; ``order_cost`` prices a tour. ``pairs``: terminals
     ``(a, b)`` with ``a`` served before ``b`` (``preds`` the same as lists), separated as
-    precedence cuts (:meth:`~mustpass.solvers.ilp.model.Model.add_precedence_cuts`). The
-    options are those of :func:`solve_ilp`."""
-    model = Model(D, symmetric, log, pairs)
+    precedence cuts (:meth:`~mustpass.solvers.ilp.model.Model.add_precedence_cuts`);
+    ``positions``: the directed model gets position columns too
+    (:meth:`~mustpass.solvers.ilp.model.Model._position_rows`). The other options are those
+    of :func:`solve_ilp`."""
+    model = Model(D, symmetric, log, pairs, positions)
     for key, val in (highs_options or {}).items():
         model.h.setOptionValue(key, val)
     run = _Run(order_cost, model, stop, t0, preds if pairs else None)
@@ -369,9 +372,9 @@ def _root(run: _Run, root_cuts: bool, max_root_rounds: int) -> SolverResult | No
         stall = stall + 1 if val <= run.lower + 1e-9 * max(1.0, abs(val)) else 0
         run.lower = max(run.lower, val)
         sol_lp = h.getSolution()
-        run.root_x = np.asarray(sol_lp.col_value, dtype=np.float64)
+        run.root_x = np.asarray(sol_lp.col_value, dtype=np.float64)[: model.n]
         if sol_lp.dual_valid:
-            run.root_L, run.root_rc = val, np.asarray(sol_lp.col_dual, dtype=np.float64)
+            run.root_L, run.root_rc = val, np.asarray(sol_lp.col_dual, dtype=np.float64)[: model.n]
         if run.proved():
             extra["root_bound"] = run.lower
             return run.result(Status.OPTIMAL, "")
@@ -436,7 +439,7 @@ def _mip_rounds(run: _Run, reduced_cost_fixing: bool, max_rounds: int | None, lo
                 (round(time.perf_counter() - run.t0, 3), h.modelStatusToString(st), bound,
                  int(info.mip_node_count), len(sols)))
         if st == Hs.kOptimal:
-            sols.append(np.asarray(h.getSolution().col_value))
+            sols.append(np.asarray(h.getSolution().col_value)[: model.n])
             mip_bound = float(info.objective_function_value) - 1e-6 if not math.isfinite(bound) else bound
             run.lower = max(run.lower, mip_bound)
         elif st not in (Hs.kTimeLimit, Hs.kInterrupt):

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from mustpass.solvers.ilp.loop import branch_and_cut, highs_in_time
-from mustpass.solvers.precedence import order_cost, reduce_mission, start_order
+from mustpass.solvers.precedence import closed_pairs, order_cost, reduce_mission, start_order
 from mustpass.solvers.result import REPORT_MARGIN, Status
 
 __all__ = ["solve_mission"]
@@ -34,14 +34,18 @@ def solve_mission(
     highs_options: dict[str, Any] | None = None,
     log: bool = False,
     heuristic: bool = True,
+    positions: bool | None = None,
 ) -> Any:
     """The mission engine of ``ilp``: precedences (and direct legs, a budget) with the cost objective.
 
     ``problem`` is a :class:`~mustpass.solvers.missions.problem.MissionProblem` whose waypoints are
     all mandatory, with a fixed end and no windows or service times (else
     :class:`~mustpass.errors.SolverError` names what is not taken). ``formulation``: ``"auto"``
-    (the symmetric model when the leg costs are symmetric, else the directed one), ``"symmetric"``
-    or ``"directed"``; ``heuristic=False``: no first walk from
+    (the directed model when there are precedences or the leg costs are not symmetric, else the
+    symmetric one), ``"symmetric"`` or ``"directed"``; ``positions``: the directed model also gets
+    position columns (Miller–Tucker–Zemlin rows and ``u_a < u_b`` per precedence), so that every
+    integer solution meets the precedences and one MIP solve settles the mission (default: with
+    precedences; ``False``: the precedences by cuts only); ``heuristic=False``: no first walk from
     :func:`~mustpass.solvers.precedence.start_order` (the walks come from the relaxations); the
     other options are those of :func:`~mustpass.solvers.ilp.solve_ilp`.
     Returns a :class:`~mustpass.solvers.missions.problem.MissionResult`.
@@ -66,7 +70,10 @@ def solve_mission(
         raise SolverError(f"ilp: formulation must be 'auto', 'symmetric' or 'directed', got {formulation!r}")
     if formulation == "symmetric" and not red.symmetric:
         raise SolverError("ilp: the symmetric formulation needs symmetric leg costs")
-    symmetric = formulation == "symmetric" or (formulation == "auto" and red.symmetric)
+    symmetric = formulation == "symmetric" or (formulation == "auto" and red.symmetric
+                                               and not (red.pairs and positions is not False))
+    if positions is None:
+        positions = bool(red.pairs)
     D = np.ascontiguousarray(red.cost, dtype=np.float64)
     T = red.n
     budget = red.budget
@@ -97,9 +104,9 @@ def solve_mission(
         if math.isfinite(first_cost) and (budget is None or first_cost <= budget):
             return done("feasible", first, first_cost, message="time limit reached before HiGHS could start")
         return done("unknown", message="time limit reached before HiGHS could start")
-    res = branch_and_cut(D, symmetric, cost_of, first if heuristic else None, stop, t0, pairs=red.pairs, preds=red.preds,
+    res = branch_and_cut(D, symmetric, cost_of, first if heuristic else None, stop, t0, pairs=closed_pairs(red), preds=red.preds,
                          root_cuts=root_cuts, reduced_cost_fixing=reduced_cost_fixing, highs_options=highs_options,
-                         log=log)
+                         log=log, positions=bool(positions) and not symmetric)
     extra = dict(res.extra)
     status = _STATUS[res.status]
     lower = res.lower_bound

@@ -66,12 +66,19 @@ class Model:
     cuts:
         Subtour cuts added so far; ``seen`` their node sets (as bytes).
     pairs:
-        Precedences ``(a, b)``: ``a`` is served before ``b`` (both waypoints).
+        Precedences ``(a, b)``: ``a`` is served before ``b`` (both waypoints, the set
+        closed under transitivity for the strongest model). No column is made for a leg
+        that breaks one: ``b -> a`` (directed), ``s`` to ``b`` (``b`` first) and ``a`` to
+        ``d`` (``a`` last).
     precedence_cuts:
         Precedence cuts added so far; ``precedence_seen`` their sets (as bytes).
+    positions:
+        The directed model also has position columns (:meth:`_position_rows`), after the
+        ``n`` arc columns: a solution's first ``n`` values are the arcs.
     """
 
-    def __init__(self, D: np.ndarray, symmetric: bool, log: bool, pairs: tuple[tuple[int, int], ...] = ()) -> None:
+    def __init__(self, D: np.ndarray, symmetric: bool, log: bool, pairs: tuple[tuple[int, int], ...] = (),
+                 positions: bool = False) -> None:
         import highspy
 
         T = D.shape[0]
@@ -89,6 +96,13 @@ class Model:
             use[:, 0] = False
             use[T - 1, :] = False
             use[0, T - 1] = False
+        for a, b in self.pairs:  # legs no walk that meets the precedences takes
+            if not symmetric:
+                use[b, a] = False  # b right before a
+            use[0, b] = use[b, 0] = False  # b first: a is not before it
+            use[a, T - 1] = use[T - 1, a] = False  # a last: b is not after it
+        if symmetric:
+            use[0, T - 1] = True
         self.tails = ii[use].astype(np.int64)
         self.heads = jj[use].astype(np.int64)
         n = self.tails.size
@@ -111,12 +125,44 @@ class Model:
         rows = self._degree_rows()
         self.empty_degree = any(cols.size == 0 for cols, _, _ in rows)
         self._add(rows, h)
+        self.inf = highspy.kHighsInf
+        self.positions = bool(positions) and not symmetric
+        if self.positions:
+            self._position_rows(h)
         self.h = h
         self.cuts = 0
         self.seen: set[bytes] = set()
         self.precedence_cuts = 0
         self.precedence_seen: set[bytes] = set()
         self.inf = highspy.kHighsInf
+
+    def _position_rows(self, h: Any) -> None:
+        """Position columns ``u_v`` (``v = 1 .. T-1``, columns ``n .. n + T - 2``, ``u_s = 0``,
+        ``u_d = T - 1``) with ``u_j >= u_i + 1`` on every arc taken (Miller–Tucker–Zemlin:
+        ``u_j - u_i - (T - 1) x_ij >= 2 - T``) and ``u_b >= u_a + 1`` for every pair: every
+        integer solution is then a path that meets the precedences."""
+        T, n = self.T, self.n
+        lo = np.ones(T - 1)
+        hi = np.full(T - 1, T - 1.0)
+        lo[-1] = T - 1.0
+        h.addCols(T - 1, np.zeros(T - 1), lo, hi, 0, np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0))
+        starts, idx, val, rlo = [], [], [], []
+        for c in range(n):
+            i, j = int(self.tails[c]), int(self.heads[c])
+            if i == 0:
+                continue  # u_j >= 1 is a bound
+            starts.append(len(idx))
+            idx += [n + j - 1, n + i - 1, c]
+            val += [1.0, -1.0, -(T - 1.0)]
+            rlo.append(2.0 - T)
+        for a, b in self.pairs:
+            starts.append(len(idx))
+            idx += [n + b - 1, n + a - 1]
+            val += [1.0, -1.0]
+            rlo.append(1.0)
+        if starts:
+            h.addRows(len(starts), np.array(rlo), np.full(len(starts), self.inf), len(idx),
+                      np.array(starts, dtype=np.int32), np.array(idx, dtype=np.int32), np.array(val))
 
     def _degree_rows(self) -> list[tuple[np.ndarray, float, float]]:
         """Degree 2 at every node (symmetric); out-degree 1 but at ``d``, in-degree 1 but at ``s`` (directed)."""
