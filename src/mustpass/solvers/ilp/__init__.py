@@ -65,12 +65,22 @@ subtour cut is violated, exactly by one max-flow ``s -> d`` per pair with
 unbounded arcs ``s -> b`` and ``a -> d``. An integer optimum is a tour only when
 it also meets every precedence. Tours found on the way (the heuristic walk, the
 patched and greedy tours) are made to meet the precedences before they are
-offered. A budget is checked against the proved optimum (or a lower bound above
-it proves the mission infeasible).
+offered. The pairs are closed under transitivity, and no column is made for a
+leg that breaks one (``b -> a`` directed; ``s`` to ``b``, ``a`` to ``d``). With
+precedences the directed model is used and gets position columns too
+(Miller–Tucker–Zemlin rows ``u_j >= u_i + 1`` on every arc taken and ``u_b >=
+u_a + 1`` per pair), so that every integer solution is a tour that meets them and
+one MIP solve settles the mission: by cuts alone each MIP optimum breaks another
+precedence and the rounds crawl (15 waypoints, 7 pairs, directed geometric
+graph: 11 MIP solves in 20 s left a 3.5 % gap; with positions one solve proved
+the optimum in 10 s). ``positions=False`` (and the symmetric model, which has no
+arc directions) keeps to the cuts. A budget is checked against the proved
+optimum (or a lower bound above it proves the mission infeasible).
 
 The package holds the model (:mod:`~mustpass.solvers.ilp.model`), the
-separation routines (:mod:`~mustpass.solvers.ilp.separation`) and the run
-(:mod:`~mustpass.solvers.ilp.loop`).
+separation routines (:mod:`~mustpass.solvers.ilp.separation`), the run
+(:mod:`~mustpass.solvers.ilp.loop`) and the mission engine
+(:mod:`~mustpass.solvers.ilp.mission`).
 
 Tolerances: an arc is "in" an integer solution when ``x > 0.5``; HiGHS runs with
 ``mip_rel_gap = 0`` and its default ``mip_abs_gap = 1e-6``, so optimality is
