@@ -72,8 +72,8 @@ precedences the directed model is used and gets position columns too
 u_a + 1`` per pair), so that every integer solution is a tour that meets them and
 one MIP solve settles the mission: by cuts alone each MIP optimum breaks another
 precedence and the rounds crawl (15 waypoints, 7 pairs, directed geometric
-graph: 11 MIP solves in 20 s left a 3.5 % gap; with positions one solve proved
-the optimum in 10 s). ``positions=False`` (and the symmetric model, which has no
+graph: 11 MIP solves in 20 s left a walk of 5135 over a bound of 5037; with
+positions one solve proved the optimum, 5073, in 10 s). ``positions=False`` (and the symmetric model, which has no
 arc directions) keeps to the cuts. A budget is checked against the proved
 optimum (or a lower bound above it proves the mission infeasible).
 
