@@ -143,7 +143,10 @@ def _prepare(p: MissionProblem) -> _Prep | str:
     for v in range(1, T):
         if not math.isfinite(D[0, v]) or not math.isfinite(D[v, end]):
             return f"terminal {v} lies on no walk from the start to the end"
-    back = np.where(np.isfinite(D), -D, -np.inf)  # -D, with no path: -inf (never nan against inf)
+    E = np.maximum(E, E[0] + D[0, :])  # finite: every terminal is reachable
+    E[0] = max(float(p.start_time), float(p.earliest[0]))
+    with np.errstate(invalid="ignore"):
+        L = np.minimum(L, L[end] - D[:, end])
     for _ in range(T + 2):
         P = _close(P)
         if P.diagonal().any():
@@ -151,7 +154,9 @@ def _prepare(p: MissionProblem) -> _Prep | str:
             return f"terminal {v} must be served before itself (a precedence cycle, windows included)"
         E_new = np.maximum(E, np.max(np.where(P, E[:, None] + D, -np.inf), axis=0))
         E_new[0] = E[0]
-        L_new = np.minimum(L, np.min(np.where(P, L[None, :] + back, np.inf), axis=1))
+        with np.errstate(invalid="ignore"):  # inf - inf: no path from a to b, so -inf
+            back = np.where(np.isfinite(D), L[None, :] - D, -np.inf)
+        L_new = np.minimum(L, np.min(np.where(P, back, np.inf), axis=1))
         bad = np.flatnonzero(E_new > L_new + tol)
         if bad.size:
             v = int(bad[0])
@@ -229,11 +234,14 @@ class _Model:
         self.index[self.tails, self.heads] = np.arange(n)
         self.scale = _scale(p.cost[self.tails, self.heads])
         self.extra: dict[str, Any] = {"subtour_cuts": 0, "precedence_cuts": 0, "path_cuts": 0, "nogood_cuts": 0,
-                                      "separation_s": 0.0, "columns": int(n), "cost_scale": self.scale}
+                                      "separation_s": 0.0, "columns": int(n), "cost_scale": self.scale,
+                                      "heuristic_walks": 0}
         pa = np.array([a for a, _ in prep.pairs], dtype=np.int64)
         pb = np.array([b for _, b in prep.pairs], dtype=np.int64)
         self.pa, self.pb = pa, pb
         self.timed = bool(np.isfinite(prep.L).any())
+        self.times: list[Any] = []
+        self.last_node = -1
         m = Model()
         if not log:
             m.hideOutput()
@@ -244,6 +252,8 @@ class _Model:
         m.setParam("presolving/maxrestarts", 0)
         m.setParam("limits/gap", 0.0)
         m.setParam("lp/threads", 1)
+        m.setParam("separating/maxstallroundsroot", -1)
+        m.setParam("separating/maxroundsroot", -1)
         obj = p.cost[self.tails, self.heads].astype(float)
         if self.scale:
             obj = np.round(obj * self.scale)
@@ -288,17 +298,13 @@ class _Model:
         (no row when ``M <= 0``: the bound holds anyway). Every walk that :func:`evaluate_order` accepts
         meets them with its own schedule."""
         p, prep = self.p, self.prep
-        E, L = prep.E, prep.L
-        fin = L[np.isfinite(L)]
-        horizon = float(fin.max()) if fin.size else 0.0
-        hi = np.where(np.isfinite(L), L, horizon)
-        tol = prep.tol
-        t = [m.addVar(name=f"t{v}", vtype="C", lb=float(E[v]) - tol, ub=float(max(hi[v], E[v])) + tol)
-             for v in range(self.T)]
+        E, L, tol = prep.E, prep.L, prep.tol
+        t = [m.addVar(name=f"t{v}", vtype="C", lb=float(E[v]) - tol,
+                      ub=float(max(L[v], E[v])) + tol if math.isfinite(L[v]) else None) for v in range(self.T)]
         for c, (a, b) in enumerate(zip(self.tails.tolist(), self.heads.tolist())):
             d = float(p.service[a] + p.time[a, b])
-            M = float(hi[a]) + d - float(E[b])
-            if M <= prep.tol:
+            M = float(L[a]) + d - float(E[b])
+            if not math.isfinite(M) or M <= tol:  # no window to carry, or the bound holds anyway
                 continue
             m.addCons(t[b] - t[a] - M * self.vars[c] >= d - M, name=f"time{a}_{b}")
         self.times = t
@@ -452,6 +458,22 @@ class _Model:
     def into(self, S: np.ndarray) -> np.ndarray:
         return np.flatnonzero(~S[self.tails] & S[self.heads])
 
+    def subtour_rows(self, S: np.ndarray) -> list[np.ndarray]:
+        """The columns of the lifted subtour cuts of ``S`` (without the start), each ``>= 1``.
+
+        The walk enters ``S`` a first time by an arc ``u -> v``: ``u`` is no successor of a
+        terminal of ``S`` and neither is ``v`` (both come before every other terminal of ``S``). With
+        the end outside ``S`` it leaves ``S`` a last time by ``v -> u``: neither is a predecessor of a
+        terminal of ``S``. Without precedence both are ``x(delta-(S)) >= 1``."""
+        P = self.prep.before
+        succ = P[S].any(axis=0)
+        pred = P[:, S].any(axis=1)
+        t, h = self.tails, self.heads
+        rows = [np.flatnonzero(~S[t] & S[h] & ~succ[t] & ~succ[h])]
+        if not S[self.T - 1]:
+            rows.append(np.flatnonzero(S[t] & ~S[h] & ~pred[t] & ~pred[h]))
+        return rows
+
     def separate(self, x: np.ndarray, force: bool) -> str:
         """Cuts violated by a fractional point: ``"cutoff"``, ``"added"`` or ``"none"``."""
         added = False
@@ -461,10 +483,11 @@ class _Model:
         sets = np.zeros((self.T, self.T), dtype=np.bool_)
         k = bc_kernel.subtour_cuts(cap, 1.0 - _VIOLATION, sets)
         for S in sets[:k]:
-            r = self.add_row(self.into(S), 1.0, None, x, force, "subtour")
-            if r == "cutoff":
-                return r
-            added |= r == "added"
+            for cols in self.subtour_rows(S):
+                r = self.add_row(cols, 1.0, None, x, force, "subtour")
+                if r == "cutoff":
+                    return r
+                added |= r == "added"
         if added:
             return "added"
         if self.pa.size:
@@ -491,11 +514,12 @@ class _Model:
         if cycles:
             res = "infeasible"
             for S in cycles:
-                r = self.add_row(self.into(S), 1.0, None, x, True, "subtour")
-                if r == "cutoff":
-                    return r
-                if r == "added":
-                    res = "added"
+                for cols in self.subtour_rows(S):
+                    r = self.add_row(cols, 1.0, None, x, True, "subtour")
+                    if r == "cutoff":
+                        return r
+                    if r == "added":
+                        res = "added"
             return res
         S = self.precedence_violation(path)
         if S is not None:
@@ -523,15 +547,74 @@ class _Model:
 
     # ----- running
 
-    def add_order(self, order: list[int]) -> bool:
+    def _solution(self, order: list[int]) -> Any:
+        """A SCIP solution for the walk ``order`` (``None`` when it leaves the model's arcs or fails
+        :func:`evaluate_order`)."""
         cols = [int(self.index[u, v]) for u, v in itertools.pairwise(order)]
         if any(c < 0 for c in cols):
-            return False
+            return None
+        check = evaluate_order(self.p, order)
+        if not check.feasible:
+            return None
         m = self.m
         sol = m.createSol()
         for c in cols:
             m.setSolVal(sol, self.vars[c], 1.0)
-        return bool(m.addSol(sol, free=True))
+        if self.times:
+            for v, _, start, _ in check.schedule:
+                m.setSolVal(sol, self.times[v], float(start))
+        return sol
+
+    def add_order(self, order: list[int]) -> bool:
+        """Give SCIP the walk ``order`` before the solve; whether it was taken."""
+        sol = self._solution(order)
+        return sol is not None and bool(self.m.addSol(sol, free=True))
+
+    def try_order(self, order: list[int]) -> bool:
+        """Offer the walk ``order`` to SCIP during the solve; whether it was taken."""
+        sol = self._solution(order)
+        if sol is None:
+            return False
+        ok = bool(self.m.trySol(sol, free=True))
+        self.extra["heuristic_walks"] += int(ok)
+        return ok
+
+    def greedy(self, x: np.ndarray) -> list[int] | None:
+        """A walk built from the start by the LP's arcs: next, among the terminals whose predecessors
+        are served and whose window is still open, the one on the largest ``x`` (ties: the cheapest)."""
+        T, end = self.T, self.T - 1
+        p, prep = self.p, self.prep
+        E, L, tol = prep.E, prep.L, prep.tol
+        xv = np.zeros((T, T))
+        xv[self.tails, self.heads] = x
+        score = xv - 1e-9 * np.where(np.isfinite(p.cost), p.cost, 0.0)
+        usable = self.index >= 0
+        pending = prep.before.sum(axis=0).astype(np.int64)  # unserved predecessors
+        served = np.zeros(T, dtype=bool)
+        served[0] = True
+        pending -= prep.before[0].astype(np.int64)
+        order = [0]
+        t = E[0]
+        for _ in range(T - 2):
+            u = order[-1]
+            ok = usable[u] & ~served & (pending == 0)
+            ok[end] = False
+            cand = np.flatnonzero(ok)
+            if cand.size == 0:
+                return None
+            starts = np.maximum(t + p.service[u] + p.time[u, cand], E[cand] - tol)
+            fits = starts <= L[cand] + tol
+            if not fits.any():
+                return None
+            cand, starts = cand[fits], starts[fits]
+            i = int(np.argmax(score[u, cand]))
+            v = int(cand[i])
+            t = float(starts[i])
+            order.append(v)
+            served[v] = True
+            pending -= prep.before[v].astype(np.int64)
+        order.append(end)
+        return order
 
     def solve(self) -> None:
         m = self.m
@@ -599,6 +682,12 @@ class _Handler(Conshdlr):
             r = {"feasible": "none", "infeasible": "none"}.get(r, r)
         else:
             r = mm.separate(x, force=False)
+            node = self.model.getCurrentNode().getNumber()
+            if node != mm.last_node:  # once per node: a walk guided by the LP
+                mm.last_node = node
+                w = mm.greedy(x)
+                if w is not None:
+                    mm.try_order(w)
         mm.extra["separation_s"] += time.perf_counter() - t0
         return {"result": {"none": SCIP_RESULT.DIDNOTFIND, "cutoff": SCIP_RESULT.CUTOFF,
                            "added": SCIP_RESULT.SEPARATED}[r]}
