@@ -32,7 +32,8 @@ yields):
   ``a != start``) never does; ``b`` the end makes ``a`` required; ``a`` the end forbids ``b``.
 * **Objectives.** ``"cost"``: the walk cost plus the rewards of the optional nodes left unserved,
   minimised; ``"arrival"``: the arrival time at the end, minimised; ``"reward"``: the reward served,
-  maximised, ties broken by lower walk cost. ``budget``: the walk cost may not exceed it.
+  maximised, ties broken by lower walk cost. ``budget``: the walk cost may not exceed it (by more than
+  ``1e-9 * max(1, |budget|)``, the float rounding of a sum of legs).
 
 Returns ``(value, order)``: ``order`` lists the nodes of the served terminals from ``start`` to
 ``end`` (the end left out when open), or ``(None, None)`` when no walk meets every constraint.
@@ -105,6 +106,8 @@ def mission_oracle(
     waypoints = sorted((set(mand) | set(optional)) - {start}, key=repr)
     is_mand = {w: w in mand for w in waypoints}
     rew = {w: (0.0 if w in mand else float(optional[w])) for w in waypoints}
+    # float rounding: a walk whose legs sum to the budget exactly may come out a hair above it
+    slack = 0.0 if budget is None else 1e-9 * max(1.0, abs(float(budget)))
 
     def window(v: Hashable) -> tuple[float, float]:
         e, l = windows.get(v, (-math.inf, math.inf))
@@ -167,7 +170,7 @@ def mission_oracle(
             if arrival > le:
                 return
         total = c + leg_c
-        if budget is not None and total > budget:
+        if budget is not None and total > budget + slack:
             return
         if objective == "cost":
             value = total + sum(rew[w] for w in waypoints if not is_mand[w] and w not in served)
@@ -192,7 +195,7 @@ def mission_oracle(
             if (u, w) not in cost:
                 continue
             c2 = c + cost[u, w]
-            if budget is not None and c2 > budget:
+            if budget is not None and c2 > budget + slack:
                 continue
             e, l = window(w)
             st = max(dep + tim[u, w], e)

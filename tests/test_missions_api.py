@@ -258,6 +258,34 @@ def test_direct_legs_need_the_arcs_of_a_forced_order() -> None:
     assert sol.status is mustpass.Status.OPTIMAL and sol.path == [0, 1, 2, 3, 4]
 
 
+def _k4() -> nx.Graph:
+    G = nx.complete_graph(4)
+    nx.set_edge_attributes(G, 1, "weight")
+    return G
+
+
+def _tenths() -> nx.Graph:
+    """A path whose legs 0.1, 0.2, 0.3 sum a hair above 0.6 in floats."""
+    G = nx.Graph()
+    G.add_weighted_edges_from([(0, 1, 0.1), (1, 2, 0.2), (2, 3, 0.3)])
+    return G
+
+
+@pytest.mark.parametrize(("G", "start", "end", "mandatory", "kw"), [
+    # an optional end node with a precedence cycle through it: served as a waypoint or not at all
+    (_k4(), 0, 2, [], {"optional": {2: 9, 3: 13, 1: 10}, "precedence": [(2, 1), (1, 2)], "objective": "reward",
+                       "budget": 59, "legs": "direct"}),
+    # the end before an optional node: never served, its reward left unserved under the cost objective
+    (_line(), 0, 2, [1], {"optional": {3: 5}, "precedence": [(2, 3)]}),
+    (_line(), 0, 1, [], {"optional": {2: 0, 3: 5}, "precedence": [(1, 3), (2, 3)]}),
+    # a walk whose legs sum to the budget, a hair above it in floats, meets it
+    (_tenths(), 0, 3, [], {"budget": 0.6}),
+])
+@pytest.mark.parametrize("solver", ["dp", "cpsat"])
+def test_edge_cases_of_the_end_and_the_budget_agree_with_the_oracle(G, start, end, mandatory, kw, solver) -> None:
+    assert _check(G, start, end, mandatory, {"objective": "cost", **kw}, solver) == "optimal"
+
+
 def test_verify_names_the_broken_constraint() -> None:
     G = _line()
     sol = mustpass.solve(G, 0, 4, [2], time_windows={2: (0, 5)})

@@ -394,9 +394,8 @@ def build_problem(cg: Any, start: Hashable, end: Hashable | None, mandatory: lis
         elif ia == T - 1:  # a is the end: b can never be served
             if ib == T - 1 or mand[ib]:
                 term.infeasible = f"precedence ({a!r}, {b!r}): nothing can be served after the end node"
-            else:
-                optional[ib] = False
-                reward[ib] = 0.0
+            else:  # no leg into b: never served, its reward left unserved under the cost objective
+                cost[:, ib] = math.inf
         elif ia != 0:
             pairs.append((ia, ib))
     problem = MissionProblem(

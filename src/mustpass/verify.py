@@ -198,7 +198,8 @@ def _check_mission(path: list[Hashable], steps: list[float], start: Hashable, en
     for a, b in precedence:
         if b == start:
             raise InvalidPathError(f"precedence ({a!r}, {b!r}) broken: {b!r} is the start")
-        ib = at.get(b, last if b == end else None)
+        # the end node is served at the arrival, unless it is an optional waypoint of its own
+        ib = at.get(b, last if b == end and b not in optional else None)
         if ib is None:
             continue  # b is not served
         ia = 0 if a == start else at.get(a)

@@ -66,7 +66,7 @@ import numpy as np
 from mustpass._kernels import load_kernels
 from mustpass.errors import MustpassError, SolverLimitError
 from mustpass.solvers.missions import dp_kernel, small_kernel
-from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, evaluate_order
+from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, budget_slack, evaluate_order
 
 __all__ = ["solve_mission_dp", "DEFAULT_MEMORY_LIMIT", "BEAM_WIDTH"]
 
@@ -320,7 +320,9 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
         T=T, W=W, C=C, Tm=Tm, tmin=tmin, cclos_end=np.ascontiguousarray(cclos[:, end]), early=early,
         late=late, serv=serv, cand=cand, premask=premask, mandeff=mandeff, isopt=opt & servable,
         reward=reward, minin=minin, optlb=optlb, mord=mord, rowmax=np.ascontiguousarray(rowmax),
-        budget=budget, btol=1e-9 * max(1.0, abs(budget)) if math.isfinite(budget) else 0.0, rlost=rlost,
+        # the kernels compare a walk's cost with the budget and its float slack (evaluate_order's rule)
+        budget=budget + budget_slack(budget) if math.isfinite(budget) else budget,
+        btol=budget_slack(budget) if math.isfinite(budget) else 0.0, rlost=rlost,
         objective=objective, use_cost=objective != 1 or problem.budget is not None,
         use_time=objective == 1 or has_windows, dep0=dep0,
         lbm0=float(minin[mand_only].sum() + minin[end]), lbo0=float(optlb.sum()),

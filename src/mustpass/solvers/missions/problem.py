@@ -17,7 +17,7 @@ import numpy as np
 
 from mustpass.errors import MustpassError
 
-__all__ = ["MissionProblem", "MissionResult", "OBJECTIVES", "OrderCheck", "evaluate_order",
+__all__ = ["MissionProblem", "MissionResult", "OBJECTIVES", "OrderCheck", "budget_slack", "evaluate_order",
            "problem_from_matrix"]
 
 OBJECTIVES = ("cost", "arrival", "reward")
@@ -77,6 +77,12 @@ class MissionProblem:
         return int(self.cost.shape[0])
 
 
+def budget_slack(budget: float) -> float:
+    """How far a walk's float cost may pass ``budget`` and still meet it: ``1e-9`` of the budget
+    (at least ``1e-9``), the rounding of a sum of legs whose exact total is the budget."""
+    return 1e-9 * max(1.0, abs(float(budget)))
+
+
 @dataclass
 class MissionResult:
     """What a constrained engine returns.
@@ -131,7 +137,8 @@ def evaluate_order(problem: MissionProblem, order: Sequence[int]) -> OrderCheck:
     of ``cost[u, v]`` over consecutive terminals; with ``open_end`` the legs into the end cost 0 and take
     no time. Every mandatory waypoint is served exactly once, an optional one at most once, no other
     terminal in between; for each ``(a, b)`` in ``precedence``, a served ``b`` has ``a`` served before it
-    (``a == 0`` always holds); the cost must not exceed ``budget`` when one is given. The value is the
+    (``a == 0`` always holds); the cost must not exceed ``budget`` when one is given (by more than
+    :func:`budget_slack`, float rounding). The value is the
     cost plus the rewards of the optional waypoints left unserved (``"cost"``), the arrival at the end
     (``"arrival"``) or the reward served (``"reward"``).
 
@@ -199,7 +206,7 @@ def evaluate_order(problem: MissionProblem, order: Sequence[int]) -> OrderCheck:
         dep = start + (0.0 if v == end else float(service[v]))
         out.schedule.append((v, a, start, dep))
     out.cost = cost
-    if problem.budget is not None and cost > problem.budget:
+    if problem.budget is not None and cost > problem.budget + budget_slack(problem.budget):
         out.reason = f"the walk costs {cost:g}, over the budget {float(problem.budget):g}"
         return out
     served = [v for v in range(1, end) if v in position and problem.optional[v]]
