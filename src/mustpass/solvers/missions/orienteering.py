@@ -143,79 +143,118 @@ def _walk_cost(C: np.ndarray, order: list[int]) -> float:
     return c
 
 
-def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray) -> list[int] | None:
+def _two_opt(C: np.ndarray, o: list[int]) -> list[int]:
+    """``o`` improved by segment reversals until none shortens it (directed legs: a reversed
+    segment's legs run backwards, so both directions' prefix sums serve)."""
+    while len(o) >= 4:
+        a = np.array(o)
+        fw = np.concatenate([[0.0], np.cumsum(C[a[:-1], a[1:]])])
+        bw = np.concatenate([[0.0], np.cumsum(C[a[1:], a[:-1]])])
+        L = len(o)
+        i = np.arange(1, L - 2)[:, None]
+        j = np.arange(2, L - 1)[None, :]
+        with np.errstate(invalid="ignore"):
+            delta = (C[a[i - 1], a[j]] + (bw[j] - bw[i]) + C[a[i], a[j + 1]]
+                     - C[a[i - 1], a[i]] - (fw[j] - fw[i]) - C[a[j], a[j + 1]])
+        delta = np.where((j > i) & np.isfinite(delta), delta, 0.0)
+        k = int(np.argmin(delta))
+        if delta.flat[k] >= -1e-9:
+            break
+        bi, bj = divmod(k, delta.shape[1])
+        bi, bj = bi + 1, bj + 2
+        cand = o[:bi] + o[bi:bj + 1][::-1] + o[bj + 1:]
+        if not _walk_cost(C, cand) < _walk_cost(C, o):
+            break
+        o = cand
+    return o
+
+
+def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float = 0.03) -> list[int] | None:
     """A first walk: the mandatory waypoints by cheapest insertion, then optional ones by the best
-    ratio of gain to added cost while the budget holds, each insertion followed by 2-opt; ``None`` when
-    the mandatory waypoints alone break the budget or find no legs."""
-    T = p.T
-    end = T - 1
+    ratio of reward to added cost (``"cost"``: the best gain, reward less added cost) while the budget
+    holds, with 2-opt whenever nothing more fits; then a local search that drops one waypoint and
+    fills again, kept when the walk gets better, for about ``seconds``. ``None`` when the mandatory
+    waypoints alone break the budget or find no legs."""
+    t_end = time.perf_counter() + seconds
+    end = p.T - 1
     budget = math.inf if p.budget is None else float(p.budget)
+    reward = p.reward.astype(float)
+    prize = p.objective == "cost"
     order = [0, end]
-
-    def two_opt(o: list[int]) -> list[int]:
-        # reversing o[i..j]: the legs inside run backwards, so both directions' prefix sums serve
-        while len(o) >= 4:
-            a = np.array(o)
-            fw = np.concatenate([[0.0], np.cumsum(C[a[:-1], a[1:]])])
-            bw = np.concatenate([[0.0], np.cumsum(C[a[1:], a[:-1]])])
-            L = len(o)
-            i = np.arange(1, L - 2)[:, None]
-            j = np.arange(2, L - 1)[None, :]
-            with np.errstate(invalid="ignore"):
-                delta = (C[a[i - 1], a[j]] + (bw[j] - bw[i]) + C[a[i], a[j + 1]]
-                         - C[a[i - 1], a[i]] - (fw[j] - fw[i]) - C[a[j], a[j + 1]])
-            delta = np.where((j > i) & np.isfinite(delta), delta, 0.0)
-            k = int(np.argmin(delta))
-            if delta.flat[k] >= -1e-9:
-                break
-            bi, bj = divmod(k, delta.shape[1])
-            bi, bj = bi + 1, bj + 2
-            cand = o[:bi] + o[bi:bj + 1][::-1] + o[bj + 1:]
-            if not _walk_cost(C, cand) < _walk_cost(C, o):
-                break
-            o = cand
-        return o
-
-    def best_insert(o: list[int], v: int) -> tuple[float, int]:
-        a = np.array(o[:-1])
-        b = np.array(o[1:])
+    for v in np.flatnonzero(p.mandatory).tolist():
+        a, b = np.array(order[:-1]), np.array(order[1:])
         with np.errstate(invalid="ignore"):
             add = C[a, v] + C[v, b] - np.where(np.isfinite(C[a, b]), C[a, b], 0.0)  # a missing leg mended
         i = int(np.argmin(add))
-        return float(add[i]), i + 1
-
-    for v in np.flatnonzero(p.mandatory).tolist():
-        add, i = best_insert(order, v)
-        if not math.isfinite(add):
+        if not math.isfinite(float(add[i])):
             return None
-        order.insert(i, v)
-        order = two_opt(order)
-    cost = _walk_cost(C, order)
-    if not math.isfinite(cost) or cost > budget:
+        order = _two_opt(C, order[: i + 1] + [v] + order[i + 1:])
+    first_cost = _walk_cost(C, order)
+    if not (math.isfinite(first_cost) and first_cost <= budget):
         return None
-    left = set(np.flatnonzero(p.optional & usable).tolist())
-    while left:
-        best = None
-        for v in left:
-            add, i = best_insert(order, v)
-            if not math.isfinite(add) or cost + add > budget:
+    pool = np.flatnonzero(p.optional & usable & (reward > 0))
+
+    def fill(o: list[int], alpha: float, banned: int = -1) -> list[int]:
+        cost = _walk_cost(C, o)
+        polished = False
+        while True:
+            inside = np.zeros(p.T, dtype=bool)
+            inside[o] = True
+            cand = pool[~inside[pool] & (pool != banned)]
+            if cand.size == 0:
+                return o
+            a, b = np.array(o[:-1]), np.array(o[1:])
+            add = C[a][:, cand] + C[cand][:, b].T - C[a, b][:, None]  # (position, candidate)
+            pos = np.argmin(add, axis=0)
+            best_add = add[pos, np.arange(cand.size)]
+            ok = np.isfinite(best_add) & (cost + best_add <= budget)
+            if prize:
+                ok &= best_add < reward[cand]
+            if not ok.any():
+                if polished:
+                    return o
+                o2 = _two_opt(C, o)  # shorter, so something may fit now
+                polished = True
+                if _walk_cost(C, o2) < cost:
+                    o, cost = o2, _walk_cost(C, o2)
+                    continue
+                return o
+            if prize:
+                key = np.where(ok, reward[cand] - best_add, -np.inf)
+            else:
+                key = np.where(ok, reward[cand] / np.maximum(best_add, 1e-9) ** alpha, -np.inf)
+            c = int(np.argmax(key))
+            i = int(pos[c])
+            o = o[: i + 1] + [int(cand[c])] + o[i + 1:]
+            cost += float(best_add[c])
+            polished = False
+
+    def score(o: list[int]) -> tuple[float, float]:
+        cost = _walk_cost(C, o)
+        got = float(reward[o[1:-1]].sum())
+        return (-(cost - got), 0.0) if prize else (got, -cost)
+
+    best = None
+    for alpha in (1.0, 0.5, 2.0):
+        o = _two_opt(C, fill(list(order), alpha))
+        if best is None or score(o) > score(best):
+            best = o
+    # local search: drop one optional waypoint (not to come back at once), fill again
+    improved = True
+    while improved and time.perf_counter() < t_end:
+        improved = False
+        for v in [w for w in best[1:-1] if p.optional[w]]:
+            o = [w for w in best if w != v]
+            if not math.isfinite(_walk_cost(C, o)):  # its neighbours have no leg between them
                 continue
-            r = float(p.reward[v])
-            if r <= 0 or (p.objective == "cost" and add >= r):
-                continue
-            key = r / max(add, 1e-12)
-            if best is None or key > best[0]:
-                best = (key, v, i)
-        if best is None:
-            break
-        _, v, i = best
-        trial = two_opt(order[:i] + [v] + order[i:])
-        if _walk_cost(C, trial) > budget:
-            break
-        order = trial
-        cost = _walk_cost(C, order)
-        left.discard(v)
-    return order
+            o = _two_opt(C, fill(_two_opt(C, o), 1.0, banned=v))
+            o = _two_opt(C, fill(o, 1.0))
+            if score(o) > score(best) and _walk_cost(C, o) <= budget:
+                best, improved = o, True
+                break
+            if time.perf_counter() >= t_end:
+                break
+    return best
 
 
 class _Model:
@@ -284,6 +323,7 @@ class _Model:
         m.setParam("propagating/maxrounds", 0)
         m.setParam("propagating/maxroundsroot", 0)
         m.setParam("branching/relpscost/maxreliable", 2.0)
+        m.setParam("lp/pricing", "s")  # steepest edge: a third fewer simplex iterations than the default
         self.x = [m.addVar(name=f"x{u}_{v}", vtype="B", obj=float(c))
                   for u, v, c in zip(self.tails.tolist(), self.heads.tolist(), x_obj.tolist())]
         self.y: dict[int, Any] = {int(v): m.addVar(name=f"y{v}", vtype="B", obj=float(o))
@@ -310,8 +350,8 @@ class _Model:
         if self.budget is not None:
             m.addCons(quicksum(c * x for c, x in zip(cost.tolist(), self.x)) <= self.budget, name="budget")
         if reward_at_least is not None:
-            m.addCons(quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), rew.tolist()))
-                      >= reward_at_least, name="reward")
+            served = quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), rew.tolist()))
+            m.addCons(served >= reward_at_least, name="reward")
         # the two-terminal subtours: x[u, v] + x[v, u] <= y[u]
         for (u, v), c in (self.arc.items() if _TWO_CYCLE_ROWS and not self.symmetric else ()):
             if u < v and (v, u) in self.arc and u != 0 and v != end:
