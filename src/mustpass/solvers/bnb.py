@@ -429,7 +429,7 @@ def solve_mission(
     ('optimal', [0, 2, 1, 3], 11.0)
     """
     from mustpass.solvers.missions.problem import MissionResult
-    from mustpass.solvers.precedence import order_cost, reduce_mission, start_order
+    from mustpass.solvers.precedence import only_order, order_cost, reduce_mission, start_order
 
     t_start = time.perf_counter()
     red = reduce_mission(problem, "bnb")
@@ -448,14 +448,9 @@ def solve_mission(
     T = red.n
     budget = red.budget
     over = f"no order that meets the precedences costs at most the budget {budget:g}" if budget is not None else ""
-    if T <= 3:  # a single order
-        order = list(range(T))
-        c = order_cost(D, order)
-        if not math.isfinite(c):
-            return done("infeasible", message="no walk: a leg of the only order is missing")
-        if budget is not None and c > budget:
-            return done("infeasible", message=over)
-        return done("optimal", order, c, c)
+    if T <= 3:
+        order, c, why = only_order(red)
+        return done("infeasible", message=why) if why else done("optimal", order, c, c)
     directed = not red.symmetric
     C = np.minimum(D, D.T) if directed else D.copy()
     fin = np.isfinite(D)

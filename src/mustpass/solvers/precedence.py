@@ -25,8 +25,16 @@ import numpy as np
 
 from mustpass.errors import SolverError
 
-__all__ = ["PrecedenceMission", "reduce_mission", "repair_order", "meets_precedence", "order_cost", "start_order",
-           "closed_pairs"]
+__all__ = [
+    "PrecedenceMission",
+    "closed_pairs",
+    "meets_precedence",
+    "only_order",
+    "order_cost",
+    "reduce_mission",
+    "repair_order",
+    "start_order",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +159,18 @@ def reduce_mission(problem: object, engine: str) -> PrecedenceMission | str:
     symmetric = bool(np.array_equal(fin, fin.T) and np.array_equal(D[fin], D.T[fin]))
     budget = None if p.budget is None else float(p.budget)  # type: ignore[attr-defined]
     return PrecedenceMission(D, terminals, tuple(pairs), tuple(tuple(sorted(q)) for q in preds), budget, symmetric)
+
+
+def only_order(mission: PrecedenceMission) -> tuple[list[int], float, str]:
+    """For at most one waypoint, the single order: ``(order, cost, reason)``, ``reason`` empty
+    when it can be walked within the budget."""
+    order = list(range(mission.n))
+    c = order_cost(mission.cost, order)
+    if not math.isfinite(c):
+        return order, c, "no walk: a leg of the only order is missing"
+    if mission.budget is not None and c > mission.budget:
+        return order, c, f"the only order costs {c:g}, over the budget {mission.budget:g}"
+    return order, c, ""
 
 
 def closed_pairs(mission: PrecedenceMission) -> tuple[tuple[int, int], ...]:

@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 
 from mustpass.solvers.ilp.loop import branch_and_cut, highs_in_time
-from mustpass.solvers.precedence import closed_pairs, order_cost, reduce_mission, start_order
+from mustpass.solvers.precedence import (
+    closed_pairs,
+    only_order,
+    order_cost,
+    reduce_mission,
+    start_order,
+)
 from mustpass.solvers.result import REPORT_MARGIN, Status
 
 __all__ = ["solve_mission"]
@@ -77,7 +83,6 @@ def solve_mission(
     D = np.ascontiguousarray(red.cost, dtype=np.float64)
     T = red.n
     budget = red.budget
-    over = f"no order that meets the precedences costs at most the budget {budget:g}" if budget is not None else ""
 
     def cost_of(order: list[int]) -> float:
         return order_cost(D, order)
@@ -89,14 +94,9 @@ def solve_mission(
         return MissionResult(status, order=None if order is None else red.order_of(order), value=value,
                              bound=bound, message=message, nodes=nodes, extra=extra)
 
-    if T <= 3:  # a single order
-        order = list(range(T))
-        c = cost_of(order)
-        if not math.isfinite(c):
-            return done("infeasible", message="no walk: a leg of the only order is missing")
-        if budget is not None and c > budget:
-            return done("infeasible", message=over)
-        return done("optimal", order, c, c)
+    if T <= 3:
+        order, c, why = only_order(red)
+        return done("infeasible", message=why) if why else done("optimal", order, c, c)
     stop = None if deadline is None else deadline - REPORT_MARGIN
     first = start_order(red, deadline=stop) if heuristic else list(range(T))
     first_cost = cost_of(first) if heuristic else math.inf
