@@ -16,14 +16,15 @@ import time
 
 import networkx as nx
 import pytest
-from _mission_build import build_mission
-from _mission_oracle import mission_oracle
 
 import mustpass
 from mustpass import Status
 from mustpass.errors import MustpassError, SolverError
 from mustpass.missions import ConstraintError
 from mustpass.solvers.registry import get_solver
+
+from _mission_build import build_mission
+from _mission_oracle import mission_oracle
 
 ENGINES = ("bnb", "ilp")
 CASES = 400
