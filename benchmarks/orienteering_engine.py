@@ -23,14 +23,19 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import geometric_mean, markdown_table, shared_dir  # noqa: E402
-from missions import instance_files, to_problem  # noqa: E402
+from _common import geometric_mean, markdown_table, shared_dir
+from missions import instance_files, to_problem
 
-from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order  # noqa: E402
+from mustpass.solvers.missions.problem import (
+    MissionProblem,
+    MissionResult,
+    evaluate_order,
+)
 
 
 def run_orienteering(p: MissionProblem, limit: float) -> MissionResult:
@@ -90,11 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     def proved(row: dict[str, Any], k: str) -> bool:
         return row[k]["status"] == "optimal"
 
-    table = [[r["instance"], r["n"], r["published"]] + sum(
-        ([r[k]["status"], r[k]["value"], f"{r[k]['wall']:.3f}", f"{r[k]['cpu']:.3f}"] for k in ENGINES), [])
-        for r in rows]
-    heads = ["instance", "n", "best known"] + sum(
-        ([f"{k} status", f"{k} value", f"{k} s", f"{k} cpu s"] for k in ENGINES), [])
+    table = [[r["instance"], r["n"], r["published"]]
+             + [x for k in ENGINES for x in (r[k]["status"], r[k]["value"], f"{r[k]['wall']:.3f}", f"{r[k]['cpu']:.3f}")]
+             for r in rows]
+    heads = ["instance", "n", "best known"] + [f"{k} {w}" for k in ENGINES for w in ("status", "value", "s", "cpu s")]
     print()
     print(markdown_table(heads, table))
     both = [r for r in rows if all(proved(r, k) for k in ENGINES)]

@@ -19,9 +19,9 @@ import time
 import networkx as nx
 import numpy as np
 import pytest
-
 from _mission_build import build_mission
 from _mission_oracle import mission_oracle
+
 from mustpass.errors import MustpassError
 from mustpass.io import read_orienteering
 from mustpass.solvers.missions.orienteering import accepts, solve_orienteering

@@ -8,42 +8,52 @@ only under windows, so they are ignored).
 
 Notes
 -----
-The model is the node-selection formulation of Fischetti, Salazar and Toth (1998), in its directed
-form: a binary ``x[u, v]`` per usable leg (finite cost and time, not into the start, not out of the
-end), a binary ``y[v]`` per optional waypoint (``y = 1`` for the start, the end and the mandatory
-waypoints), and
+The model is the node-selection formulation of Fischetti, Salazar and Toth (1998). A binary ``y[v]``
+per optional waypoint (``y = 1`` for the start, the end and the mandatory waypoints), and a binary
+per usable leg (finite cost and time, not into the start, not out of the end):
 
-* degree rows: ``x(delta+(v)) = y[v]`` for every terminal but the end, ``x(delta-(v)) = y[v]`` for
-  every terminal but the start;
-* the budget row ``sum cost[u, v] x[u, v] <= budget``;
-* generalised subtour cuts ``x(delta-(S)) >= y[k]`` for every set ``S`` without the start and every
-  ``k`` in ``S`` (a served ``k`` is reached from the start, so the walk enters ``S``), added lazily by
-  a SCIP constraint handler: on integral points by the cycles off the start-end path, on fractional
-  points by the components of the support graph and then exactly, by a maximum flow from the start
-  to each ``k`` (the minimum cut's sink side is ``S``).
+* directed legs: ``x[u, v]`` per leg, degree rows ``x(delta+(v)) = y[v]`` (every terminal but the
+  end) and ``x(delta-(v)) = y[v]`` (every terminal but the start), the two-terminal subtours
+  ``x[u, v] + x[v, u] <= y[u]`` as rows, and the cuts ``x(delta-(S)) >= y[k]`` for every set ``S``
+  without the start and every ``k`` in ``S`` (a served ``k`` is reached from the start);
+* legs between waypoints that go both ways at one cost: one ``x[e]`` per edge (legs out of the
+  start and into the end are edges as they stand), ``x(delta(v)) = 2 y[v]`` at a waypoint and ``1``
+  at the start and the end, and the cuts ``x(delta(S)) >= 2 y[k]`` for ``S`` without the start and
+  the end;
+* the budget row ``sum cost x <= budget``.
 
-An integral point without cycles is one walk; the handler sums its legs in walk order with floats,
-as :func:`~mustpass.solvers.missions.problem.evaluate_order` does, and when the sum exceeds the
-budget (a walk inside SCIP's feasibility tolerance but over the float budget) cuts that leg set off
-with ``x(walk) <= |walk| - 1`` (every walk using those legs costs at least as much). The budget then
-holds exactly as the reference checks it.
+The cuts are added lazily by a SCIP constraint handler: on integral points by the cycles off the
+start-end path; on fractional points by the weak components of the support graph that miss the
+start, then exactly by a maximum flow from the start to each ``k`` (the end tied to the start on the
+edge model), in :mod:`~mustpass.solvers.missions.orienteering_kernel`. An integral point without
+cycles is one walk: the handler sums its legs in walk order with floats, as
+:func:`~mustpass.solvers.missions.problem.evaluate_order` does, and when the sum exceeds the budget
+(inside SCIP's feasibility tolerance but over the float budget) cuts that leg set off with
+``x(walk) <= |walk| - 1`` (every walk using those legs costs at least as much). The budget then holds
+exactly as the reference checks it.
 
 Before the model: with ``D`` the shortest leg costs between terminals (Floyd-Warshall), an optional
 waypoint ``v`` with ``D[0, v] + D[v, end] > budget`` goes, and so does a leg ``u -> v`` with
 ``D[0, u] + cost[u, v] + D[v, end] > budget``; a mandatory waypoint that cannot fit, or that keeps no
 leg in or out, makes the mission infeasible.
 
-Objectives (SCIP minimises): ``"cost"``: ``sum cost x + sum reward[v] (1 - y[v])``; ``"reward"``:
-``-(M sum reward[v] y[v] - sum cost x)`` with ``M`` above any feasible walk's cost (the budget, or the
-sum of the largest leg out of each terminal), so the reward comes first and ties go to the lower
-cost. A first walk from a greedy insertion (ratio of reward to added cost, within the budget) and
-2-opt is handed to SCIP as its first solution.
+Objectives (SCIP minimises). ``"cost"``: ``sum cost x + sum reward[v] (1 - y[v])``, one solve.
+``"reward"``, two solves of one model: first ``-sum reward[v] y[v]`` alone, which proves the best
+reward ``R`` (SCIP finds the objective integral when the rewards are, and prunes a node whose bound
+falls below the next integer); then ``sum cost x`` subject to ``sum reward[v] y[v] >= R`` (less a
+relative ``1e-9`` for the float sums), which finds the cheapest walk serving ``R``, started from the
+first solve's walk. A first walk for the first solve comes from
+greedy insertion (three ratios of reward to added cost), 2-opt and a drop-and-refill local search.
+SCIP runs without presolve, its own separators, propagators and its costlier primal heuristics,
+branches on ``y`` first, and uses steepest-edge pricing: each of these was faster on the Tsiligirides
+sets.
 
 Result: the order of SCIP's best walk, re-checked with ``evaluate_order``, whose value is reported.
-``"optimal"`` when SCIP proves it, ``"infeasible"`` when SCIP (or the reductions) prove no walk
-exists, else ``"feasible"`` with a proved bound (an upper bound on the reward: ``(bound_M + M - 1) /
-M`` from SCIP's dual bound on the weighted objective, never above the total reward; a lower bound on
-the cost), or ``"unknown"`` without a walk by the deadline.
+``"optimal"`` when SCIP proves it (with ``"reward"``, when the first solve does; a second solve cut
+short by the deadline leaves its best walk at the proved reward and says so in ``message``);
+``"infeasible"`` when SCIP or the reductions prove no walk exists; else ``"feasible"`` with a proved
+bound (an upper bound on the reward, a lower bound on the cost), or ``"unknown"`` without a walk by
+the deadline.
 
 Example::
 
@@ -66,7 +76,11 @@ import numpy as np
 
 from mustpass.errors import SolverError
 from mustpass.solvers.missions.orienteering_kernel import separate
-from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order
+from mustpass.solvers.missions.problem import (
+    MissionProblem,
+    MissionResult,
+    evaluate_order,
+)
 
 __all__ = ["accepts", "solve_orienteering"]
 
@@ -76,10 +90,6 @@ _EPS = 1e-6
 _VIOLATION = 1e-4
 #: Relative and absolute slack of the budget in the reductions (the exact check is the handler's).
 _BUDGET_SLACK = 1e-9
-_BRANCH_Y = True
-_TWO_PHASE = True
-_TWO_CYCLE_ROWS = True
-_UNDIRECTED = True
 #: SCIP's primal heuristics that cost more than they found on the Tsiligirides sets (the first walk
 #: comes from the greedy insertion; the others stay on).
 _HEURISTICS_OFF = ("randrounding", "feaspump", "conflictdiving", "farkasdiving", "alns", "rens", "shifting",
@@ -126,15 +136,6 @@ def _symmetric(p: MissionProblem, leg: np.ndarray) -> bool:
     return bool(np.array_equal(C, C.T))
 
 
-def _reward_unit(rew: np.ndarray) -> float:
-    """The greatest common divisor of the rewards when all are integers (then every walk's reward is a
-    multiple of it, and a bound may be rounded down to one); 0 otherwise."""
-    if rew.size == 0 or not np.all(rew == np.round(rew)) or np.max(np.abs(rew)) > 2**52:
-        return 0.0
-    g = int(np.gcd.reduce(np.round(rew).astype(np.int64)))
-    return float(g) if g > 0 else 0.0
-
-
 def _walk_cost(C: np.ndarray, order: list[int]) -> float:
     """The walk's cost summed leg by leg in walk order (as the reference sums it)."""
     c = 0.0
@@ -169,7 +170,7 @@ def _two_opt(C: np.ndarray, o: list[int]) -> list[int]:
     return o
 
 
-def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float = 0.03) -> list[int] | None:
+def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float = 0.01) -> list[int] | None:
     """A first walk: the mandatory waypoints by cheapest insertion, then optional ones by the best
     ratio of reward to added cost (``"cost"``: the best gain, reward less added cost) while the budget
     holds, with 2-opt whenever nothing more fits; then a local search that drops one waypoint and
@@ -261,7 +262,7 @@ class _Model:
     """The SCIP model of one mission and its subtour constraint handler."""
 
     def __init__(self, p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None,
-                 log: bool, scip_params: dict[str, Any] | None = None, mode: str = "weighted",
+                 log: bool, scip_params: dict[str, Any] | None = None, mode: str = "cost",
                  reward_at_least: float | None = None) -> None:
         from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
@@ -269,7 +270,7 @@ class _Model:
         T = self.T = p.T
         end = T - 1
         self.C = np.where(leg, p.cost, np.inf)
-        self.symmetric = _symmetric(p, leg) if _UNDIRECTED else False
+        self.symmetric = _symmetric(p, leg)
         cols = np.triu(leg, 1) if self.symmetric else leg
         self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(cols))
         self.n = len(self.tails)
@@ -285,21 +286,10 @@ class _Model:
         cost = p.cost[self.tails, self.heads].astype(float)
         self.served = np.flatnonzero(p.optional & usable)  # the waypoints with a y variable
         rew = p.reward[self.served].astype(float)
-        self.cmax = 0.0
-        self.M = 1.0
-        self.unit = 0.0  # > 0: the objective is integral in these units of reward
+        self.cost, self.rew = cost, rew
         x_obj = cost
-        if mode == "weighted":  # reward first, then the lower cost
-            if self.budget is not None:
-                cmax = self.budget
-            else:
-                cmax = float(sum(float(self.C[u][np.isfinite(self.C[u])].max(initial=0.0)) for u in range(T)))
-            self.cmax = cmax
-            self.M = float(math.floor(cmax) + 1.0)
-            y_obj = -self.M * rew
-        elif mode == "reward":  # the reward alone, in units of the rewards' common divisor
-            self.unit = _reward_unit(rew)
-            y_obj = -rew / (self.unit or 1.0)
+        if mode == "reward":  # the reward alone
+            y_obj = -rew
             x_obj = np.zeros_like(cost)
         elif mode == "cost":  # the walk cost, and the rewards left out (prize collecting)
             y_obj = -rew
@@ -353,15 +343,14 @@ class _Model:
             served = quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), rew.tolist()))
             m.addCons(served >= reward_at_least, name="reward")
         # the two-terminal subtours: x[u, v] + x[v, u] <= y[u]
-        for (u, v), c in (self.arc.items() if _TWO_CYCLE_ROWS and not self.symmetric else ()):
+        for (u, v), c in (() if self.symmetric else self.arc.items()):
             if u < v and (v, u) in self.arc and u != 0 and v != end:
                 c2 = self.arc[v, u]
                 for w in (u, v):
                     m.addCons(self.x[c] + self.x[c2] <= self.y.get(w, 1.0), name=f"two{u}_{v}_{w}",
                               removable=True)
-        if _BRANCH_Y:
-            for var in self.y.values():
-                m.chgVarBranchPriority(var, 10)
+        for var in self.y.values():  # which waypoints first, then how to walk them
+            m.chgVarBranchPriority(var, 10)
         for k, val in (scip_params or {}).items():
             if k == "separating":
                 m.setSeparating(getattr(SCIP_PARAMSETTING, val))
@@ -370,8 +359,6 @@ class _Model:
             else:
                 m.setParam(k, val)
         self.handler = _Subtours(self)
-        if self.unit:
-            m.setObjIntegral()
         m.includeConshdlr(self.handler, "gsec", "generalised subtour elimination", sepapriority=1_000_000,
                           enfopriority=-1, chckpriority=-1, sepafreq=1, propfreq=-1, eagerfreq=-1,
                           maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
@@ -380,6 +367,18 @@ class _Model:
         self.sets = np.zeros((T, T), dtype=np.bool_)
         self.ks = np.zeros(T, dtype=np.int64)
         self.ty: dict[int, Any] = {}
+
+    def cost_at_reward(self, reward_at_least: float) -> None:
+        """Turn the solved model into the one of mode ``"cost_at_reward"`` (the same columns and rows)."""
+        from pyscipopt import quicksum
+
+        m = self.m
+        m.freeTransform()
+        m.setObjective(quicksum(float(c) * var for var, c in zip(self.x, self.cost.tolist()) if c), "minimize")
+        m.addCons(quicksum(float(r) * self.y[int(v)] for v, r in zip(self.served.tolist(), self.rew.tolist()))
+                  >= reward_at_least, name="reward")
+        self.tx, self.ty = [], {}
+        self.extra = {k: 0 * v for k, v in self.extra.items()}
 
     # ---- points and walks
     def values(self, sol: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -418,8 +417,8 @@ class _Model:
                     break
                 succ[u] = nxt[0]
                 prev, u = u, nxt[0]
-            for r in nbr:  # orient the other cycles
-                if r in succ or r == end or r == 0 or any(succ.get(q) == r for q in nbr[r]):
+            for r, near in nbr.items():  # orient the other cycles
+                if r in succ or r == end or r == 0 or any(succ.get(q) == r for q in near):
                     continue
                 prev, u = -1, r
                 while u not in succ:
@@ -721,18 +720,12 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     first = _greedy(p, np.where(leg, p.cost, np.inf), usable)
     if first is not None and not evaluate_order(p, first).feasible:
         first = None
-    if p.objective == "cost" or not _TWO_PHASE:
-        mode = "cost" if p.objective == "cost" else "weighted"
-        status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, mode, None, first, extra)
+    if p.objective == "cost":
+        status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, "cost", None, first, extra)
         if status == "infeasible":
             return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
                            nodes, extra, t0)
-        bound: float | None = None
-        if dual is not None:
-            if p.objective == "reward":
-                bound = min(float(p.reward[mm.served].sum()), (-dual + mm.cmax) / mm.M)
-            else:
-                bound = dual + float(p.reward[p.optional].sum())
+        bound = None if dual is None else dual + float(p.reward[p.optional].sum())
         return _finish(p, status, order, bound, nodes, extra, t0)
     # reward: first the best reward alone, then the lowest cost among the walks that serve it
     status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, "reward", None, first, extra)
@@ -741,13 +734,13 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     if status == "infeasible":
         return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
                        nodes, extra, t0)
-    bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual * (mm.unit or 1.0))
+    bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual)
     if status != "optimal" or order is None:
         return _finish(p, status, order, bound, nodes, extra, t0)
     best = evaluate_order(p, order).reward
     tol = _REWARD_TOL * max(1.0, abs(best))
     status2, order2, _, nodes2, _ = _run(p, leg, usable, deadline, log, scip_params, "cost_at_reward", best - tol,
-                                         order, extra)
+                                         order, extra, mm)
     extra["phase2_nodes"] = nodes2
     nodes += nodes2
     if order2 is not None:
@@ -762,9 +755,14 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
 
 def _run(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None, log: bool,
          scip_params: dict[str, Any] | None, mode: str, reward_at_least: float | None, first: list[int] | None,
-         extra: dict[str, Any]) -> tuple[str, list[int] | None, float | None, int, _Model]:
-    """One SCIP solve: its status, best walk, dual bound (``None``: none), nodes and model."""
-    mm = _Model(p, leg, usable, deadline, log, scip_params, mode, reward_at_least)
+         extra: dict[str, Any], again: _Model | None = None) -> tuple[str, list[int] | None, float | None, int, _Model]:
+    """One SCIP solve: its status, best walk, dual bound (``None``: none), nodes and model; ``again``:
+    a solved model of the same mission to solve once more with the ``"cost_at_reward"`` objective."""
+    if again is not None:
+        mm = again
+        mm.cost_at_reward(float(reward_at_least))  # type: ignore[arg-type]
+    else:
+        mm = _Model(p, leg, usable, deadline, log, scip_params, mode, reward_at_least)
     extra["arcs"] = mm.n
     extra["optional_kept"] = len(mm.served)
     if first is not None:

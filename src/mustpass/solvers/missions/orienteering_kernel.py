@@ -93,8 +93,7 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
             w = k
             while w != 0:
                 u = pred[w]
-                if res[u, w] < aug:
-                    aug = res[u, w]
+                aug = min(aug, res[u, w])
                 w = u
             w = k
             while w != 0:
@@ -129,6 +128,6 @@ def _warm() -> None:
     separate(3, tails, heads, x, y, 1.0, 1e-6, 1e-4, sets, ks)
 
 
-from mustpass._kernels import load_kernels  # noqa: E402
+from mustpass._kernels import load_kernels
 
 load_kernels(__name__, _warm)
