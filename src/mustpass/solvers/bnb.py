@@ -458,7 +458,7 @@ def solve_mission(
     eps = 1e-9 * max(1.0, scale)
     order0 = start_order(red, deadline=stop) if heuristic else list(range(T))
     ub = order_cost(D, order0) if heuristic else math.inf
-    extra["heuristic_cost"] = ub
+    extra["heuristic_cost"] = ub if math.isfinite(ub) else None  # None: no first walk (JSON has no inf)
     found = math.isfinite(ub) and (budget is None or ub <= budget)
     # Without a first walk the search looks for one within the budget (a cap just above it).
     best = np.array([ub if found else (math.inf if budget is None else budget + 2 * eps)])
@@ -467,9 +467,9 @@ def solve_mission(
         return _mission_stopped(done, found, best, best_path, -math.inf)
     upper = ub if found else (budget if budget is not None else float(np.where(fin, D, 0.0).max(axis=1).sum()) + 1.0)
     pi, root_lb, mst_s = _root_bound(C, upper, subgradient_iters, stop)
-    extra["root_bound"] = float(root_lb)
     if not math.isfinite(root_lb):
         return done("infeasible", message="no order of the mandatory terminals can be walked on these legs")
+    extra["root_bound"] = float(root_lb)
     if budget is not None and root_lb > budget + eps:
         return done("infeasible", message=f"every order costs at least {root_lb:g}, over the budget {budget:g}")
     pstart, plist, before = red.pred_arrays()
