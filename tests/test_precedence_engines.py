@@ -288,3 +288,12 @@ def test_the_specs_declare_precedence() -> None:
         spec = get_solver(name)
         assert {"precedence", "legs", "budget"} <= spec.constraints
         assert not spec.constraints & {"time_windows", "service_time", "optional", "objective", "open_end"}
+
+
+@pytest.mark.parametrize("solver", (*ENGINES, "dp"))
+def test_a_budget_met_up_to_float_rounding(solver: str) -> None:
+    """0.1 + 0.2 + 0.3 sums to just over 0.6: the walk meets a budget of 0.6, as ``evaluate_order`` says."""
+    G = nx.Graph()
+    G.add_weighted_edges_from([(0, 1, 0.1), (1, 2, 0.2), (2, 3, 0.3)])
+    sol = mustpass.solve(G, 0, 3, [1, 2], solver=solver, precedence=[(1, 2)], budget=0.6)
+    assert sol.status is Status.OPTIMAL and sol.served == [1, 2]

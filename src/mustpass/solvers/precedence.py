@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mustpass.errors import SolverError
+from mustpass.solvers.missions.problem import budget_slack
 
 __all__ = [
     "PrecedenceMission",
@@ -52,7 +53,9 @@ class PrecedenceMission:
     preds:
         ``preds[b]``: the ``a`` of every pair ``(a, b)``, as a sorted list.
     budget:
-        The cap on the walk's cost, or ``None``.
+        The cap on the walk's cost, or ``None``: the problem's budget and the rounding slack
+        :func:`~mustpass.solvers.missions.problem.budget_slack` that
+        :func:`~mustpass.solvers.missions.problem.evaluate_order` allows.
     symmetric:
         ``cost`` equals its transpose.
     """
@@ -157,7 +160,7 @@ def reduce_mission(problem: object, engine: str) -> PrecedenceMission | str:
     np.fill_diagonal(D, 0.0)
     fin = np.isfinite(D)
     symmetric = bool(np.array_equal(fin, fin.T) and np.array_equal(D[fin], D.T[fin]))
-    budget = None if p.budget is None else float(p.budget)  # type: ignore[attr-defined]
+    budget = None if p.budget is None else float(p.budget) + budget_slack(float(p.budget))  # type: ignore[attr-defined]
     return PrecedenceMission(D, terminals, tuple(pairs), tuple(tuple(sorted(q)) for q in preds), budget, symmetric)
 
 
