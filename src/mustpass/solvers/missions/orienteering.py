@@ -704,10 +704,15 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
             v = int(bad[0]) if bad.size else end
             return _result(p, "infeasible", None, None,
                            f"terminal {v} cannot be reached and left within the budget {p.budget:g}", 0, extra, t0)
+        symmetric = _symmetric(p, leg)
         usable &= fits
         leg &= usable[:, None] & usable[None, :]
         with np.errstate(invalid="ignore"):
-            leg &= (D[0][:, None] + np.where(leg, p.cost, np.inf) + D[:, end][None, :]) <= slack
+            through = D[0][:, None] + np.where(leg, p.cost, np.inf) + D[:, end][None, :]
+        if symmetric:  # an edge goes only when neither of its directions fits (the edge model stays)
+            W = slice(1, end)
+            through[W, W] = np.minimum(through[W, W], through[W, W].T)
+        leg &= through <= slack
     must = [0, *np.flatnonzero(p.mandatory).tolist(), end]
     for v in must:
         if (v != end and not leg[v].any()) or (v != 0 and not leg[:, v].any()):
