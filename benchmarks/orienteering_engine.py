@@ -10,7 +10,7 @@ points), one after the other, with the same limit:
 Each engine runs once, untimed, on the smallest instance first (imports, numba kernels). Every walk
 is re-evaluated with the float data (``evaluate_order``). Per instance: status, value, best-known
 score, wall and CPU seconds of each engine. Summary per engine: proved, proved at the best-known
-score, median and max wall seconds; and, over the instances both proved, the median and the
+score, median and max wall seconds (``--repeat N``: the fastest of N runs); and, over the instances both proved, the median and the
 geometric mean of CP-SAT's time over the engine's (wall, and CPU).
 
 Run: ``nice -n 10 env NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 .venv/bin/python
@@ -57,6 +57,7 @@ ENGINES: dict[str, Callable[[MissionProblem, float], MissionResult]] = {
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--limit", type=float, default=10.0, help="seconds per instance and engine (default 10)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per instance and engine; the fastest is kept")
     ap.add_argument("--only", default="", help="comma-separated name fragments of the instances to run")
     args = ap.parse_args(argv)
     data = shared_dir()
@@ -80,14 +81,19 @@ def main(argv: list[str] | None = None) -> int:
         p = to_problem(d)
         row: dict[str, Any] = {"instance": d.name, "n": d.graph.number_of_nodes(), "published": d.published}
         for name, run in ENGINES.items():
-            t, c = time.perf_counter(), time.process_time()
-            r = run(p, args.limit)
-            row[name] = {"status": r.status, "value": r.value, "wall": time.perf_counter() - t,
-                         "cpu": time.process_time() - c}
-            if r.order is not None:
-                check = evaluate_order(p, r.order)
-                if not check.feasible or check.value != r.value:
-                    row[name]["status"] = "wrong"
+            for _ in range(max(1, args.repeat)):
+                t, c = time.perf_counter(), time.process_time()
+                r = run(p, args.limit)
+                wall, cpu = time.perf_counter() - t, time.process_time() - c
+                status = r.status
+                if r.order is not None:
+                    check = evaluate_order(p, r.order)
+                    if not check.feasible or check.value != r.value:
+                        status = "wrong"
+                if name not in row or wall < row[name]["wall"] or status == "wrong":
+                    row[name] = {"status": status, "value": r.value, "wall": wall, "cpu": cpu}
+                if status == "wrong":
+                    break
         rows.append(row)
         print(f"{d.name}: " + ", ".join(f"{k} {row[k]['status']} {row[k]['value']} {row[k]['wall']:.3f} s"
                                         for k in ENGINES), flush=True)

@@ -186,6 +186,7 @@ def test_tsiligirides_best_known(shared_data, name: str) -> None:
     res = solve_orienteering(problem, deadline=time.perf_counter() + 30)
     assert res.status == "optimal", res
     assert res.value == published
+    assert res.extra["model"] == "edges"  # the budget reduction keeps the legs symmetric
     check = evaluate_order(problem, res.order)
     assert check.feasible and check.reward == published and check.cost <= problem.budget
 

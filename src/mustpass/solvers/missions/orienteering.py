@@ -769,6 +769,7 @@ def _run(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float
     else:
         mm = _Model(p, leg, usable, deadline, log, scip_params, mode, reward_at_least)
     extra["arcs"] = mm.n
+    extra["model"] = "edges" if mm.symmetric else "arcs"
     extra["optional_kept"] = len(mm.served)
     if first is not None:
         extra[f"first_walk_{mode}"] = mm.offer(first)
