@@ -63,9 +63,10 @@ __all__ = ["accepts", "solve_mission_bc"]
 
 _EPS = 1e-6  # integrality
 _VIOLATION = 1e-3  # a fractional cut is added when violated by this much
-_DP_SHARE = 0.1  # share of the time the first dp run may take
-_DP_MAX_S = 3.0  # and its most seconds
+_DP_SHARE = 0.15  # share of the time the first dp run may take
+_DP_MAX_S = 9.0  # and its most seconds
 _CUTS_PER_ROUND = 50
+_IMPROVE_S = 0.1  # seconds of or-opt on each new LP-guided walk
 
 
 def accepts(problem: MissionProblem) -> bool:
@@ -216,6 +217,40 @@ def _scale(C: np.ndarray) -> int:
     return 0
 
 
+def _improve(p: MissionProblem, order: list[int], stop: float) -> list[int]:
+    """Or-opt on a feasible walk: move a run of 1 to 3 waypoints elsewhere while that lowers the cost
+    and :func:`evaluate_order` accepts the result (first improvement, until ``stop``)."""
+    C = np.where(np.isfinite(p.cost), p.cost, 1e300)
+    best = list(order)
+    value = evaluate_order(p, best).value
+    if value is None:
+        return best
+    improved = True
+    while improved and time.perf_counter() < stop:
+        improved = False
+        n = len(best)
+        for length in (1, 2, 3):
+            for i in range(1, n - length):
+                seg = best[i:i + length]
+                rest = best[:i] + best[i + length:]
+                r = np.asarray(rest)
+                gain = C[best[i - 1], seg[0]] + C[seg[-1], best[i + length]] - C[best[i - 1], best[i + length]]
+                add = C[r[:-1], seg[0]] + C[seg[-1], r[1:]] - C[r[:-1], r[1:]]
+                for j in np.flatnonzero(add < gain - 1e-9 * max(1.0, abs(value))).tolist():
+                    if j == i - 1:
+                        continue
+                    cand = rest[:j + 1] + seg + rest[j + 1:]
+                    check = evaluate_order(p, cand)
+                    if check.feasible and check.value < value - 1e-9 * max(1.0, abs(value)):
+                        best, value, improved = cand, check.value, True
+                        break
+                if improved or time.perf_counter() >= stop:
+                    break
+            if improved or time.perf_counter() >= stop:
+                break
+    return best
+
+
 class _Model:
     """SCIP over the usable arcs of a preprocessed mission, with the cut routines."""
 
@@ -242,6 +277,7 @@ class _Model:
         self.timed = bool(np.isfinite(prep.L).any())
         self.times: list[Any] = []
         self.last_node = -1
+        self.pending: list[int] | None = None  # a walk to offer after the root
         m = Model()
         if not log:
             m.hideOutput()
@@ -252,8 +288,6 @@ class _Model:
         m.setParam("presolving/maxrestarts", 0)
         m.setParam("limits/gap", 0.0)
         m.setParam("lp/threads", 1)
-        m.setParam("separating/maxstallroundsroot", -1)
-        m.setParam("separating/maxroundsroot", -1)
         obj = p.cost[self.tails, self.heads].astype(float)
         if self.scale:
             obj = np.round(obj * self.scale)
@@ -579,6 +613,26 @@ class _Model:
         self.extra["heuristic_walks"] += int(ok)
         return ok
 
+    def offer_walk(self, walk: list[int], node: int) -> None:
+        """Offer an LP-guided walk, improved by or-opt when it beats the incumbent (or every tenth
+        node, when it comes within 5 % of it)."""
+        check = evaluate_order(self.p, walk)
+        if not check.feasible:
+            return
+        best = self.best_value()
+        self.try_order(walk)
+        if check.value < best:
+            self.try_order(_improve(self.p, walk, time.perf_counter() + 3 * _IMPROVE_S))
+        elif node % 10 == 0 and check.value < 1.05 * best:
+            self.try_order(_improve(self.p, walk, time.perf_counter() + _IMPROVE_S))
+
+    def best_value(self) -> float:
+        m = self.m
+        if m.getNSols() == 0:
+            return math.inf
+        v = float(m.getSolObjVal(m.getBestSol()))
+        return v / self.scale if self.scale else v
+
     def greedy(self, x: np.ndarray) -> list[int] | None:
         """A walk built from the start by the LP's arcs: next, among the terminals whose predecessors
         are served and whose window is still open, the one on the largest ``x`` (ties: the cheapest)."""
@@ -685,9 +739,12 @@ class _Handler(Conshdlr):
             node = self.model.getCurrentNode().getNumber()
             if node != mm.last_node:  # once per node: a walk guided by the LP
                 mm.last_node = node
+                if node > 1 and mm.pending is not None:
+                    mm.extra["start_accepted"] = mm.try_order(mm.pending)
+                    mm.pending = None
                 w = mm.greedy(x)
                 if w is not None:
-                    mm.try_order(w)
+                    mm.offer_walk(w, node)
         mm.extra["separation_s"] += time.perf_counter() - t0
         return {"result": {"none": SCIP_RESULT.DIDNOTFIND, "cutoff": SCIP_RESULT.CUTOFF,
                            "added": SCIP_RESULT.SEPARATED}[r]}
@@ -732,8 +789,12 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
         ``time.perf_counter()`` value to stop at: the best walk found is returned with SCIP's bound
         (``feasible``), or ``unknown`` without a walk.
     warm:
-        ``"dp"``: a first walk from a short run of the label-setting engine (a tenth of the time, at most
-        3 s; it returns at once when that run proves); ``"none"``: SCIP alone.
+        ``"dp"``: a first walk from a short run of the label-setting engine (15 % of the time, at most
+        9 s; it returns at once when that run proves), offered to SCIP once the root is done;
+        ``"none"``: SCIP alone.
+    times:
+        Start-of-service variables with big-M rows per arc (besides the infeasible-path cuts), when
+        the mission has windows.
     log:
         SCIP's output.
 
@@ -785,14 +846,20 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
             extra["dp_value"] = r.value
     mm = _Model(problem, prep, deadline, log, times)
     if first is not None:
-        extra["start_accepted"] = mm.add_order(first)
+        # offered once the root is done: a walk given to SCIP before the root made it slower (on
+        # ESC63 187 nodes and 16 s against 1 node and 0.1 s; p43.1 15 s against 9.7 s)
+        first = _improve(problem, first, time.perf_counter() + 5 * _IMPROVE_S)
+        mm.pending = first
     extra["proof"] = "bc"
     mm.solve()
     m = mm.m
     status = m.getStatus()
     extra.update(mm.extra)
     extra.update({"scip_status": status, "tree_nodes": int(m.getNNodes()), "time_s": time.perf_counter() - t0})
-    order = mm.best_order() or first
+    order = mm.best_order()
+    if first is not None and (order is None or evaluate_order(problem, first).value
+                              < evaluate_order(problem, order).value):
+        order = first  # the first walk, when SCIP did not reach it
     nodes = int(m.getNNodes())
     if status == "infeasible":
         return _result(problem, "infeasible", None, None, "SCIP proved that no walk meets every constraint",
