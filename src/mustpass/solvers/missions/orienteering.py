@@ -746,6 +746,8 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
         return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
                        nodes, extra, t0)
     bound = None if dual is None else min(float(p.reward[mm.served].sum()), -dual)
+    if bound is not None and np.all(p.reward == np.round(p.reward)):
+        bound = math.floor(bound + 1e-6)  # integral rewards: so is every walk's reward
     if status != "optimal" or order is None:
         return _finish(p, status, order, bound, nodes, extra, t0)
     best = evaluate_order(p, order).reward
