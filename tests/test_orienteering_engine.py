@@ -140,6 +140,18 @@ def test_budget_is_checked_as_the_reference_sums_it() -> None:
     assert res.status == "optimal" and res.order == [0, 1, 2] and res.value == 10.0
 
 
+def test_budget_met_by_rounding_only() -> None:
+    """Legs of 0.1, 0.2 and 0.3 sum to a hair over 0.6 in floats: the reference (and the engine) take
+    them as meeting a budget of 0.6."""
+    C = np.full((4, 4), 10.0)
+    np.fill_diagonal(C, 0.0)
+    C[0, 1], C[1, 2], C[2, 3] = 0.1, 0.2, 0.3
+    p = problem_from_matrix(C, optional={1: 1.0, 2: 1.0}, objective="reward", budget=0.6)
+    assert 0.1 + 0.2 + 0.3 > 0.6 and evaluate_order(p, [0, 1, 2, 3]).feasible
+    res = solve_orienteering(p)
+    assert res.status == "optimal" and res.order == [0, 1, 2, 3] and res.value == 2.0
+
+
 def test_prize_collecting_skips_a_waypoint_worth_less_than_its_detour() -> None:
     C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
     res = solve_orienteering(problem_from_matrix(C, optional={1: 8.0}, objective="cost"))

@@ -20,15 +20,15 @@ per usable leg (finite cost and time, not into the start, not out of the end):
   start and into the end are edges as they stand), ``x(delta(v)) = 2 y[v]`` at a waypoint and ``1``
   at the start and the end, and the cuts ``x(delta(S)) >= 2 y[k]`` for ``S`` without the start and
   the end;
-* the budget row ``sum cost x <= budget``.
+* the budget row ``sum cost x <= budget + budget_slack(budget)`` (the reference's float rounding).
 
 The cuts are added lazily by a SCIP constraint handler: on integral points by the cycles off the
 start-end path; on fractional points by the weak components of the support graph that miss the
 start, then exactly by a maximum flow from the start to each ``k`` (the end tied to the start on the
 edge model), in :mod:`~mustpass.solvers.missions.orienteering_kernel`. An integral point without
 cycles is one walk: the handler sums its legs in walk order with floats, as
-:func:`~mustpass.solvers.missions.problem.evaluate_order` does, and when the sum exceeds the budget
-(inside SCIP's feasibility tolerance but over the float budget) cuts that leg set off with
+:func:`~mustpass.solvers.missions.problem.evaluate_order` does, and when the sum exceeds that limit
+(inside SCIP's feasibility tolerance but over the float limit) cuts that leg set off with
 ``x(walk) <= |walk| - 1`` (every walk using those legs costs at least as much). The budget then holds
 exactly as the reference checks it.
 
@@ -79,6 +79,7 @@ from mustpass.solvers.missions.orienteering_kernel import separate
 from mustpass.solvers.missions.problem import (
     MissionProblem,
     MissionResult,
+    budget_slack,
     evaluate_order,
 )
 
@@ -88,7 +89,7 @@ __all__ = ["accepts", "solve_orienteering"]
 _EPS = 1e-6
 #: A cut counts as violated when the LP point misses it by more than this.
 _VIOLATION = 1e-4
-#: Relative and absolute slack of the budget in the reductions (the exact check is the handler's).
+#: Relative slack over the reference's budget limit in the reductions (the exact check is the handler's).
 _BUDGET_SLACK = 1e-9
 #: SCIP's primal heuristics that cost more than they found on the Tsiligirides sets (the first walk
 #: comes from the greedy insertion; the others stay on).
@@ -178,7 +179,7 @@ def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float
     waypoints alone break the budget or find no legs."""
     t_end = time.perf_counter() + seconds
     end = p.T - 1
-    budget = math.inf if p.budget is None else float(p.budget)
+    budget = math.inf if p.budget is None else float(p.budget) + budget_slack(p.budget)
     reward = p.reward.astype(float)
     prize = p.objective == "cost"
     order = [0, end]
@@ -281,7 +282,8 @@ class _Model:
         else:
             self.ftails, self.fheads = self.tails, self.heads
         self.deadline = deadline
-        self.budget = None if p.budget is None else float(p.budget)
+        # the walk cost may pass the budget by the reference's rounding slack
+        self.budget = None if p.budget is None else float(p.budget) + budget_slack(p.budget)
         self.extra: dict[str, Any] = {"cuts_integral": 0, "cuts_lp": 0, "budget_nogoods": 0, "separation_s": 0.0}
         cost = p.cost[self.tails, self.heads].astype(float)
         self.served = np.flatnonzero(p.optional & usable)  # the waypoints with a y variable
@@ -691,7 +693,7 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
         cost[:, end] = tm[:, end] = 0.0
         p = dataclasses.replace(p, cost=cost, time=tm)
     extra: dict[str, Any] = {}
-    if p.budget is not None and p.budget < 0:
+    if p.budget is not None and p.budget + budget_slack(p.budget) < 0:
         return _result(p, "infeasible", None, None, f"the budget {p.budget:g} is negative", 0, extra, t0)
     usable = p.mandatory | p.optional
     usable[[0, end]] = True
@@ -702,7 +704,8 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     leg &= usable[:, None] & usable[None, :]
     if p.budget is not None:
         D = _shortest(np.where(leg, p.cost, np.inf))
-        slack = float(p.budget) * (1 + _BUDGET_SLACK) + _BUDGET_SLACK
+        limit = float(p.budget) + budget_slack(p.budget)
+        slack = limit + _BUDGET_SLACK * max(1.0, abs(limit))
         fits = D[0] + D[:, end] <= slack
         fits[0] = fits[end] = bool(D[0, end] <= slack)
         bad = np.flatnonzero(p.mandatory & ~fits)
