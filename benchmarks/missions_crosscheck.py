@@ -60,6 +60,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import ROOT, command, markdown_table, median, stamp
 
 import mustpass
+from mustpass.errors import SolverError
 from mustpass.missions import ConstraintError, check_mission
 from mustpass.solvers.registry import solver_specs
 
@@ -268,6 +269,11 @@ def check(case: Case, solver: str, value: float | None) -> tuple[str, float, str
                 return "refused", dt, solver
             return f"refused ({exc}), the oracle's optimum is {value:g}", dt, solver
         return f"error: ConstraintError: {str(exc)[:120]}", dt, solver
+    except SolverError as exc:
+        # a solver that declares each constraint but not this mix of them refuses it by name
+        if "does not take" in str(exc):
+            return "not taken", time.perf_counter() - t, solver
+        return f"error: SolverError: {str(exc)[:120]}", time.perf_counter() - t, solver
     except Exception as exc:  # noqa: BLE001 - any exception is a finding
         return f"error: {type(exc).__name__}: {str(exc)[:120]}", time.perf_counter() - t, solver
     finally:
@@ -345,6 +351,9 @@ def run_one(case: Case, solvers: Sequence[str] | None, tally: Tally) -> None:
             tally.binds[name] += 1
     for solver in mission_solvers(needs, solvers):
         verdict, dt, label = check(case, solver, value)
+        if verdict == "not taken":
+            tally.verdicts[solver]["not taken"] += 1
+            continue
         tally.times[solver].append(dt)
         if solver == "auto":
             tally.auto[label] += 1
@@ -400,11 +409,12 @@ def report(tally: Tally, head: str, args: argparse.Namespace, elapsed: float, in
     for solver in sorted(tally.times, key=lambda s: (s == "auto", s)):
         v, ts = tally.verdicts[solver], tally.times[solver]
         rows.append([solver, f"{len(ts):,}", f"{v['agree']:,}", f"{v['optimal']:,}", f"{v['infeasible']:,}",
-                     f"{v['refused']:,}", f"{v['disagree']:,}", f"{v['error']:,}", ms(median(ts)), ms(max(ts))])
-    rows.append(["(oracle)", f"{len(tally.oracle_times):,}", "", "", "", "", "", "", ms(median(tally.oracle_times)),
+                     f"{v['refused']:,}", f"{v['disagree']:,}", f"{v['error']:,}", f"{v['not taken']:,}",
+                     ms(median(ts)), ms(max(ts))])
+    rows.append(["(oracle)", f"{len(tally.oracle_times):,}", "", "", "", "", "", "", "", ms(median(tally.oracle_times)),
                  ms(max(tally.oracle_times, default=math.nan))])
     solvers = markdown_table(["solver", "instances", "agree", "of which optimal", "infeasible", "refused",
-                              "disagreements", "errors", "median ms", "max ms"], rows)
+                              "disagreements", "errors", "not taken", "median ms", "max ms"], rows)
     cov = []
     for row in COVERAGE:
         binds = f"{tally.binds[row]:,}" if row in BINDING else ""
@@ -425,7 +435,9 @@ def report(tally: Tally, head: str, args: argparse.Namespace, elapsed: float, in
         "an answer agrees when its status and objective are the oracle's and its walk passes `mustpass.verify` "
         "with the mission's constraints and schedule, or, where the oracle finds no walk, when it is "
         "`infeasible` or *refused*: the `ConstraintError` of `legs='direct'` when the only order the precedence "
-        "pairs leave misses an arc (`docs/missions.md`). Times are wall milliseconds per solve, "
+        "pairs leave misses an arc (`docs/missions.md`). *Not taken*: a solver that declares each of the "
+        "instance's constraints refused their mix by name (`bac` takes optional waypoints, or windows and "
+        "precedence, not both); those are not counted as instances. Times are wall milliseconds per solve, "
         "the oracle's per instance.\n\n" + solvers + "\n\n"
         f"`auto` answered with: {auto or '-'}.\n\n"
         "## Coverage\n\n"

@@ -362,13 +362,21 @@ def test_loose_windows_take_the_bare_optimum_and_binding_ones_the_mission_engine
     assert tight.cost >= bare.cost
 
 
-def test_auto_takes_cpsat_for_orienteering_beyond_the_dense_sweep() -> None:
+def test_auto_takes_the_branch_and_cut_for_orienteering_beyond_dp() -> None:
     rnd = np.random.default_rng(7)
-    pts = rnd.random((20, 2)) * 10
-    G = nx.complete_graph(20)
+    pts = rnd.random((24, 2)) * 10
+    G = nx.complete_graph(24)
     for u, v in G.edges:
         G[u][v]["weight"] = float(np.hypot(*(pts[u] - pts[v])))
     few = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 12)}, objective="reward", budget=15)
-    many = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 20)}, objective="reward", budget=15)
-    assert few.solver == "auto:dp" and many.solver == "auto:cpsat"
+    many = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 24)}, objective="reward", budget=15)
+    assert few.solver == "auto:dp" and many.solver == "auto:bac"
     assert many.status is mustpass.Status.OPTIMAL and many.objective >= few.objective
+    ref = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 24)}, objective="reward", budget=15,
+                         solver="cpsat")
+    assert ref.status is mustpass.Status.OPTIMAL and math.isclose(ref.objective, many.objective)
+    # prize collecting: past 12 waypoints the branch and cut, the same optimum as dp's
+    pc = {v: 3.0 for v in range(2, 16)}
+    got = mustpass.solve(G, 0, 1, [], optional=pc)
+    assert got.solver == "auto:bac" and math.isclose(got.objective, mustpass.solve(G, 0, 1, [], optional=pc,
+                                                                                   solver="dp").objective)

@@ -68,11 +68,15 @@ LEGS = ("shortest", "direct")
 #: The engines ``auto`` tries for a mission, in order (the next when one is beyond its memory guard).
 _AUTO_ORDER = ("dp", "cpsat")
 
-#: Orienteering (``objective="reward"``) with more optional waypoints than dp's dense sweep takes:
-#: CP-SAT first. On the 49 Tsiligirides instances (21-33 points) at 10 s, cpsat proved all 49 and
-#: dp 19 (``benchmarks/results/missions_orienteering.md``).
-_REWARD_ORDER = ("cpsat", "dp")
-_DENSE_MAX = 16
+#: Optional waypoints (orienteering, prize collecting) with no window and no precedence, and more
+#: waypoints that may be served than dp takes fast (:data:`_CHOICES_DP_MAX`, by objective): ``bac``'s
+#: branch and cut first (:mod:`~mustpass.solvers.missions.orienteering`). On the 49 Tsiligirides
+#: instances (21-33 points) it proves all 49 with a median of 0.08 s, against CP-SAT's 0.33 s and
+#: dp's 19 at 10 s; on exploration walk instances its SCIP model costs 10-30 ms, where dp takes
+#: 1-4 ms up to 15 waypoints under a budget and 2-26 ms prize collecting, and dp's prize
+#: collecting passes 0.5 s from 18 waypoints (``benchmarks/missions_choices.py``).
+_CHOICES_ORDER = ("bac", "dp", "cpsat")
+_CHOICES_DP_MAX = {"reward": 18, "cost": 12}
 
 
 class ConstraintError(MustpassError):
@@ -283,9 +287,10 @@ def _needs(mission: MissionSpec, open_end: bool) -> dict[str, str]:
     return out
 
 
-def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any]:
+def choose_engine(solver: str, mission: MissionSpec, open_end: bool, problem: Any = None) -> list[Any]:
     """The solvers to try for ``mission``, in order (specs, or names for ``auto``): ``auto`` tries ``dp`` then, when
-    the instance is beyond dp's memory guard, ``cpsat``; a named solver must declare every
+    the instance is beyond dp's memory guard, ``cpsat``, and ``bac`` first for many optional waypoints
+    (:data:`_CHOICES_ORDER`, when ``problem`` is given); a named solver must declare every
     constraint the mission uses (:attr:`~mustpass.solvers.spec.SolverSpec.constraints`)."""
     from mustpass.solvers.registry import get_solver, solver_specs
 
@@ -299,9 +304,20 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool) -> list[Any
                               f"solvers that do: {', '.join(able) or 'none'}")
         return [spec]
     # names: each solver module is imported only when it runs
-    if mission.objective == "reward" and len(mission.optional) > _DENSE_MAX:
-        return list(_REWARD_ORDER)
+    if problem is not None and _choices_first(problem):
+        return list(_CHOICES_ORDER)
     return list(_AUTO_ORDER)
+
+
+def _choices_first(problem: Any) -> bool:
+    """Whether ``auto`` takes ``bac``'s orienteering branch and cut first: optional waypoints (or
+    the reward objective), no window and no precedence, more waypoints that may be served than
+    :data:`_CHOICES_DP_MAX` gives for the objective."""
+    servable = int(problem.mandatory.sum() + problem.optional.sum())
+    choices = problem.objective == "reward" or bool(problem.optional.any())
+    windows = bool(np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any())
+    most = _CHOICES_DP_MAX.get(problem.objective)
+    return choices and most is not None and not windows and not problem.precedence and servable > most
 
 
 @functools.lru_cache(maxsize=None)
@@ -476,8 +492,10 @@ def solve_mission(
 
     t0 = time.perf_counter() if t0 is None else t0
     specs = choose_engine(solver, mission, end is None)
-    engine = specs[0] if isinstance(specs[0], str) else specs[0].name
     problem, term = build_problem(cg, start, end, mandatory, mission, closure, start_window)
+    if solver == "auto":
+        specs = choose_engine(solver, mission, end is None, problem)
+    engine = specs[0] if isinstance(specs[0], str) else specs[0].name
     reason = ""
     if term.infeasible:
         res = MissionResult("infeasible", message=term.infeasible)

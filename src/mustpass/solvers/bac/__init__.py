@@ -45,10 +45,11 @@ from typing import Any
 
 import numpy as np
 
+from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
 from mustpass.solvers.result import REPORT_MARGIN, SolverResult, Status
-from mustpass.solvers.spec import SolverSpec
+from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
 
 __all__ = ["solve_bac"]
 
@@ -270,12 +271,32 @@ def _lp_tour(lp: Any, offer: Any, stop: float | None) -> None:
         offer(g)
 
 
+def solve_mission(problem: Any, *, deadline: float | None = None) -> Any:
+    """The mission engines of ``bac``, both branch and cut on SCIP: optional waypoints (prize
+    collecting and orienteering, :mod:`~mustpass.solvers.missions.orienteering`) when the
+    mission has no time window and no precedence; time windows, service times and precedence
+    (:mod:`~mustpass.solvers.missions.bc`) when every waypoint is mandatory, the end fixed and the
+    objective the cost."""
+    from mustpass.solvers.missions import bc, orienteering
+
+    if orienteering.accepts(problem):
+        return orienteering.solve_orienteering(problem, deadline=deadline)
+    if bc.accepts(problem):
+        return bc.solve_mission_bc(problem, deadline=deadline)
+    raise SolverError("solver 'bac' does not take this mix: optional waypoints, an open end or the reward "
+                      "objective together with time windows or precedence, or the arrival objective; "
+                      "solvers that do: dp, cpsat")
+
+
 SPEC = SolverSpec(
     name="bac",
     run=solve_bac,
+    constraints=MISSION_CONSTRAINTS,
+    mission_run=solve_mission,
     exact=True,
     anytime=True,
     max_k=None,
     estimate=None,
-    description="SCIP branch and cut over the closure (priced sparse core, exact subtour separation); exact and anytime",
+    description="SCIP branch and cut over the closure (priced sparse core, exact subtour separation); "
+                "missions: optional waypoints, or windows and precedence on mandatory ones; exact and anytime",
 )
