@@ -7,10 +7,12 @@ Sets (from ``$MUSTPASS_SHARED/data``, read by :mod:`mustpass.io`):
   upper end);
 * ``orienteering``: Tsiligirides sets 1-3, best-known scores.
 
-Engines (``--solvers``, default ``dp,cpsat,routing``), each on the same index-based mission built
-from the file (legs are the arcs as published, ``inf`` where an arc is missing):
+Engines (``--solvers``, default ``dp,bac,cpsat,routing``), each on the same index-based mission
+built from the file (legs are the arcs as published, ``inf`` where an arc is missing):
 
 * ``dp``: :func:`mustpass.solvers.missions.dp.solve_mission_dp`;
+* ``bac``: :func:`mustpass.solvers.bac.solve_mission`, SCIP branch and cut (the orienteering engine
+  for optional waypoints, the windows-and-precedence engine otherwise);
 * ``cpsat``: :func:`mustpass.solvers.missions.cpsat.solve_mission_cpsat`, one worker;
 * ``routing``: OR-Tools' vehicle-routing library (``pywrapcp``): a time dimension with the windows
   and the service in the transit callback, precedence as ``rank(a) < rank(b)`` on a counting
@@ -54,7 +56,7 @@ from mustpass.solvers.missions.problem import (  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
 SETS = ("dumas", "langevin", "spb", "sop", "orienteering")
-SOLVERS = ("dp", "cpsat", "routing")
+SOLVERS = ("dp", "bac", "cpsat", "routing")
 
 
 # --------------------------------------------------------------------------------------
@@ -115,6 +117,12 @@ def run_dp(p: MissionProblem, limit: float) -> MissionResult:
     from mustpass.solvers.missions.dp import solve_mission_dp
 
     return solve_mission_dp(p, deadline=time.perf_counter() + limit)
+
+
+def run_bac(p: MissionProblem, limit: float) -> MissionResult:
+    from mustpass.solvers.bac import solve_mission
+
+    return solve_mission(p, deadline=time.perf_counter() + limit)
 
 
 def run_cpsat(p: MissionProblem, limit: float) -> MissionResult:
@@ -232,7 +240,7 @@ def run_routing(p: MissionProblem, limit: float) -> MissionResult:
     return MissionResult("feasible", order=order, value=check.value, extra=extra)
 
 
-ENGINES = {"dp": run_dp, "cpsat": run_cpsat, "routing": run_routing}
+ENGINES = {"dp": run_dp, "bac": run_bac, "cpsat": run_cpsat, "routing": run_routing}
 
 
 # --------------------------------------------------------------------------------------
@@ -325,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--limit", type=float, default=60.0, help="seconds per instance and engine (default 60)")
     ap.add_argument("--max-n", type=int, default=None, help="skip instances of more nodes")
     ap.add_argument("--quick", action="store_true", help="the three smallest instances per set")
-    ap.add_argument("--solvers", default=",".join(SOLVERS), help="comma-separated: dp, cpsat, routing")
+    ap.add_argument("--solvers", default=",".join(SOLVERS), help="comma-separated: dp, bac, cpsat, routing")
     args = ap.parse_args(argv)
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     unknown = [s for s in solvers if s not in ENGINES]
