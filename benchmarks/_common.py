@@ -32,6 +32,28 @@ def shared_dir() -> Path | None:
     return p if p.is_dir() else None
 
 
+def walk_graphs(quick: bool) -> dict[str, object]:
+    """The graphs of the walk-instance benchmarks: the two scenarios and, unless ``quick``, the
+    Rome road graph from the shared data when present."""
+    import mustpass
+
+    out = {"maneuver": mustpass.scenario("maneuver"), "exploration": mustpass.scenario("exploration")}
+    shared = shared_dir()
+    road = shared / "data" / "roads" / "dimacs9" / "rome99.gr" if shared else None
+    if not quick and road is not None and road.is_file():
+        from mustpass.io import read_graph
+
+        out["rome99"] = read_graph(road)
+    return out
+
+
+def timed(fn: Callable[[], object]) -> tuple[float, object]:
+    """Wall seconds of one call, and its result."""
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
 def best_time(fn: Callable[[], object], repeat: int = 3) -> tuple[float, object]:
     """Smallest wall time of ``repeat`` calls, and the last result."""
     best, out = float("inf"), None

@@ -27,26 +27,14 @@ import math
 import random
 import statistics
 import sys
-import time
 from pathlib import Path
 
 import networkx as nx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, markdown_table, shared_dir, stamp  # noqa: E402
+from _common import ROOT, markdown_table, stamp, timed, walk_graphs  # noqa: E402
 
 import mustpass  # noqa: E402
-
-
-def _graphs(quick: bool) -> dict[str, nx.Graph]:
-    out = {"maneuver": mustpass.scenario("maneuver"), "exploration": mustpass.scenario("exploration")}
-    shared = shared_dir()
-    road = shared / "data" / "roads" / "dimacs9" / "rome99.gr" if shared else None
-    if not quick and road is not None and road.is_file():
-        from mustpass.io import read_graph
-
-        out["rome99"] = read_graph(road)
-    return out
 
 
 def _instance(G: nx.Graph, cg, k: int, n_opt: int, rng: random.Random) -> tuple | None:
@@ -68,15 +56,9 @@ def _instance(G: nx.Graph, cg, k: int, n_opt: int, rng: random.Random) -> tuple 
     return s, d, M, rewards, budget
 
 
-def _timed(fn) -> tuple[float, object]:
-    t = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t, out
-
-
 def run(args: argparse.Namespace) -> list[list]:
     rows = []
-    for name, G in _graphs(args.quick).items():
+    for name, G in walk_graphs(args.quick).items():
         cg = mustpass.compile_graph(G)
         for k in args.ks:
             for n_opt in args.optionals:
@@ -92,12 +74,12 @@ def run(args: argparse.Namespace) -> list[list]:
                             kw = {"optional": rewards, "objective": objective}
                             if objective == "reward":
                                 kw["budget"] = budget
-                            dt, sol = _timed(lambda: mustpass.solve(cg, s, end, M, time_limit=args.limit, **kw))
+                            dt, sol = timed(lambda: mustpass.solve(cg, s, end, M, time_limit=args.limit, **kw))
                             times.append(dt)
                             engines.add(sol.solver)
                             proved += sol.status is mustpass.Status.OPTIMAL
                             if n_opt <= args.cpsat_max:
-                                dp_, ref = _timed(lambda: mustpass.solve(cg, s, end, M, solver="cpsat", workers=1,
+                                dp_, ref = timed(lambda: mustpass.solve(cg, s, end, M, solver="cpsat", workers=1,
                                                                         time_limit=args.limit, **kw))
                                 peer.append(dp_)
                                 peer_proved += ref.status is mustpass.Status.OPTIMAL

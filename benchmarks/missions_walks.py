@@ -24,26 +24,14 @@ import math
 import random
 import statistics
 import sys
-import time
 from pathlib import Path
 
 import networkx as nx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, markdown_table, shared_dir, stamp  # noqa: E402
+from _common import ROOT, markdown_table, stamp, timed, walk_graphs  # noqa: E402
 
 import mustpass  # noqa: E402
-
-
-def _graphs(quick: bool) -> dict[str, nx.Graph]:
-    out = {"maneuver": mustpass.scenario("maneuver"), "exploration": mustpass.scenario("exploration")}
-    shared = shared_dir()
-    road = shared / "data" / "roads" / "dimacs9" / "rome99.gr" if shared else None
-    if not quick and road is not None and road.is_file():
-        from mustpass.io import read_graph
-
-        out["rome99"] = read_graph(road)
-    return out
 
 
 def _planted(G: nx.Graph, s, d, M: list, width: float, rng: random.Random) -> dict:
@@ -67,16 +55,10 @@ def _instance(G: nx.Graph, k: int, rng: random.Random) -> tuple:
             return s, d, M
 
 
-def _timed(fn) -> tuple[float, object]:
-    t = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t, out
-
-
 def run(args: argparse.Namespace) -> tuple[list[list], list[list]]:
     rows, replans = [], []
     widths = args.widths
-    for name, G in _graphs(args.quick).items():
+    for name, G in walk_graphs(args.quick).items():
         cg = mustpass.compile_graph(G)
         ks = [k for k in args.ks if k + 2 <= G.number_of_nodes()]
         for k in ks:
@@ -88,11 +70,11 @@ def run(args: argparse.Namespace) -> tuple[list[list], list[list]]:
                 for s, d, M in cases:
                     tw = None if width == "none" else _planted(G, s, d, M, float(width), rng)
                     kw = {} if tw is None else {"time_windows": tw}
-                    dt, sol = _timed(lambda: mustpass.solve(cg, s, d, M, time_limit=args.limit, **kw))
+                    dt, sol = timed(lambda: mustpass.solve(cg, s, d, M, time_limit=args.limit, **kw))
                     times.append(dt)
                     proved += sol.status is mustpass.Status.OPTIMAL
                     if k <= args.cpsat_max and tw is not None:
-                        dp_, ref = _timed(lambda: mustpass.solve(cg, s, d, M, solver="cpsat", workers=1,
+                        dp_, ref = timed(lambda: mustpass.solve(cg, s, d, M, solver="cpsat", workers=1,
                                                                 time_limit=args.limit, **kw))
                         peer.append(dp_)
                         peer_proved += ref.status is mustpass.Status.OPTIMAL
@@ -113,7 +95,7 @@ def run(args: argparse.Namespace) -> tuple[list[list], list[list]]:
                             def replan(p=planner, pl=plan):
                                 p.block(u, v)
                                 return p.replan(pl, at=at, time_limit=args.limit)
-                            rep_w.append(_timed(replan)[0])
+                            rep_w.append(timed(replan)[0])
                         if len(bare.path) > 1:
                             b = min(at, len(bare.path) - 2)
                             bu, bv = bare.path[b], bare.path[b + 1]
@@ -121,7 +103,7 @@ def run(args: argparse.Namespace) -> tuple[list[list], list[list]]:
                             def replan_bare(p=bare_planner, pl=bare, b=b, bu=bu, bv=bv):
                                 p.block(bu, bv)
                                 return p.replan(pl, at=b, time_limit=args.limit)
-                            rep_bare.append(_timed(replan_bare)[0])
+                            rep_bare.append(timed(replan_bare)[0])
                 med = statistics.median(times)
                 pmed = statistics.median(peer) if peer else math.nan
                 rows.append([name, k, width, len(cases), proved, f"{1000 * med:.2f}",

@@ -431,13 +431,14 @@ def _forced_legs(T: int, pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
     """The legs ``(u, v)`` of terminals that every order allows must contain: ``v`` directly after
     ``u`` because every other terminal comes before ``u`` or after ``v`` (the start first, the end
     last, the precedence pairs between; all waypoints served). None when the pairs form a cycle."""
+    from mustpass.solvers.missions.problem import transitive
+
     before = np.zeros((T, T), dtype=bool)  # before[u, v]: u precedes v in every order
     before[0, 1:] = True
     before[:-1, T - 1] = True
     for a, b in pairs:
         before[a, b] = True
-    for w in range(T):  # transitive closure (Warshall)
-        before |= before[:, w : w + 1] & before[w : w + 1, :]
+    before = transitive(before)
     if before.diagonal().any():
         return []
     # acyclic: the terminals before u and those after v are disjoint and exclude u and v

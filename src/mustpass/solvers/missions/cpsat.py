@@ -61,7 +61,8 @@ from typing import Any
 import numpy as np
 
 from mustpass.errors import SolverError
-from mustpass.solvers.missions.problem import OBJECTIVES, MissionProblem, MissionResult, evaluate_order
+from mustpass.solvers.missions.problem import (OBJECTIVES, MissionProblem, MissionResult, evaluate_order,
+                                               shortest_legs, transitive)
 
 __all__ = ["solve_mission_cpsat"]
 
@@ -183,7 +184,7 @@ def solve_mission_cpsat(
     E, L = p.earliest.astype(float).copy(), p.latest.astype(float).copy()
     E[0] = lb0
     if timed:
-        A = _shortest(np.where(leg, p.service[:, None] + p.time, np.inf))
+        A = shortest_legs(np.where(leg, p.service[:, None] + p.time, np.inf))
         E = np.maximum(E, lb0 + A[0])
         E[0] = lb0
         with np.errstate(invalid="ignore"):
@@ -210,7 +211,7 @@ def solve_mission_cpsat(
                     P[u, v] = True
                     derived.append((int(u), int(v)))
     if P.any():
-        P = _closure(P)
+        P = transitive(P)
         if np.any(np.diag(P) & always):
             return _infeasible(t0, extra, "the precedence pairs (with the windows) form a cycle")
         usable &= ~np.diag(P)
@@ -222,7 +223,7 @@ def solve_mission_cpsat(
 
     # a leg that cannot fit the budget on the cheapest way from the start and to the end goes
     if p.budget is not None and math.isfinite(p.budget):
-        D = _shortest(np.where(leg, p.cost, np.inf))
+        D = shortest_legs(np.where(leg, p.cost, np.inf))
         slack = float(p.budget) * (1 + 1e-12) + 1e-12
         leg &= (D[0][:, None] + np.where(leg, p.cost, np.inf) + D[:, end][None, :]) <= slack
     if timed:  # a leg that breaks the window of its head even when leaving as early as possible
@@ -387,20 +388,3 @@ def solve_mission_cpsat(
 def _infeasible(t0: float, extra: dict[str, Any], why: str) -> MissionResult:
     extra["seconds"] = time.perf_counter() - t0
     return MissionResult("infeasible", message=why, extra=extra)
-
-
-def _shortest(W: np.ndarray) -> np.ndarray:
-    """All-pairs shortest distances over the finite entries of ``W`` (Floyd-Warshall, zero diagonal)."""
-    D = np.array(W, dtype=float)
-    np.fill_diagonal(D, 0.0)
-    for k in range(D.shape[0]):
-        np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
-    return D
-
-
-def _closure(P: np.ndarray) -> np.ndarray:
-    """The transitive closure of the relation ``P`` (``P[a, b]``: ``a`` before ``b``)."""
-    P = P.copy()
-    for k in range(P.shape[0]):
-        P |= P[:, k:k + 1] & P[k:k + 1, :]
-    return P

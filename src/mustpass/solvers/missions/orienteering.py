@@ -81,6 +81,7 @@ from mustpass.solvers.missions.problem import (
     MissionResult,
     budget_slack,
     evaluate_order,
+    shortest_legs,
 )
 
 __all__ = ["accepts", "solve_orienteering"]
@@ -117,13 +118,6 @@ def accepts(problem: MissionProblem) -> bool:
             and not bool(np.isfinite(problem.earliest).any()) and not bool(np.isfinite(problem.latest).any()))
 
 
-def _shortest(W: np.ndarray) -> np.ndarray:
-    """All-pairs shortest distances over the finite entries of ``W`` (Floyd-Warshall, zero diagonal)."""
-    D = np.array(W, dtype=float)
-    np.fill_diagonal(D, 0.0)
-    for k in range(D.shape[0]):
-        np.minimum(D, D[:, k:k + 1] + D[k:k + 1, :], out=D)
-    return D
 
 
 def _symmetric(p: MissionProblem, leg: np.ndarray) -> bool:
@@ -703,7 +697,7 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     np.fill_diagonal(leg, False)
     leg &= usable[:, None] & usable[None, :]
     if p.budget is not None:
-        D = _shortest(np.where(leg, p.cost, np.inf))
+        D = shortest_legs(np.where(leg, p.cost, np.inf))
         limit = float(p.budget) + budget_slack(p.budget)
         slack = limit + _BUDGET_SLACK * max(1.0, abs(limit))
         fits = D[0] + D[:, end] <= slack

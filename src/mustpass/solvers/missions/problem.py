@@ -18,7 +18,7 @@ import numpy as np
 from mustpass.errors import MustpassError
 
 __all__ = ["MissionProblem", "MissionResult", "OBJECTIVES", "OrderCheck", "budget_slack", "evaluate_order",
-           "problem_from_matrix"]
+           "problem_from_matrix", "shortest_legs", "transitive"]
 
 OBJECTIVES = ("cost", "arrival", "reward")
 
@@ -75,6 +75,24 @@ class MissionProblem:
     @property
     def T(self) -> int:
         return int(self.cost.shape[0])
+
+
+def shortest_legs(W: np.ndarray) -> np.ndarray:
+    """All-pairs shortest distances over the finite entries of ``W`` (``inf``: no leg), with a zero
+    diagonal: Floyd-Warshall in numpy, for the engines' reachability and leg bounds."""
+    D = np.array(W, dtype=float)
+    np.fill_diagonal(D, 0.0)
+    for k in range(D.shape[0]):
+        np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :], out=D)
+    return D
+
+
+def transitive(P: np.ndarray) -> np.ndarray:
+    """The transitive closure of the relation ``P`` (``P[a, b]``: ``a`` before ``b``), Warshall."""
+    P = np.array(P, dtype=bool)
+    for k in range(P.shape[0]):
+        P |= P[:, k : k + 1] & P[k : k + 1, :]
+    return P
 
 
 def budget_slack(budget: float) -> float:
