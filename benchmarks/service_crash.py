@@ -13,9 +13,9 @@ event, the walk and cost that were stored (and the last one is what ``GET
 /missions/{id}`` answers).
 
 Load: the same clients without kills for ``--seconds``: events/s and latency
-percentiles, with the SQLite store (one process) and, when a PostgreSQL cluster can
-be started (``initdb`` on the PATH or in /usr/lib/postgresql), with PostgreSQL and
-``--processes 2``.
+percentiles, with the SQLite store (one process, then ``--processes 2`` on the same
+file) and, when a PostgreSQL cluster can be started (``initdb`` on the PATH or in
+/usr/lib/postgresql), with PostgreSQL and ``--processes 2``.
 
 Restart: a store of ``--restart-missions`` missions of 20 events each, then the time
 from starting the server to its first answer of ``/health``, and the time of the
@@ -423,6 +423,13 @@ def main(argv: list[str] | None = None) -> int:
         server.start()
         try:
             rows.append(load(server, "SQLite, 1 process", args.clients, args.seconds, args.seed + 1))
+        finally:
+            server.stop()
+        # one process is held to one core by the interpreter's lock; two share the file (WAL)
+        server = Server(str(tmp / "load2.db"), processes=2, warm=True)
+        server.start()
+        try:
+            rows.append(load(server, "SQLite, 2 processes", args.clients, args.seconds, args.seed + 1))
         finally:
             server.stop()
         pg_note = ""
