@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import ROOT, csv_stamp, markdown_table, median, shared_dir, stamp  # noqa: E402
-from missions import fmt, gap, instance_files, match, to_problem  # noqa: E402
+from _common import ROOT, csv_stamp, markdown_table, median, shared_dir, stamp
+from missions import fmt, gap, instance_files, match, to_problem
 
-from mustpass.solvers.missions.problem import evaluate_order  # noqa: E402
+from mustpass.solvers.missions.problem import evaluate_order
 
 OUT = ROOT / "benchmarks" / "results"
 

@@ -24,7 +24,11 @@ import pytest
 from mustpass.errors import MustpassError
 from mustpass.solvers.missions.bc import accepts, solve_mission_bc
 from mustpass.solvers.missions.dp import solve_mission_dp
-from mustpass.solvers.missions.problem import MissionProblem, evaluate_order, problem_from_matrix
+from mustpass.solvers.missions.problem import (
+    MissionProblem,
+    evaluate_order,
+    problem_from_matrix,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -57,7 +57,11 @@ from pyscipopt import SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
 from mustpass._kernels import load_kernels
 from mustpass.errors import MustpassError
 from mustpass.solvers.missions import bc_kernel
-from mustpass.solvers.missions.problem import MissionProblem, MissionResult, evaluate_order
+from mustpass.solvers.missions.problem import (
+    MissionProblem,
+    MissionResult,
+    evaluate_order,
+)
 
 __all__ = ["accepts", "solve_mission_bc"]
 

@@ -62,8 +62,7 @@ def precedence_cuts(cap: np.ndarray, pa: np.ndarray, pb: np.ndarray, need: float
             v = end
             while v != 0:
                 u = parent[v]
-                if R[u, v] < f:
-                    f = R[u, v]
+                f = min(f, R[u, v])
                 v = u
             v = end
             while v != 0:
@@ -142,8 +141,7 @@ def subtour_cuts(cap: np.ndarray, need: float, sets: np.ndarray) -> int:
             v = k
             while v != 0:
                 u = parent[v]
-                if R[u, v] < f:
-                    f = R[u, v]
+                f = min(f, R[u, v])
                 v = u
             v = k
             while v != 0:
