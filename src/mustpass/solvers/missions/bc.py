@@ -6,7 +6,10 @@ Every waypoint is mandatory and the end is fixed, so a walk is a Hamiltonian pat
 the terminals (a tour when the start and the end are one node: the end is its own terminal). The model
 (Ascheuer, Fischetti & Grötschel 2001 for the ATSP-TW; Ascheuer, Jünger & Reinelt 2000 for the SOP)
 has one binary per usable arc ``i -> j`` at cost ``cost[i, j]``, out-degree 1 at every terminal but the
-end, in-degree 1 at every terminal but the start, and ``x_ij + x_ji <= 1``.
+end, in-degree 1 at every terminal but the start, ``x_ij + x_ji <= 1``, a budget row, and with a
+closing window on the end the duration row ``sum (service[i] + time[i, j]) x_ij <= L[end] - E[0]``
+(waiting only adds). With ``times`` (the default) start-of-service variables ``t[v]`` in ``[E[v],
+L[v]]`` carry the windows too: ``t[j] >= t[i] + service[i] + time[i, j] - M (1 - x_ij)``.
 
 *Preprocessing.* The precedence pairs are closed transitively (a cycle: infeasible). With ``D`` the
 shortest-path closure of ``service[u] + time[u, v]`` (a lower bound on the time from the start of
@@ -21,7 +24,9 @@ magnitude), so float rounding never removes a walk that :func:`evaluate_order` a
 *Cuts* (a SCIP constraint handler: check, LP and pseudo enforcement, LP separation):
 
 * subtour elimination ``x(delta-(S)) >= 1`` for ``S`` without the start: by cycles on integral points,
-  exactly by maximum flow on fractional ones (:func:`~mustpass.solvers.missions.bc_kernel.subtour_cuts`);
+  exactly by maximum flow on fractional ones (:func:`~mustpass.solvers.missions.bc_kernel.subtour_cuts`),
+  each lifted by the precedence (:meth:`_Model.subtour_rows`: only the arcs by which the walk can enter
+  ``S`` first, or leave it last);
 * precedence cuts ``x(delta+(S)) >= 2`` for ``S`` holding the start and ``b`` but neither ``a`` nor the
   end, ``a`` before ``b`` (the walk leaves ``S``, comes back for ``b`` after ``a``, and leaves again): on
   integral points the prefix before ``a``, on fractional ones exactly for the pairs of the transitive
@@ -36,7 +41,10 @@ magnitude), so float rounding never removes a walk that :func:`evaluate_order` a
 
 The first incumbent comes from a short run of the label-setting engine
 (:func:`~mustpass.solvers.missions.dp.solve_mission_dp`) when ``warm="dp"``: when that run proves the
-optimum (or infeasibility) it is returned as it is, with ``extra["proof"] == "dp"``. Costs that are
+optimum (or infeasibility) it is returned as it is, with ``extra["proof"] == "dp"``; otherwise its walk,
+improved by or-opt, is offered to SCIP once the root is done. At every node a walk is built greedily
+from the LP point (precedence and windows respected) and offered, improved by or-opt when it beats
+the incumbent. Costs that are
 integral after scaling by ``10**k`` (``k <= 4``) are scaled to integers for SCIP, which then rounds its
 bound up. The order returned is always re-checked with :func:`evaluate_order`, whose value is
 reported; ``optimal`` needs SCIP's proof and that value within the tolerance of the bound.
