@@ -362,6 +362,24 @@ def test_loose_windows_take_the_bare_optimum_and_binding_ones_the_mission_engine
     assert tight.cost >= bare.cost
 
 
+def test_auto_takes_the_branch_and_cut_first_for_sequential_ordering() -> None:
+    """Precedence without windows on 17 or more waypoints goes to bac's branch and cut (which
+    runs dp first); with a window it stays with dp; both give dp's optimum."""
+    rnd = np.random.default_rng(5)
+    pts = rnd.random((19, 2)) * 100
+    G = nx.DiGraph()
+    G.add_weighted_edges_from((u, v, float(np.hypot(*(pts[u] - pts[v])))) for u in range(19) for v in range(19)
+                              if u != v)
+    M = list(range(1, 18))
+    prec = [(i, i + 4) for i in range(1, 12, 2)]
+    sop = mustpass.solve(G, 0, 18, M, precedence=prec, legs="direct")
+    ref = mustpass.solve(G, 0, 18, M, precedence=prec, legs="direct", solver="dp")
+    assert sop.solver == "auto:bac" and sop.status is mustpass.Status.OPTIMAL
+    assert math.isclose(sop.objective, ref.objective)
+    windowed = mustpass.solve(G, 0, 18, M, precedence=prec, legs="direct", time_windows={5: (0, 1e6)})
+    assert windowed.solver == "auto:dp" and math.isclose(windowed.objective, ref.objective)
+
+
 def test_auto_takes_the_branch_and_cut_for_orienteering_beyond_dp() -> None:
     rnd = np.random.default_rng(7)
     pts = rnd.random((24, 2)) * 10

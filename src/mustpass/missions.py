@@ -78,6 +78,13 @@ _AUTO_ORDER = ("dp", "cpsat")
 _CHOICES_ORDER = ("bac", "dp", "cpsat")
 _CHOICES_DP_MAX = {"reward": 18, "cost": 12}
 
+#: Precedence without windows on more mandatory waypoints than dp's dense sweep takes (sequential
+#: ordering): ``bac``'s windows-and-precedence branch and cut first, which runs dp for a share of
+#: the time before SCIP. On the TSPLIB SOP instances up to 100 nodes at 60 s it proves 11 of 22
+#: (p43.1, rbg048a, rbg050c and ESC63 by SCIP), against dp's 7 at 10 s
+#: (``benchmarks/results/missions_bc_sop.md``); with windows it adds nothing over dp.
+_ORDERING_MIN = 17
+
 
 class ConstraintError(MustpassError):
     """A mission constraint is malformed: a bad window, service time, precedence, reward,
@@ -304,9 +311,18 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool, problem: An
                               f"solvers that do: {', '.join(able) or 'none'}")
         return [spec]
     # names: each solver module is imported only when it runs
-    if problem is not None and _choices_first(problem):
+    if problem is not None and (_choices_first(problem) or _ordering_first(problem)):
         return list(_CHOICES_ORDER)
     return list(_AUTO_ORDER)
+
+
+def _ordering_first(problem: Any) -> bool:
+    """Whether ``auto`` takes ``bac``'s precedence branch and cut first: precedence, no window, the
+    cost objective, every waypoint mandatory, a fixed end, at least :data:`_ORDERING_MIN` of them."""
+    T = problem.T
+    windows = bool(np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any())
+    return (bool(problem.precedence) and not windows and problem.objective == "cost" and not problem.open_end
+            and not problem.optional.any() and T - 2 >= _ORDERING_MIN and bool(problem.mandatory[1 : T - 1].all()))
 
 
 def _choices_first(problem: Any) -> bool:
