@@ -20,6 +20,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from mustpass.solvers.missions.flow_kernel import augment, find
+
 __all__ = ["precedence_cuts", "subtour_cuts"]
 
 _UNBOUNDED = 1e9
@@ -41,51 +43,14 @@ def precedence_cuts(cap: np.ndarray, pa: np.ndarray, pb: np.ndarray, need: float
         R[:, :] = cap
         R[0, b] = _UNBOUNDED
         R[a, end] = _UNBOUNDED
-        flow = 0.0
-        while True:
-            parent[:] = -1
-            parent[0] = 0
-            head = 0
-            tail = 1
-            queue[0] = 0
-            while head < tail and parent[end] < 0:
-                u = queue[head]
-                head += 1
-                for v in range(T):
-                    if parent[v] < 0 and R[u, v] > _RESIDUAL:
-                        parent[v] = u
-                        queue[tail] = v
-                        tail += 1
-            if parent[end] < 0 or flow >= need:
-                break
-            f = 1e300
-            v = end
-            while v != 0:
-                u = parent[v]
-                f = min(f, R[u, v])
-                v = u
-            v = end
-            while v != 0:
-                u = parent[v]
-                R[u, v] -= f
-                R[v, u] += f
-                v = u
-            flow += f
-        if flow < need and parent[end] < 0:
+        flow = augment(R, 0, end, need, _RESIDUAL, parent, queue)
+        if flow < need:
             for v in range(T):
                 sets[n, v] = parent[v] >= 0
             n += 1
             if n >= sets.shape[0]:
                 break
     return n
-
-
-@numba.njit(cache=True, nogil=True)
-def _find(parent: np.ndarray, a: int) -> int:
-    while parent[a] != a:
-        parent[a] = parent[parent[a]]
-        a = parent[a]
-    return a
 
 
 @numba.njit(cache=True, nogil=True)
@@ -96,14 +61,14 @@ def subtour_cuts(cap: np.ndarray, need: float, sets: np.ndarray) -> int:
     for u in range(T):
         for v in range(T):
             if cap[u, v] > _RESIDUAL:
-                ru, rv = _find(parent, u), _find(parent, v)
+                ru, rv = find(parent, u), find(parent, v)
                 if ru != rv:
                     parent[ru] = rv
-    root = _find(parent, 0)
+    root = find(parent, 0)
     n = 0
     comp = np.empty(T, dtype=np.int64)
     for v in range(T):
-        comp[v] = _find(parent, v)
+        comp[v] = find(parent, v)
     for r in range(T):
         if r == root or comp[r] != r or n >= sets.shape[0]:
             continue
@@ -120,37 +85,8 @@ def subtour_cuts(cap: np.ndarray, need: float, sets: np.ndarray) -> int:
         if covered[k]:
             continue
         R[:, :] = cap
-        flow = 0.0
-        while True:
-            parent[:] = -1
-            parent[0] = 0
-            head = 0
-            tail = 1
-            queue[0] = 0
-            while head < tail and parent[k] < 0:
-                u = queue[head]
-                head += 1
-                for v in range(T):
-                    if parent[v] < 0 and R[u, v] > _RESIDUAL:
-                        parent[v] = u
-                        queue[tail] = v
-                        tail += 1
-            if parent[k] < 0 or flow >= need:
-                break
-            f = 1e300
-            v = k
-            while v != 0:
-                u = parent[v]
-                f = min(f, R[u, v])
-                v = u
-            v = k
-            while v != 0:
-                u = parent[v]
-                R[u, v] -= f
-                R[v, u] += f
-                v = u
-            flow += f
-        if flow < need and parent[k] < 0:
+        flow = augment(R, 0, k, need, _RESIDUAL, parent, queue)
+        if flow < need:
             for v in range(T):
                 sets[n, v] = parent[v] < 0
                 if parent[v] < 0:

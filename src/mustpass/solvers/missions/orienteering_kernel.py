@@ -16,15 +16,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from mustpass.solvers.missions.flow_kernel import augment, find
+
 __all__ = ["separate"]
-
-
-@numba.njit(cache=True, nogil=True)
-def _find(parent: np.ndarray, a: int) -> int:
-    while parent[a] != a:
-        parent[a] = parent[parent[a]]
-        a = parent[a]
-    return a
 
 
 @numba.njit(cache=True, nogil=True)
@@ -39,14 +33,14 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
         if x[c] > eps:
             u, v = tails[c], heads[c]
             cap[u, v] += x[c]
-            ru, rv = _find(parent, u), _find(parent, v)
+            ru, rv = find(parent, u), find(parent, v)
             if ru != rv:
                 parent[ru] = rv
     n = 0
-    root = _find(parent, 0)
+    root = find(parent, 0)
     comp = np.empty(T, dtype=np.int64)
     for v in range(T):
-        comp[v] = _find(parent, v)
+        comp[v] = find(parent, v)
     for r in range(T):
         if r == root:
             continue
@@ -71,37 +65,8 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
         if k == 0 or y[k] <= viol or covered[k]:
             continue
         res[:, :] = cap
-        flow = 0.0
         need = factor * y[k] - viol
-        while flow < need:
-            for v in range(T):
-                pred[v] = -1
-            pred[0] = 0
-            head, tail = 0, 1
-            queue[0] = 0
-            while head < tail and pred[k] < 0:
-                u = queue[head]
-                head += 1
-                for w in range(T):
-                    if pred[w] < 0 and res[u, w] > 1e-12:
-                        pred[w] = u
-                        queue[tail] = w
-                        tail += 1
-            if pred[k] < 0:
-                break
-            aug = np.inf
-            w = k
-            while w != 0:
-                u = pred[w]
-                aug = min(aug, res[u, w])
-                w = u
-            w = k
-            while w != 0:
-                u = pred[w]
-                res[u, w] -= aug
-                res[w, u] += aug
-                w = u
-            flow += aug
+        flow = augment(res, 0, k, need, 1e-12, pred, queue)
         if flow >= need:
             continue
         # the sink side: terminals the last search did not reach
