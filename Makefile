@@ -58,6 +58,9 @@ bench: $(STAMP)
 	$(PY) benchmarks/crosscheck.py --n 200 --out $(BENCH)/crosscheck.md
 	$(PY) benchmarks/fuzz_volume.py --scale 1 --out $(BENCH)/fuzz.md
 	$(PY) benchmarks/missions_crosscheck.py --quick --out $(BENCH)/missions_crosscheck.md
+	$(PY) benchmarks/missions_walks.py --quick --out $(BENCH)/missions_walks.md
+	$(PY) benchmarks/missions_choices.py --quick --out $(BENCH)/missions_choices.md
+	$(PY) benchmarks/service_crash.py --quick --out $(BENCH)/service_crash.md
 	@echo "results: $(BENCH)/"
 
 # The documentation site (mkdocs.yml, pages in docs/): built into site/ with
