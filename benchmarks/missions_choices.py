@@ -123,9 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     header = stamp()
     rows = run(args)
     text = [
-        "# Missions with choices on walk instances",
-        "",
         header,
+        "",
+        "# Missions with choices on walk instances",
         "",
         f"{args.trials} instances per graph, number of mandatory nodes and number of optional waypoints "
         "(integer rewards); `cost`: prize-collecting (the walk's cost plus the rewards left unserved); "

@@ -132,9 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     header = stamp()
     rows, replans = run(args)
     text = [
-        "# Missions with time windows on walk instances",
-        "",
         header,
+        "",
+        "# Missions with time windows on walk instances",
         "",
         f"{args.trials} instances per graph and number of mandatory nodes; windows planted around one random order's arrivals, of "
         f"width a share of that walk's length (`none`: the bare instance); {args.limit:g} s per solve. "
