@@ -211,10 +211,13 @@ def test_tsiligirides_deadline_gives_a_walk_and_a_bound(shared_data) -> None:
     if res.order is not None:
         assert evaluate_order(problem, res.order).feasible
         assert res.value <= published
-    if res.bound is not None:
-        assert res.bound >= published - 1e-9
+    assert res.bound is not None and res.bound >= published - 1e-9
     res = solve_orienteering(problem, deadline=time.perf_counter() - 1.0)
     assert res.status == "unknown" and res.order is None
+    # stopped before SCIP had a bound: every reward, a proved upper bound however weak
+    assert res.bound == float(problem.reward[problem.optional].sum())
+    cost = dataclasses.replace(problem, objective="cost", budget=None)
+    assert solve_orienteering(cost, deadline=time.perf_counter() - 1.0).bound == 0.0
 
 
 def test_no_waypoints() -> None:

@@ -628,6 +628,9 @@ class _Subtours(_handler_base()):  # type: ignore[misc]
 def _result(p: MissionProblem, status: str, order: list[int] | None, bound: float | None, message: str,
             nodes: int, extra: dict[str, Any], t0: float) -> MissionResult:
     extra["seconds"] = time.perf_counter() - t0
+    if bound is None and status in ("feasible", "unknown"):
+        # stopped before SCIP had a bound: the trivial one, every reward (reward) or nothing (cost)
+        bound = float(p.reward[p.optional].sum()) if p.objective == "reward" else 0.0
     if order is None:
         return MissionResult(status, bound=bound, message=message, nodes=nodes, extra=extra)
     check = evaluate_order(p, order)
