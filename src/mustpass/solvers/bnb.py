@@ -353,21 +353,7 @@ def solve_bnb(
     pos_of = {int(terms[j]): j for j in range(1, T - 1)}
     root_children = np.array([pos_of[v] for v in ranked], dtype=np.int64)
 
-    rng = np.random.default_rng(12345)
-    zob = rng.integers(1, 2**63 - 1, size=2 * T, dtype=np.int64)
-    tkeys = np.zeros(1 << _TABLE_BITS, dtype=np.int64)
-    tvals = np.full(1 << _TABLE_BITS, np.inf)
-    path = np.zeros(T, dtype=np.int64)
-    g = np.zeros(T)
-    cand = np.zeros((T, T), dtype=np.int64)
-    ncand = np.zeros(T, dtype=np.int64)
-    pos = np.zeros(T, dtype=np.int64)
-    inpath = np.zeros(T, dtype=np.bool_)
-    inpath[0] = True
-    cand[0, : T - 2] = root_children
-    ncand[0] = T - 2
-    state = np.zeros(_STATE_SIZE, dtype=np.int64)
-    state[_DEPTH] = 1
+    zob, tkeys, tvals, path, g, cand, ncand, pos, inpath, state = _search_arrays(T, root_children)
     if chunk is None:  # bound evaluations between clock checks: ~4 ms of work
         chunk = max(16, int(1e6 // (T * T)))
     timed_out = False
@@ -473,21 +459,8 @@ def solve_mission(
     if budget is not None and root_lb > budget + eps:
         return done("infeasible", message=f"every order costs at least {root_lb:g}, over the budget {budget:g}")
     pstart, plist, before = red.pred_arrays()
-    rng = np.random.default_rng(12345)
-    zob = rng.integers(1, 2**63 - 1, size=2 * T, dtype=np.int64)
-    tkeys = np.zeros(1 << _TABLE_BITS, dtype=np.int64)
-    tvals = np.full(1 << _TABLE_BITS, np.inf)
-    path = np.zeros(T, dtype=np.int64)
-    g = np.zeros(T)
-    cand = np.zeros((T, T), dtype=np.int64)
-    ncand = np.zeros(T, dtype=np.int64)
-    pos = np.zeros(T, dtype=np.int64)
-    inpath = np.zeros(T, dtype=np.bool_)
-    inpath[0] = True
-    cand[0, : T - 2] = 1 + np.argsort(D[0, 1 : T - 1], kind="stable")
-    ncand[0] = T - 2
-    state = np.zeros(_STATE_SIZE, dtype=np.int64)
-    state[_DEPTH] = 1
+    nearest = 1 + np.argsort(D[0, 1 : T - 1], kind="stable")
+    zob, tkeys, tvals, path, g, cand, ncand, pos, inpath, state = _search_arrays(T, nearest)
     if chunk is None:
         chunk = max(16, int(1e6 // (T * T)))
     P = D.copy()
@@ -580,6 +553,28 @@ class _Progress:
         return walk_result(self.inst, order, f"time limit reached {when}".rstrip(),
                            lower_bound=bound if math.isfinite(bound) else None, nodes=self.nodes,
                            backtracks=self.backtracks, extra=self.extra, incumbents=self.incumbents)
+
+def _search_arrays(T: int, root_children: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The DFS kernel's arrays for ``T`` terminals, its root's children in the order given:
+    ``zob, tkeys, tvals, path, g, cand, ncand, pos, inpath, state`` (Zobrist keys from a fixed
+    seed, so that runs repeat)."""
+    rng = np.random.default_rng(12345)
+    zob = rng.integers(1, 2**63 - 1, size=2 * T, dtype=np.int64)
+    tkeys = np.zeros(1 << _TABLE_BITS, dtype=np.int64)
+    tvals = np.full(1 << _TABLE_BITS, np.inf)
+    path = np.zeros(T, dtype=np.int64)
+    g = np.zeros(T)
+    cand = np.zeros((T, T), dtype=np.int64)
+    ncand = np.zeros(T, dtype=np.int64)
+    pos = np.zeros(T, dtype=np.int64)
+    inpath = np.zeros(T, dtype=np.bool_)
+    inpath[0] = True
+    cand[0, : T - 2] = root_children
+    ncand[0] = T - 2
+    state = np.zeros(_STATE_SIZE, dtype=np.int64)
+    state[_DEPTH] = 1
+    return zob, tkeys, tvals, path, g, cand, ncand, pos, inpath, state
+
 
 
 def _warm() -> None:
