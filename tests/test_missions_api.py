@@ -393,6 +393,10 @@ def test_auto_takes_the_branch_and_cut_for_orienteering_beyond_dp() -> None:
     ref = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 24)}, objective="reward", budget=15,
                          solver="cpsat")
     assert ref.status is mustpass.Status.OPTIMAL and math.isclose(ref.objective, many.objective)
+    # a deadline already passed: unknown at once, with no walk
+    late = mustpass.solve(G, 0, 1, [], optional={v: 1 for v in range(2, 24)}, objective="reward", budget=15,
+                          time_limit=0)
+    assert late.status is mustpass.Status.UNKNOWN and late.solver == "auto:bac" and not late.path
     # prize collecting: past 12 waypoints the branch and cut, the same optimum as dp's
     pc = {v: 3.0 for v in range(2, 16)}
     got = mustpass.solve(G, 0, 1, [], optional=pc)

@@ -276,7 +276,11 @@ def solve_mission(problem: Any, *, deadline: float | None = None) -> Any:
     collecting and orienteering, :mod:`~mustpass.solvers.missions.orienteering`) when the
     mission has no time window and no precedence; time windows, service times and precedence
     (:mod:`~mustpass.solvers.missions.bc`) when every waypoint is mandatory, the end fixed and the
-    objective the cost."""
+    objective the cost. A deadline already passed answers ``unknown`` before SCIP is imported."""
+    from mustpass.solvers.missions.problem import MissionResult
+
+    if deadline is not None and time.perf_counter() >= deadline:
+        return MissionResult("unknown", message="deadline reached before the solve")
     from mustpass.solvers.missions import bc, orienteering
 
     if orienteering.accepts(problem):
