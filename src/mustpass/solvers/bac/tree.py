@@ -21,6 +21,7 @@ from pyscipopt import SCIP_PARAMSETTING, SCIP_RESULT, Conshdlr, Model, quicksum
 
 from mustpass.solvers.bac.edges import Edges, blossoms, cut_matrix, violated_sets
 from mustpass.solvers.ilp.separation import decompose, patch_cycles
+from mustpass.solvers.scip_rows import add_cut
 
 __all__ = ["Tree"]
 
@@ -191,14 +192,7 @@ class Tree:
             idx = self._cut_columns(S)
             if float(x[idx].sum()) > lhs - 1e-6:
                 continue
-            row = m.createEmptyRowUnspec(name="subtour", lhs=lhs, rhs=None, local=False, removable=True)
-            m.cacheRowExtensions(row)
-            for c in idx.tolist():
-                m.addVarToRow(row, self.tvars[c], 1.0)
-            m.flushRowExtensions(row)
-            infeasible = m.addCut(row, forcecut=force)
-            m.addPoolCut(row)
-            m.releaseRow(row)
+            infeasible = add_cut(m, "subtour", ((self.tvars[c], 1.0) for c in idx.tolist()), lhs, None, force)
             added += 1
             if infeasible:
                 self._count(force, added)
@@ -212,15 +206,7 @@ class Tree:
         """Rows ``sum x[columns] <= rhs`` (blossoms) as global cuts; SCIP's result code."""
         m = self.m
         for cols, rhs in rows:
-            row = m.createEmptyRowUnspec(name="blossom", lhs=None, rhs=rhs, local=False, removable=True)
-            m.cacheRowExtensions(row)
-            for c in cols.tolist():
-                m.addVarToRow(row, self.tvars[c], 1.0)
-            m.flushRowExtensions(row)
-            infeasible = m.addCut(row, forcecut=False)
-            m.addPoolCut(row)
-            m.releaseRow(row)
-            if infeasible:
+            if add_cut(m, "blossom", ((self.tvars[c], 1.0) for c in cols.tolist()), None, rhs, False):
                 return SCIP_RESULT.CUTOFF
         return SCIP_RESULT.SEPARATED
 

@@ -70,6 +70,7 @@ from mustpass.solvers.missions.problem import (
     MissionResult,
     evaluate_order,
 )
+from mustpass.solvers.scip_rows import add_cut
 
 __all__ = ["accepts", "solve_mission_bc"]
 
@@ -486,15 +487,7 @@ class _Model:
         margin = 1e-6 if force else _VIOLATION
         if (lhs is None or val >= lhs - margin) and (rhs is None or val <= rhs + margin):
             return "skip"
-        m = self.m
-        row = m.createEmptyRowUnspec(name=kind, lhs=lhs, rhs=rhs, local=False, removable=True)
-        m.cacheRowExtensions(row)
-        for c in cols.tolist():
-            m.addVarToRow(row, self.tvars[c], 1.0)
-        m.flushRowExtensions(row)
-        infeasible = m.addCut(row, forcecut=force)
-        m.addPoolCut(row)
-        m.releaseRow(row)
+        infeasible = add_cut(self.m, kind, ((self.tvars[c], 1.0) for c in cols.tolist()), lhs, rhs, force)
         self.extra[f"{kind}_cuts"] += 1
         return "cutoff" if infeasible else "added"
 

@@ -83,6 +83,7 @@ from mustpass.solvers.missions.problem import (
     evaluate_order,
     shortest_legs,
 )
+from mustpass.solvers.scip_rows import add_cut
 
 __all__ = ["accepts", "solve_orienteering"]
 
@@ -459,36 +460,17 @@ class _Model:
 
     def add_gsec(self, S: np.ndarray, k: int, force: bool) -> bool:
         """Add ``x(delta-(S)) >= y[k]`` as a global cut; whether SCIP found the node infeasible."""
-        m = self.m
         idx = self.cut_columns(S)
         yk = self.ty.get(k)
         f = 2.0 if self.symmetric else 1.0
-        row = m.createEmptyRowUnspec(name="gsec", lhs=0.0 if yk is not None else f, rhs=None, local=False,
-                                     removable=True)
-        m.cacheRowExtensions(row)
-        for c in idx.tolist():
-            m.addVarToRow(row, self.tx[c], 1.0)
-        if yk is not None:
-            m.addVarToRow(row, yk, -f)
-        m.flushRowExtensions(row)
-        infeasible = m.addCut(row, forcecut=force)
-        m.addPoolCut(row)
-        m.releaseRow(row)
-        return bool(infeasible)
+        terms = [(self.tx[c], 1.0) for c in idx.tolist()] + ([(yk, -f)] if yk is not None else [])
+        return add_cut(self.m, "gsec", terms, 0.0 if yk is not None else f, None, force)
 
     def add_nogood(self, cols: list[int]) -> bool:
-        m = self.m
-        row = m.createEmptyRowUnspec(name="nogood", lhs=None, rhs=float(len(cols) - 1), local=False,
-                                     removable=False)
-        m.cacheRowExtensions(row)
-        for c in cols:
-            m.addVarToRow(row, self.tx[c], 1.0)
-        m.flushRowExtensions(row)
-        infeasible = m.addCut(row, forcecut=True)
-        m.addPoolCut(row)
-        m.releaseRow(row)
+        infeasible = add_cut(self.m, "nogood", ((self.tx[c], 1.0) for c in cols), None, float(len(cols) - 1),
+                             True, removable=False)
         self.extra["budget_nogoods"] += 1
-        return bool(infeasible)
+        return infeasible
 
     def violated(self, x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, int]]:
         """Violated cuts ``(S, k)`` of an LP point (:func:`~mustpass.solvers.missions.orienteering_kernel.separate`)."""
