@@ -23,6 +23,7 @@ from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.solvers import warmup
 from mustpass.solvers.registry import get_solver
 
+from _clocks import Ticks
 from _instances import check_solution, random_case
 
 CLOSURE_ANYTIME = ("dp", "bnb", "ilp", "cpsat")
@@ -38,17 +39,6 @@ def terrain():
 def warm():
     """Backends loaded, so that the engines reach them under any deadline."""
     return warmup.warm_up("dp", "bnb", "ilp", "cpsat", "paper")
-
-
-class _Ticks:
-    """A clock that advances one unit each time it is read."""
-
-    def __init__(self, start: float = 0.0) -> None:
-        self.now = start
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
 
 
 class _Frozen:
@@ -145,7 +135,7 @@ def test_every_phase_boundary_returns_a_walk(terrain, warm, name, monkeypatch):
     engine = get_solver(name).run
     statuses = set()
     for n in range(1, 40):
-        monkeypatch.setattr(module, "time", _Ticks())
+        monkeypatch.setattr(module, "time", Ticks())
         res = engine(inst, deadline=float(n))
         _check_order(inst, res)
         statuses.add(res.status)
@@ -218,7 +208,7 @@ def test_paper_under_any_tick_deadline_keeps_a_valid_status(warm, monkeypatch):
     s, d, M = random_instance(G, 6, seed=3)
     inst = make_instance(G, s, d, M)
     for n in (1, 2, 3, 5, 8, 13, 40, 200, 1000):
-        monkeypatch.setattr(paper, "time", _Ticks())
+        monkeypatch.setattr(paper, "time", Ticks())
         res = paper.solve_paper(inst, deadline=float(n))
         assert res.status in (Status.OPTIMAL, Status.FEASIBLE, Status.UNKNOWN)
         if res.status.has_path:
@@ -266,7 +256,7 @@ def test_kernels_loaded_at_import_are_the_ones_the_engines_call(terrain, monkeyp
             assert mustpass.solve(H, s, d, M, solver=name).status is Status.OPTIMAL
     s, d, M = random_instance(G, 80, seed=2)
     inst = make_instance(cg, s, d, M)
-    monkeypatch.setattr(bnb, "time", _Ticks())
+    monkeypatch.setattr(bnb, "time", Ticks())
     assert bnb.solve_bnb(inst, deadline=12.0).status is Status.FEASIBLE  # stopped in the search: _open_bound
     assert [len(f.signatures) for f in kernels] == before
 
@@ -301,7 +291,7 @@ def test_warm_up_reports_every_solver(monkeypatch):
     import mustpass.warmup as warmup_module
 
     warmup.warm_up()
-    monkeypatch.setattr(warmup_module, "time", _Ticks())
+    monkeypatch.setattr(warmup_module, "time", Ticks())
     from mustpass.solvers.registry import BUILTIN
 
     costs = warmup.warm_up()

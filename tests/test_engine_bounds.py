@@ -37,6 +37,7 @@ from mustpass.solvers import warmup
 from mustpass.solvers.registry import get_solver
 
 import _oracle
+from _clocks import Ticks
 from _instances import engine_case, infeasible_case, reaches_engine
 
 TESTS = Path(__file__).resolve().parent
@@ -233,17 +234,6 @@ def test_engines_prove_infeasibility(warm, name):
 # ---- under time limits (fake clocks) ----------------------------------------------------------
 
 
-class _Ticks:
-    """A clock that advances one unit each time it is read."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
-
-
 TICKS = (1, 2, 3, 4, 6, 9, 14, 22, 35, 60)
 
 
@@ -263,7 +253,7 @@ def test_stopped_engines_keep_their_bound_below_the_optimum(warm, name, monkeypa
         inst = make_instance(G, s, d, M)
         inst.closure  # noqa: B018  (built before the clock is replaced)
         for n in TICKS:
-            monkeypatch.setattr(module, "time", _Ticks())
+            monkeypatch.setattr(module, "time", Ticks())
             res = run(inst, deadline=float(n), **options)
             check_raw(inst, res, _opt(name, seed), f"{name} seed {seed} after {n} ticks")
             statuses.add(res.status)

@@ -20,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _clocks import Ticks
 from _mission_build import build_mission
 from _mission_oracle import mission_oracle
 from mustpass.errors import MustpassError, SolverLimitError
@@ -178,17 +179,6 @@ def test_dp_matches_oracle_with_a_beam_incumbent(case: dict) -> None:
         _agree(case)
 
 
-class _Clock:
-    """A stand-in for the ``time`` module whose clock ticks once per reading."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
-
-
 @_settings(400)
 @given(missions(), st.integers(1, 12), st.booleans())
 def test_deadline_bound_brackets_the_optimum(case: dict, ticks: int, beam: bool) -> None:
@@ -196,7 +186,7 @@ def test_deadline_bound_brackets_the_optimum(case: dict, ticks: int, beam: bool)
     G = case.pop("G")
     value, _ = mission_oracle(G, **case)
     problem, _ = build_mission(G, **case)
-    with mock.patch.object(dp, "_time", _Clock()), mock.patch.object(dp, "_BEAM_MIN", 0 if beam else 99), \
+    with mock.patch.object(dp, "_time", Ticks()), mock.patch.object(dp, "_BEAM_MIN", 0 if beam else 99), \
             mock.patch.object(dp, "_SMALL_MAX", -1 if beam else dp._SMALL_MAX):
         res = solve_mission_dp(problem, deadline=float(ticks))
     tol = 1e-9 * max(1.0, abs(value or 0.0))

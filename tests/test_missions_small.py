@@ -21,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _clocks import Ticks
 from _mission_build import build_mission
 from _mission_oracle import mission_oracle
 from mustpass.solvers.missions import dp
@@ -237,17 +238,6 @@ def test_prize_collecting_dense_sweep_from_a_beam_seed_matches_the_stagewise_swe
     assert sources["beam0"] > 0 and sources["dense"] > 0, sources
 
 
-class _Clock:
-    """A stand-in for the ``time`` module whose clock ticks once per reading."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
-
-
 @_settings(300)
 @given(missions(), st.integers(1, 40))
 def test_dense_deadline_bound_brackets_the_optimum(case: dict, ticks: int) -> None:
@@ -275,7 +265,7 @@ def _deadline(case: dict, ticks: int) -> None:
     G = case.pop("G")
     value, _ = mission_oracle(G, **case)
     problem, _ = build_mission(G, **case)
-    with mock.patch.object(dp, "_time", _Clock()), mock.patch.object(dp, "_SMALL_CHUNK", 1):
+    with mock.patch.object(dp, "_time", Ticks()), mock.patch.object(dp, "_SMALL_CHUNK", 1):
         res = solve_mission_dp(problem, deadline=float(ticks))
     maximise = case["objective"] == "reward"
     tol = 1e-9 * max(1.0, abs(value or 0.0))
@@ -333,7 +323,7 @@ def test_few_labels_stay_dense() -> None:
 def test_dense_deadline_at_once_is_unknown_with_the_start_bound() -> None:
     C = np.array([[abs(i - j) for j in range(6)] for i in range(6)], dtype=float)
     p = problem_from_matrix(C, mandatory=[1, 2, 3, 4])
-    with mock.patch.object(dp, "_time", _Clock()):
+    with mock.patch.object(dp, "_time", Ticks()):
         r = solve_mission_dp(p, deadline=1.5)  # the clock reads 1 at the start, 2 at the first check
     assert r.status == "unknown" and r.order is None
     assert r.bound is not None and r.bound <= solve_mission_dp(p).value

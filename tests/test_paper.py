@@ -18,6 +18,7 @@ from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.search.ordering import FixedOrder, RandomOrder, ReversedOrder
 from mustpass.solvers import paper
 
+from _clocks import Ticks
 from _instances import random_case
 
 
@@ -152,7 +153,7 @@ def test_time_limit_gives_a_valid_status(monkeypatch):
     inst = make_instance(G, s, d, M)
     costs = []
     for n in (50, 500, 3000):
-        monkeypatch.setattr(paper, "time", _Ticks())
+        monkeypatch.setattr(paper, "time", Ticks())
         res = paper.solve_paper(inst, deadline=float(n))
         assert res.status is Status.FEASIBLE and "time limit" in res.message, (n, res)
         sol = _finish(inst, res, "paper", "", None, True, 0.0)
@@ -161,25 +162,13 @@ def test_time_limit_gives_a_valid_status(monkeypatch):
     assert costs == sorted(costs, reverse=True) and costs[-1] < costs[0]
 
 
-class _Ticks:
-    """A clock that advances one unit each time it is read: a deadline in ticks
-    stops the search after a fixed amount of work, whatever the machine's load."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
-
-
 def test_backtracks_positive_and_monotone_in_time_limit(monkeypatch):
     G = random_geometric(22, seed=5, mean_degree=4)
     s, d, M = random_instance(G, 10, seed=3)
     inst = make_instance(G, s, d, M)
     counts = []
     for limit in (500, 2000, 6000):  # clock reads, about one per search node
-        monkeypatch.setattr(paper, "time", _Ticks())
+        monkeypatch.setattr(paper, "time", Ticks())
         res = paper.solve_paper(inst, deadline=limit)
         assert res.status is not Status.OPTIMAL  # hard enough to time out
         counts.append(res.backtracks)
@@ -266,7 +255,7 @@ def test_walk_bound_returns_its_walk_when_time_runs_out_first(monkeypatch):
     plain = mustpass.solve(G, s, d, M, solver="paper", time_limit=math.inf, backtrack_limit=200)
     assert plain.cost > sol.cost  # the paper's first walks are far worse here
     inst = make_instance(G, s, d, M)
-    monkeypatch.setattr(paper, "time", _Ticks())
+    monkeypatch.setattr(paper, "time", Ticks())
     res = paper.solve_paper(inst, deadline=50.0, walk_bound=True)
     assert res.status is Status.FEASIBLE and "time limit" in res.message and "bounding heuristic walk" in res.message
     assert res.cost == pytest.approx(sol.cost)

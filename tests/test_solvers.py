@@ -17,6 +17,7 @@ from mustpass.random_graphs import random_geometric, random_instance
 from mustpass.solvers.registry import get_solver
 
 import _oracle
+from _clocks import Ticks
 from _instances import check_solution as _check, engine_case, infeasible_case, random_case
 
 EXACT = ["dp", "cpsat"]
@@ -171,17 +172,6 @@ def hard():
     return mustpass.compile_graph(G), s, d, M
 
 
-class _Ticks:
-    """A clock that advances one unit each time it is read."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        self.now += 1.0
-        return self.now
-
-
 def test_cpsat_time_limit_returns_feasible(hard, monkeypatch):
     """CP-SAT stopped by a deadline a few clock reads away (a clock that ticks per read):
     a walk at its cost, with a bound (the engine's own, before the driver clamps it)
@@ -192,7 +182,7 @@ def test_cpsat_time_limit_returns_feasible(hard, monkeypatch):
     mustpass.solve(cg, s, d, M[:3], solver="cpsat")  # warm-up: imports
     inst = make_instance(cg, s, d, M)
     inst.closure  # noqa: B018
-    monkeypatch.setattr(cpsat, "time", _Ticks())
+    monkeypatch.setattr(cpsat, "time", Ticks())
     res = cpsat.solve_cpsat(inst, deadline=3.0)
     assert res.status is Status.FEASIBLE, res
     assert math.isclose(res.cost, inst.closure.order_cost(res.order))
@@ -209,7 +199,7 @@ def test_dp_time_limit_returns_heuristic_walk(hard, monkeypatch):
     cg, s, d, M = hard
     inst = make_instance(cg, s, d, M[:21])
     inst.closure  # noqa: B018
-    monkeypatch.setattr(dp, "time", _Ticks())
+    monkeypatch.setattr(dp, "time", Ticks())
     res = dp.solve_dp(inst, deadline=3.0, chunk=1 << 10)
     assert res.status is Status.FEASIBLE and "DP masks" in res.message, res
     sol = _finish(inst, res, "dp", "", None, True, 0.0)
