@@ -18,7 +18,7 @@ import numpy as np
 
 from mustpass.solvers.missions.problem import MissionProblem
 
-__all__ = ["build_mission"]
+__all__ = ["build_mission", "terminal_order"]
 
 
 def build_mission(
@@ -94,3 +94,12 @@ def build_mission(
         budget=budget, open_end=end is None,
     )
     return problem, nodes
+
+
+def terminal_order(nodes: list, order: list, open_end: bool) -> list[int]:
+    """The terminal indices of an oracle order (graph nodes) on :func:`build_mission`'s terminals."""
+    T = len(nodes)
+    idx = [0]
+    for v in order[1 : len(order) if open_end else -1]:
+        idx.append(next(i for i in range(1, T - 1) if nodes[i] == v))
+    return idx + [T - 1]

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from _clocks import Ticks
-from _mission_build import build_mission
+from _mission_build import build_mission, terminal_order
 from _mission_oracle import mission_oracle
 from mustpass.errors import MustpassError, SolverLimitError
 from mustpass.solvers.missions import dp
@@ -122,15 +122,6 @@ def missions(draw: st.DrawFn, max_waypoints: int = 7) -> dict:
             "time_weight": "time" if two_weights else None}
 
 
-def _terminal_order(nodes: list, order: list, open_end: bool) -> list[int]:
-    """The terminal indices of an oracle order (graph nodes) on the builder's terminals."""
-    T = len(nodes)
-    idx = [0]
-    for v in order[1: len(order) if open_end else -1]:
-        idx.append(next(i for i in range(1, T - 1) if nodes[i] == v))
-    return idx + [T - 1]
-
-
 def _agree(case: dict) -> None:
     G = case.pop("G")
     value, order = mission_oracle(G, **case)
@@ -145,7 +136,7 @@ def _agree(case: dict) -> None:
     check = evaluate_order(problem, res.order)
     assert check.feasible, (check.reason, res, case)
     assert math.isclose(check.value, value, rel_tol=1e-9, abs_tol=1e-9)
-    ref = evaluate_order(problem, _terminal_order(nodes, order, case["end"] is None))
+    ref = evaluate_order(problem, terminal_order(nodes, order, case["end"] is None))
     assert ref.feasible, (ref.reason, order, case)
     assert math.isclose(ref.value, value, rel_tol=1e-9, abs_tol=1e-9)
     if case["objective"] == "reward":  # ties go to the cheaper walk

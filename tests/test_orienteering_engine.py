@@ -19,7 +19,7 @@ import time
 import networkx as nx
 import numpy as np
 import pytest
-from _mission_build import build_mission
+from _mission_build import build_mission, terminal_order
 from _mission_oracle import mission_oracle
 
 from mustpass.errors import MustpassError
@@ -65,15 +65,6 @@ def _mission(seed: int) -> dict:
             "objective": objective, "budget": budget, "legs": legs}
 
 
-def _terminal_order(nodes: list, order: list, open_end: bool) -> list[int]:
-    """The terminal indices of an oracle order (graph nodes) on the builder's terminals."""
-    T = len(nodes)
-    idx = [0]
-    for v in order[1: len(order) if open_end else -1]:
-        idx.append(next(i for i in range(1, T - 1) if nodes[i] == v))
-    return idx + [T - 1]
-
-
 def _agree(case: dict) -> str:
     G = case.pop("G")
     value, order = mission_oracle(G, **case)
@@ -89,7 +80,7 @@ def _agree(case: dict) -> str:
     assert check.feasible, (check.reason, res, case)
     assert math.isclose(res.value, value, rel_tol=1e-9, abs_tol=1e-9), (res, value, order, case)
     assert res.value == check.value and res.bound == res.value
-    ref = evaluate_order(problem, _terminal_order(nodes, order, case["end"] is None))
+    ref = evaluate_order(problem, terminal_order(nodes, order, case["end"] is None))
     assert ref.feasible and math.isclose(ref.value, value, rel_tol=1e-9, abs_tol=1e-9), (ref, order, case)
     if case["objective"] == "reward":  # ties go to the cheaper walk
         # (with float rewards the oracle compares sums taken in different orders, so a tie may
