@@ -39,7 +39,9 @@ def test_quick_mode_agrees_with_the_oracle_on_30_instances(bench, tmp_path) -> N
     assert "## Coverage" in text and "Disagreements and errors" not in text
 
 
-def test_a_planted_wrong_value_is_a_disagreement_with_its_reproducer(bench, tmp_path, monkeypatch) -> None:
+def _plant(bench, monkeypatch, wrong_value) -> list[int]:
+    """Make the oracle answer ``wrong_value(value)`` on the first feasible instance; the seeds it
+    planted (one)."""
     right = bench.oracle
     planted: list[int] = []
 
@@ -47,10 +49,15 @@ def test_a_planted_wrong_value_is_a_disagreement_with_its_reproducer(bench, tmp_
         value = right(case, drop)
         if drop is None and value is not None and not planted:
             planted.append(case.seed)
-            return value + 1.0
+            return wrong_value(value)
         return value
 
     monkeypatch.setattr(bench, "oracle", wrong)
+    return planted
+
+
+def test_a_planted_wrong_value_is_a_disagreement_with_its_reproducer(bench, tmp_path, monkeypatch) -> None:
+    planted = _plant(bench, monkeypatch, lambda value: value + 1.0)
     code, text = _run(bench, tmp_path / "x.md")
     assert planted and code == 1
     seed = planted[0]
@@ -62,17 +69,7 @@ def test_a_planted_wrong_value_is_a_disagreement_with_its_reproducer(bench, tmp_
 
 
 def test_a_planted_infeasible_is_a_disagreement(bench, tmp_path, monkeypatch) -> None:
-    right = bench.oracle
-    planted: list[int] = []
-
-    def wrong(case, drop=None):
-        value = right(case, drop)
-        if drop is None and value is not None and not planted:
-            planted.append(case.seed)
-            return None
-        return value
-
-    monkeypatch.setattr(bench, "oracle", wrong)
+    planted = _plant(bench, monkeypatch, lambda value: None)
     code, text = _run(bench, tmp_path / "x.md", "--solvers", "dp")
     assert code == 1 and f"* seed {planted[0]}: `dp`: status optimal" in text
     assert "the oracle finds no walk" in text
