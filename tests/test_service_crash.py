@@ -31,16 +31,21 @@ def harness():
     return module
 
 
-def test_kill_9_under_load_loses_and_duplicates_nothing(tmp_path):
-    sc = harness()
-    store = str(tmp_path / "missions.db")
-    server = sc.Server(store, log=tmp_path / "server.log")
+def _crash(sc, store: str, log: Path, clients: int, kills: int, seed: int) -> tuple[list, list, dict]:
+    """``clients`` clients against a server on ``store`` killed ``kills`` times: the clients, the
+    restart times and the benchmark's tally of the store against what the clients were told."""
+    server = sc.Server(store, log=log)
     server.start()
     try:
-        clients, _, restarts = sc.run_clients(server.url, 8, 0, kills=5, server=server, seed=3)
-        counts = sc.verify(store, clients, server.url)
+        answered, _, restarts = sc.run_clients(server.url, clients, 0, kills=kills, server=server, seed=seed)
+        return answered, restarts, sc.verify(store, answered, server.url)
     finally:
         server.stop()
+
+
+def test_kill_9_under_load_loses_and_duplicates_nothing(tmp_path):
+    sc = harness()
+    clients, restarts, counts = _crash(sc, str(tmp_path / "missions.db"), tmp_path / "server.log", 8, 5, 3)
     assert len(restarts) == 5
     assert counts["problems"] == [], counts["problems"][:5]
     assert counts["acknowledged"] >= 8 * 5  # every client was answered between every two kills
@@ -84,13 +89,7 @@ def test_kill_9_with_the_postgresql_store(tmp_path):
 
     sc = harness()
     with postgres_cluster() as url:
-        server = sc.Server(url, log=tmp_path / "server.log")
-        server.start()
-        try:
-            clients, _, restarts = sc.run_clients(server.url, 4, 0, kills=2, server=server, seed=11)
-            counts = sc.verify(url, clients, server.url)
-        finally:
-            server.stop()
+        _, restarts, counts = _crash(sc, url, tmp_path / "server.log", 4, 2, 11)
     assert len(restarts) == 2 and counts["problems"] == [], counts["problems"][:5]
     assert counts["acknowledged"] >= 4 * 2
     assert counts["lost"] == counts["duplicated"] == counts["unacknowledged"] == counts["refused_stored"] == 0
