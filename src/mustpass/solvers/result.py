@@ -92,6 +92,17 @@ def walk_result(inst: Instance, order: list[int] | None, message: str, **fields:
     return SolverResult(Status.FEASIBLE, order=list(order), cost=cost, message=message, **fields)
 
 
+def single_order_result(inst: Instance, extra: dict[str, Any]) -> SolverResult:
+    """The result for at most one mandatory terminal (``T <= 3``), whose one order settles it:
+    ``optimal`` at that order's cost, or ``infeasible`` when it cannot be walked."""
+    order = list(range(inst.closure.dist.shape[0]))
+    c = inst.closure.order_cost(order)
+    if not math.isfinite(c):
+        return SolverResult(Status.INFEASIBLE, lower_bound=math.inf,
+                            message="no order of the mandatory nodes can be walked")
+    return SolverResult(Status.OPTIMAL, order=order, cost=c, lower_bound=c, extra=extra)
+
+
 def _plain(x: float | None) -> float | int | None:
     """JSON-friendly number: ints stay ints, infinities become ``None``."""
     if x is None or not math.isfinite(x):

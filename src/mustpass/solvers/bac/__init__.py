@@ -48,7 +48,7 @@ import numpy as np
 from mustpass.errors import SolverError
 from mustpass.problem import Instance
 from mustpass.search.heuristics import heuristic_order
-from mustpass.solvers.result import REPORT_MARGIN, SolverResult, Status
+from mustpass.solvers.result import REPORT_MARGIN, SolverResult, Status, single_order_result
 from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
 
 __all__ = ["solve_bac"]
@@ -99,12 +99,7 @@ def solve_bac(
     T = D.shape[0]
     symmetric = not inst.graph.directed
     if T <= 3:
-        order = list(range(T))
-        c = closure.order_cost(order)
-        if not math.isfinite(c):
-            return SolverResult(Status.INFEASIBLE, lower_bound=math.inf,
-                                message="no order of the mandatory nodes can be walked")
-        return SolverResult(Status.OPTIMAL, order=order, cost=c, lower_bound=c, extra={"model": "trivial"})
+        return single_order_result(inst, {"model": "trivial"})
     stop = None if deadline is None else deadline - REPORT_MARGIN
     fin = D[np.isfinite(D)]
     integral = bool(np.all(fin == np.round(fin)))

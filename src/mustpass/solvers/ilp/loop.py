@@ -24,7 +24,7 @@ from mustpass.solvers.ilp.separation import (decompose, greedy_from_lp, patch_cy
 from mustpass.solvers.precedence import repair_order
 from mustpass.solvers.result import SolverResult, Status
 from mustpass.solvers.backends import backend, run_until
-from mustpass.solvers.result import REPORT_MARGIN, walk_result
+from mustpass.solvers.result import REPORT_MARGIN, single_order_result, walk_result
 
 __all__ = ["solve_ilp", "branch_and_cut", "highs_in_time"]
 
@@ -264,12 +264,7 @@ def solve_ilp(
     if symmetric and inst.graph.directed:
         raise SolverError("ilp: the symmetric formulation needs an undirected graph")
     if T <= 3:
-        order = list(range(T))
-        c = closure.order_cost(order)
-        if not math.isfinite(c):
-            return SolverResult(Status.INFEASIBLE, lower_bound=math.inf,
-                                message="no order of the mandatory nodes can be walked")
-        return SolverResult(Status.OPTIMAL, order=order, cost=c, lower_bound=c, extra={"rounds": 0})
+        return single_order_result(inst, {"rounds": 0})
 
     stop = None if deadline is None else deadline - REPORT_MARGIN
     heuristic = heuristic_order(D, deadline=stop)
