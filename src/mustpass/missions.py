@@ -320,8 +320,7 @@ def _ordering_first(problem: Any) -> bool:
     """Whether ``auto`` takes ``bac``'s precedence branch and cut first: precedence, no window, the
     cost objective, every waypoint mandatory, a fixed end, at least :data:`_ORDERING_MIN` of them."""
     T = problem.T
-    windows = bool(np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any())
-    return (bool(problem.precedence) and not windows and problem.objective == "cost" and not problem.open_end
+    return (bool(problem.precedence) and not problem.has_windows and problem.objective == "cost" and not problem.open_end
             and not problem.optional.any() and T - 2 >= _ORDERING_MIN and bool(problem.mandatory[1 : T - 1].all()))
 
 
@@ -331,9 +330,8 @@ def _choices_first(problem: Any) -> bool:
     :data:`_CHOICES_DP_MAX` gives for the objective."""
     servable = int(problem.mandatory.sum() + problem.optional.sum())
     choices = problem.objective == "reward" or bool(problem.optional.any())
-    windows = bool(np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any())
     most = _CHOICES_DP_MAX.get(problem.objective)
-    return choices and most is not None and not windows and not problem.precedence and servable > most
+    return choices and most is not None and not problem.has_windows and not problem.precedence and servable > most
 
 
 @functools.lru_cache(maxsize=None)
@@ -508,9 +506,10 @@ def solve_mission(
     from mustpass.solvers.result import Solution, Stats, Status
 
     t0 = time.perf_counter() if t0 is None else t0
-    specs = choose_engine(solver, mission, end is None)
+    # a named solver is refused before the problem is built; auto chooses from the problem
+    specs = None if solver == "auto" else choose_engine(solver, mission, end is None)
     problem, term = build_problem(cg, start, end, mandatory, mission, closure, start_window)
-    if solver == "auto":
+    if specs is None:
         specs = choose_engine(solver, mission, end is None, problem)
     engine = specs[0] if isinstance(specs[0], str) else specs[0].name
     reason = ""

@@ -169,7 +169,7 @@ def solve_mission_cpsat(
     extra: dict[str, Any] = {"scale": s, "exact": exact, "tolerance": 0.0 if exact else T / (2 * s)}
 
     lb0 = max(float(p.start_time), float(p.earliest[0]))
-    timed = p.objective == "arrival" or bool(np.isfinite(p.earliest).any() or np.isfinite(p.latest).any())
+    timed = p.objective == "arrival" or p.has_windows
     always = np.zeros(T, dtype=bool)
     always[[0, end]] = True
     always |= p.mandatory

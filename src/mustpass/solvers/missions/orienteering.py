@@ -116,7 +116,7 @@ def accepts(problem: MissionProblem) -> bool:
     if not isinstance(problem, MissionProblem):
         return False
     return (problem.objective in ("reward", "cost") and not problem.precedence
-            and not bool(np.isfinite(problem.earliest).any()) and not bool(np.isfinite(problem.latest).any()))
+            and not problem.has_windows)
 
 
 
@@ -661,7 +661,7 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     if not accepts(problem):
         raise SolverError("solve_orienteering takes objective 'reward' or 'cost' without time windows or "
                           f"precedence; this mission has objective {problem.objective!r}"
-                          f"{', windows' if np.isfinite(problem.earliest).any() or np.isfinite(problem.latest).any() else ''}"
+                          f"{', windows' if problem.has_windows else ''}"
                           f"{', precedence' if problem.precedence else ''}")
     p = problem
     T = p.T

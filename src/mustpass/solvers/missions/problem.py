@@ -76,6 +76,11 @@ class MissionProblem:
     def T(self) -> int:
         return int(self.cost.shape[0])
 
+    @property
+    def has_windows(self) -> bool:
+        """Whether some terminal has a finite earliest or latest time."""
+        return bool(np.isfinite(self.earliest).any() or np.isfinite(self.latest).any())
+
 
 def shortest_legs(W: np.ndarray) -> np.ndarray:
     """All-pairs shortest distances over the finite entries of ``W`` (``inf``: no leg), with a zero
