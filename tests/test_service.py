@@ -439,3 +439,18 @@ def test_schemathesis_fuzz_no_server_errors():
 
         run()
     assert failures == []
+
+
+def test_json_answers_write_non_finite_floats_as_null_and_take_what_orjson_cannot():
+    import numpy as np
+
+    from mustpass.service.app import _json
+
+    body = {"cost": float("inf"), "gap": float("nan"), "lb": -float("inf"), "path": ("a", "é"), 3: [1.5, 2],
+            "n": np.int64(4), "x": np.float64(0.25)}
+    r = _json(body, 201)
+    assert r.status_code == 201 and r.media_type == "application/json"
+    assert json.loads(r.body) == {"cost": None, "gap": None, "lb": None, "path": ["a", "é"], "3": [1.5, 2],
+                                  "n": 4, "x": 0.25}
+    huge = {"big": 2**70, "cost": float("inf")}  # beyond 64 bits: orjson refuses, json writes it
+    assert json.loads(_json(huge).body) == {"big": 2**70, "cost": None}

@@ -42,6 +42,7 @@ from typing import Annotated, Any, Callable, Hashable, Literal, Union
 
 import networkx as nx
 import numpy as np
+import orjson
 from fastapi import Depends, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, Response
@@ -368,13 +369,15 @@ def _graph_json(g: _Graph) -> bytes:
 
 
 def _json(body: Any, status: int = 200) -> Response:
-    """``body`` as a JSON response, non-finite floats as ``null``: encoded at once when
-    it has none (the common case), walked by :func:`_clean` only when it has."""
+    """``body`` as a JSON response, non-finite floats as ``null``. orjson encodes it
+    (several times faster than :mod:`json` on a mission's answer, and it writes
+    non-finite floats as ``null`` itself); what it cannot take (an integer beyond 64
+    bits) goes through :func:`_clean` and :mod:`json`."""
     try:
-        content = json.dumps(body, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-    except ValueError:
-        content = json.dumps(_clean(body), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-    return Response(content.encode(), status_code=status, media_type="application/json")
+        content = orjson.dumps(body, option=orjson.OPT_NON_STR_KEYS | orjson.OPT_SERIALIZE_NUMPY)
+    except TypeError:
+        content = json.dumps(_clean(body), ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
+    return Response(content, status_code=status, media_type="application/json")
 
 
 def _tiny_graph() -> nx.Graph:
