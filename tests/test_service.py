@@ -454,3 +454,17 @@ def test_json_answers_write_non_finite_floats_as_null_and_take_what_orjson_canno
                                   "n": 4, "x": 0.25}
     huge = {"big": 2**70, "cost": float("inf")}  # beyond 64 bits: orjson refuses, json writes it
     assert json.loads(_json(huge).body) == {"big": 2**70, "cost": None}
+
+
+def test_mission_answer_keeps_the_last_replans_and_the_history_keeps_all(client):
+    m = client.post("/missions", json=solve_body()).json()
+    events = f"/missions/{m['id']}/events"
+    u, v = m["plan"]["path"][:2]
+    for i in range(24):  # 25 replans with the start
+        m = client.post(events, json={"type": "set_weight", "u": u, "v": v, "weight": 1000.0 + i}).json()
+    assert m["version"] == 24 and len(m["replans"]) == 20
+    assert [r["event"]["weight"] for r in m["replans"]] == [1000.0 + i for i in range(4, 24)]
+    assert client.get(f"/missions/{m['id']}").json()["replans"] == m["replans"]
+    history = client.get(events).json()
+    assert [e["version"] for e in history] == list(range(25))
+    assert client.delete(f"/missions/{m['id']}").status_code == 204

@@ -63,7 +63,9 @@ class Mission:
         advance starts the rest at the schedule's time there (or the event's ``time``),
         with the waypoints served so far done and the budget less the cost driven.
     max_replans:
-        How many replans the mission keeps in :attr:`replans` (oldest dropped).
+        How many replans the mission keeps in :attr:`replans` (oldest dropped): an
+        answer stays the same size however long the mission runs; its whole history
+        is ``GET /missions/{id}/events``.
     """
 
     graph_name: str
@@ -75,7 +77,7 @@ class Mission:
     solver: str = "auto"
     time_limit: float | None = None
     constraints: dict[str, Any] = field(default_factory=dict)
-    max_replans: int = 200
+    max_replans: int = 20
     id: str = field(default_factory=lambda: uuid.uuid4().hex)
     planner: Planner = field(init=False, repr=False)
     plan: Solution | None = field(default=None, init=False)
