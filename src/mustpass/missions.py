@@ -85,6 +85,10 @@ _CHOICES_DP_MAX = {"reward": 18, "cost": 12}
 #: (``benchmarks/results/missions_bc_sop.md``); with windows it adds nothing over dp.
 _ORDERING_MIN = 17
 
+#: Up to this many mandatory nodes the bare relaxation runs dp without asking the calibration
+#: (dp is its fastest prover there on every calibrated graph; the choice costs as much as the solve).
+_RELAX_DP_MAX = 10
+
 
 class ConstraintError(MustpassError):
     """A mission constraint is malformed: a bad window, service time, precedence, reward,
@@ -616,6 +620,7 @@ def _relaxation(cg: Any, term: Terminals, problem: Any, mission: MissionSpec, de
     from mustpass.problem import Instance
     from mustpass.solvers.missions.problem import MissionResult, evaluate_order
     from mustpass.solvers.portfolio import choose_solver
+    from mustpass.solvers.registry import get_solver, solver_names
     from mustpass.solvers.result import Status
 
     T = problem.T
@@ -624,7 +629,10 @@ def _relaxation(cg: Any, term: Terminals, problem: Any, mission: MissionSpec, de
         return None
     inst = Instance(cg, term.indices[0], term.indices[T - 1], tuple(term.indices[1 : T - 1]))
     inst.__dict__["closure"] = term.closure  # the same terminals, in the same order
-    spec, _ = choose_solver(inst, None)
+    if T - 2 <= _RELAX_DP_MAX and "dp" in solver_names():
+        spec = get_solver("dp")
+    else:
+        spec, _ = choose_solver(inst, None)
     try:
         res = spec.run(inst, deadline=deadline)
     except MustpassError:  # beyond its reach (a memory guard): let the mission engine try
