@@ -42,9 +42,13 @@ magnitude), so float rounding never removes a walk that :func:`evaluate_order` a
 The first incumbent comes from a short run of the label-setting engine
 (:func:`~mustpass.solvers.missions.dp.solve_mission_dp`) when ``warm="dp"``: when that run proves the
 optimum (or infeasibility) it is returned as it is, with ``extra["proof"] == "dp"``; otherwise its walk,
-improved by or-opt, is offered to SCIP once the root is done. At every node a walk is built greedily
-from the LP point (precedence and windows respected) and offered, improved by or-opt when it beats
-the incumbent. Costs that are
+improved by or-opt, is offered to SCIP once the root is done. Without windows (precedence alone, as in
+the sequential ordering problem) that walk is first improved by an iterated or-opt in the kernel
+(:func:`~mustpass.solvers.missions.bc_kernel.iterated_moves`: random moves of short runs, each followed
+by a descent that moves runs of up to three waypoints where they cost least, the precedences kept), for
+5 % of the time left, at most 3 s; it starts from a cheapest-next walk when dp gave none. At every node
+a walk is built greedily from the LP point (precedence and windows respected) and offered, improved by
+or-opt when it beats the incumbent. Costs that are
 integral after scaling by ``10**k`` (``k <= 4``) are scaled to integers for SCIP, which then rounds its
 bound up. The order returned is always re-checked with :func:`evaluate_order`, whose value is
 reported; ``optimal`` needs SCIP's proof and that value within the tolerance of the bound.
@@ -80,6 +84,10 @@ _DP_SHARE = 0.15  # share of the time the first dp run may take
 _DP_MAX_S = 9.0  # and its most seconds
 _CUTS_PER_ROUND = 50
 _IMPROVE_S = 0.1  # seconds of or-opt on each new LP-guided walk
+_SEARCH_SHARE = 0.05  # share of the time the iterated or-opt on the first walk may take (no windows)
+_SEARCH_MAX_S = 3.0  # and its most seconds
+_SEARCH_ROUNDS = 100  # kicks and descents per kernel call between clock checks
+_NO_ARC = 1e15  # the cost the search kernels give an arc that cannot be used
 
 
 def accepts(problem: MissionProblem) -> bool:
@@ -264,6 +272,63 @@ def _improve(p: MissionProblem, order: list[int], stop: float) -> list[int]:
     return best
 
 
+def _plain(p: MissionProblem) -> bool:
+    """No window binds the walk's order (precedence alone): its cost is all that or-opt must keep low."""
+    return not (np.isfinite(p.latest).any() or np.isfinite(p.earliest[1:]).any())
+
+
+def _search_costs(p: MissionProblem, prep: _Prep) -> np.ndarray:
+    return np.where(prep.arcs & np.isfinite(p.cost), p.cost, _NO_ARC).astype(np.float64)
+
+
+def _cheapest_next(p: MissionProblem, prep: _Prep) -> list[int] | None:
+    """A walk from the start: next, the cheapest usable arc to a terminal whose predecessors are all
+    served; ``None`` at a dead end."""
+    T, end = prep.T, prep.T - 1
+    pending = prep.before.sum(axis=0).astype(np.int64) - prep.before[0].astype(np.int64)
+    served = np.zeros(T, dtype=bool)
+    served[0] = True
+    order = [0]
+    for _ in range(T - 2):
+        u = order[-1]
+        ok = prep.arcs[u] & ~served & (pending == 0)
+        ok[end] = False
+        cand = np.flatnonzero(ok)
+        if cand.size == 0:
+            return None
+        v = int(cand[np.argmin(p.cost[u, cand])])
+        order.append(v)
+        served[v] = True
+        pending -= prep.before[v].astype(np.int64)
+    if not prep.arcs[order[-1], end]:
+        return None
+    return [*order, end]
+
+
+def _search(p: MissionProblem, prep: _Prep, order: list[int] | None, stop: float) -> list[int] | None:
+    """``order`` (or a cheapest-next walk) improved by iterated or-opt until ``stop``; the walk
+    returned is re-checked by :func:`evaluate_order` and costs no more than ``order``."""
+    if order is None:
+        order = _cheapest_next(p, prep)
+        if order is None or not evaluate_order(p, order).feasible:
+            return None
+    start = evaluate_order(p, order)
+    if not start.feasible:
+        return order
+    C = _search_costs(p, prep)
+    best = np.array(order, dtype=np.int64)
+    eps = 1e-9 * max(1.0, abs(float(start.value)))
+    seed = 0
+    while True:
+        bc_kernel.iterated_moves(C, prep.before, best, _SEARCH_ROUNDS, 3, 3, eps, seed)
+        seed += 1
+        if time.perf_counter() >= stop:
+            break
+    got = best.tolist()
+    check = evaluate_order(p, got)
+    return got if check.feasible and check.value <= start.value else order
+
+
 class _Model:
     """SCIP over the usable arcs of a preprocessed mission, with the cut routines."""
 
@@ -291,6 +356,7 @@ class _Model:
         self.times: list[Any] = []
         self.last_node = -1
         self.pending: list[int] | None = None  # a walk to offer after the root
+        self.search_costs = _search_costs(p, prep) if _plain(p) else None  # the or-opt kernel's, no windows
         m = Model()
         if not log:
             m.hideOutput()
@@ -627,9 +693,19 @@ class _Model:
         best = self.best_value()
         self.try_order(walk)
         if check.value < best:
-            self.try_order(_improve(self.p, walk, time.perf_counter() + 3 * _IMPROVE_S))
+            self.try_order(self.polish(walk, check.value, 3 * _IMPROVE_S))
         elif node % 10 == 0 and check.value < 1.05 * best:
-            self.try_order(_improve(self.p, walk, time.perf_counter() + _IMPROVE_S))
+            self.try_order(self.polish(walk, check.value, _IMPROVE_S))
+
+    def polish(self, walk: list[int], value: float, seconds: float) -> list[int]:
+        """``walk`` (of cost ``value``) after or-opt: the kernel's descent without windows, else
+        :func:`_improve`."""
+        if self.search_costs is None:
+            return _improve(self.p, walk, time.perf_counter() + seconds)
+        o = np.array(walk, dtype=np.int64)
+        bc_kernel.run_moves(self.search_costs, self.prep.before, o, 3, 1e-9 * max(1.0, abs(value)), np.empty_like(o))
+        got = o.tolist()
+        return got if evaluate_order(self.p, got).feasible else walk
 
     def best_value(self) -> float:
         m = self.m
@@ -849,6 +925,15 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
                 return _result(problem, r.status, r.order, r.bound, r.message, extra, r.nodes)
             first = r.order
             extra["dp_value"] = r.value
+    if _plain(problem):
+        left = math.inf if deadline is None else deadline - time.perf_counter()
+        search_s = min(_SEARCH_MAX_S, _SEARCH_SHARE * left) if math.isfinite(left) else _SEARCH_MAX_S
+        t_search = time.perf_counter()
+        found = _search(problem, prep, first, t_search + max(search_s, 0.0))
+        extra["search_s"] = time.perf_counter() - t_search
+        if found is not None:
+            extra["search_value"] = evaluate_order(problem, found).value
+            first = found
     mm = _Model(problem, prep, deadline, log, times)
     if first is not None:
         # offered once the root is done: a walk given to SCIP before the root made it slower (on
