@@ -264,3 +264,82 @@ def test_published_values(shared_data: Path, folder: str, name: str) -> None:
     assert r.status == "optimal" and r.extra["proof"] == "bc"
     assert abs(r.value - d.published) <= 0.006
     assert evaluate_order(p, r.order).feasible
+
+
+# ---------------------------------------------------------------------------- the or-opt kernels
+
+
+def _random_order_problem(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An asymmetric cost matrix, a transitively closed precedence matrix (the start before all, all
+    before the end) and a random order that keeps it."""
+    from mustpass.solvers.missions.problem import transitive
+
+    rng = np.random.default_rng(seed)
+    T = int(rng.integers(4, 12))
+    C = rng.integers(1, 100, size=(T, T)).astype(float)
+    before = np.zeros((T, T), dtype=bool)
+    before[0, 1:] = True
+    before[:-1, T - 1] = True
+    rank = rng.permutation(np.arange(1, T - 1))  # the pairs follow one hidden order, so they are acyclic
+    if T > 4:
+        for _ in range(int(rng.integers(0, T))):
+            a, b = sorted(rng.choice(T - 2, size=2, replace=False))
+            before[rank[a], rank[b]] = True
+    before = transitive(before)
+    order = [0]
+    left = set(range(1, T - 1))
+    while left:  # a random order that keeps the precedences
+        ready = [v for v in left if not any(before[u, v] for u in left if u != v)]
+        v = int(rng.choice(ready))
+        order.append(v)
+        left.remove(v)
+    return C, before, np.array([*order, T - 1], dtype=np.int64)
+
+
+def _keeps(before: np.ndarray, o: list[int]) -> bool:
+    return all(not before[o[j], o[i]] for i in range(len(o)) for j in range(i + 1, len(o)))
+
+
+def _cost(C: np.ndarray, o: list[int]) -> float:
+    return float(sum(C[a, b] for a, b in itertools.pairwise(o)))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_or_opt_kernels_keep_the_precedences_and_end_at_a_local_optimum(seed: int) -> None:
+    from mustpass.solvers.missions import bc_kernel
+
+    C, before, start = _random_order_problem(seed)
+    assert _keeps(before, start.tolist())
+    o = start.copy()
+    got = bc_kernel.run_moves(C, before, o, 3, 1e-9, np.empty_like(o))
+    walk = o.tolist()
+    assert sorted(walk) == sorted(start.tolist()) and walk[0] == 0 and walk[-1] == len(walk) - 1
+    assert _keeps(before, walk) and got == _cost(C, walk) <= _cost(C, start.tolist())
+    # no move of a run of 1 to 3 waypoints to any place that keeps the precedences gains (checked by brute force)
+    n = len(walk)
+    for i in range(1, n - 1):
+        for j in range(i, min(i + 3, n - 1)):
+            seg, rest = walk[i:j + 1], walk[:i] + walk[j + 1:]
+            for k in range(1, len(rest)):
+                cand = rest[:k] + seg + rest[k:]
+                if _keeps(before, cand):
+                    assert _cost(C, cand) >= got - 1e-9, (walk, cand)
+    best = start.copy()
+    value = bc_kernel.iterated_moves(C, before, best, 50, 3, 3, 1e-9, seed)
+    assert _keeps(before, best.tolist()) and value == _cost(C, best.tolist()) <= got
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("name", ["p43.2.sop", "ESC78.sop"])
+def test_the_search_reaches_published_sop_values(shared_data: Path, name: str) -> None:
+    """From a cheapest-next walk, 2 s of iterated or-opt come within 1 % of the published value
+    (it reaches it on both on this machine; dp's first walks were 1-13 % above)."""
+    from mustpass.io import read_sop
+    from mustpass.solvers.missions import bc
+
+    d = read_sop(shared_data / "sop" / name)
+    p = _bench().to_problem(d)  # type: ignore[attr-defined]
+    prep = bc._prepare(p)
+    walk = bc._search(p, prep, None, time.perf_counter() + 2.0)
+    check = evaluate_order(p, walk)
+    assert check.feasible and check.value <= 1.01 * d.published, check.value
