@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from mustpass.data.oracle import fresh_instances
 from mustpass.problem import make_instance
 from mustpass.scenarios import scenario
-from mustpass.search.heuristics import (heuristic_order, improve_order, nearest_neighbour_order, order_cost,
-                                        start_orders)
+from mustpass.search.heuristics import (heuristic_order, improve_order, iterated_order, nearest_neighbour_order,
+                                        order_cost, start_orders)
 
 import _oracle
 
@@ -119,3 +119,43 @@ def test_more_optimal_walks_on_the_scenarios_than_one_start():
         one += math.isclose(single, opt)
         multi += math.isclose(best, opt)
     assert multi >= one and multi >= 50, (one, multi)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(5, 9).flatmap(lambda T: st.lists(st.tuples(st.floats(0, 100), st.floats(0, 100)),
+                                                    min_size=T, max_size=T)), st.booleans(),
+       st.integers(0, 2**31 - 1))
+def test_iterated_search_keeps_the_ends_is_never_worse_and_is_2_opt_optimal(pts, closed, seed):
+    """Up to 9 terminals every other one is a neighbour, so the descent's stop is exact: no reversal
+    of a stretch between the fixed ends shortens the walk (checked by brute force); a closed walk
+    (the end a copy of the start) as well."""
+    P = np.array(pts)
+    if closed:
+        P[-1] = P[0]
+    D = np.sqrt(((P[:, None] - P[None]) ** 2).sum(-1))
+    T = D.shape[0]
+    first = heuristic_order(D)
+    rng = np.random.default_rng(seed)
+    start = [0, *rng.permutation(np.arange(1, T - 1)).tolist(), T - 1]
+    for order in (first, start):
+        got = iterated_order(D, order, time.perf_counter() + 0.05, seed=seed % 1000)
+        assert got[0] == 0 and got[-1] == T - 1 and sorted(got) == list(range(T))
+        cost = order_cost(D, got)
+        assert cost <= order_cost(D, order) + 1e-9 and cost >= _brute(D) - 1e-9
+        for i in range(1, T - 2):
+            for j in range(i + 1, T - 1):
+                rev = got[:i] + got[i:j + 1][::-1] + got[j + 1:]
+                assert order_cost(D, rev) >= cost - 1e-9, (got, i, j)
+
+
+def test_iterated_search_improves_a_large_walk_within_its_deadline():
+    rng = np.random.default_rng(7)
+    P = rng.random((300, 2))
+    D = np.sqrt(((P[:, None] - P[None]) ** 2).sum(-1))
+    first = heuristic_order(D)
+    iterated_order(D, first, time.perf_counter())  # the kernels loaded
+    t = time.perf_counter()
+    got = iterated_order(D, first, t + 0.3)
+    assert time.perf_counter() - t < 5.0  # the deadline stops it (a generous bound for a loaded machine)
+    assert sorted(got) == list(range(300)) and got[0] == 0 and got[-1] == 299
+    assert order_cost(D, got) < 0.99 * order_cost(D, first)

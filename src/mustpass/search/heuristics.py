@@ -42,7 +42,12 @@ import numpy as np
 
 from mustpass._kernels import load_kernels
 
-__all__ = ["heuristic_order", "improve_order", "nearest_neighbour_order", "start_orders"]
+__all__ = ["heuristic_order", "improve_order", "iterated_order", "nearest_neighbour_order", "start_orders"]
+
+#: Neighbours per terminal that the iterated search's moves try.
+ILS_NEIGHBOURS = 8
+#: Kicks in a row without a gain after which the iterated search stops before its deadline.
+ILS_STALL = 5000
 
 
 def _finite(D: np.ndarray) -> np.ndarray:
@@ -225,6 +230,49 @@ def heuristic_order(D: np.ndarray, *, deadline: float | None = None) -> list[int
             best, best_cost = order, cost
     assert best is not None
     return best
+
+
+def iterated_order(D: np.ndarray, order: list[int], deadline: float, *, seed: int = 0) -> list[int]:
+    """``order`` improved by iterated local search on a *symmetric* closure ``D``
+    (:mod:`mustpass.search.ils_kernel`: 2-opt and or-opt over each terminal's
+    :data:`ILS_NEIGHBOURS` nearest, kicked by double bridges) until ``deadline``, or
+    until :data:`ILS_STALL` kicks in a row gained nothing; never worse than
+    ``order``. Deterministic for a given ``seed`` and number of chunks."""
+    from mustpass.search import ils_kernel  # loads its kernels on first use
+
+    n = len(order)
+    if n <= 4:
+        return list(order)
+    Df = _finite(D)
+    # the pinned edge {end, start} costs less than minus the dearest walk
+    pin = 2.0 * n * float(np.abs(Df).max()) + 1.0
+    W = Df.copy()
+    W[0, n - 1] = W[n - 1, 0] = -pin
+    Wn = W.copy()
+    np.fill_diagonal(Wn, np.inf)
+    k = min(ILS_NEIGHBOURS, n - 1)
+    nbr = np.argsort(Wn, axis=1, kind="stable")[:, :k].astype(np.int64)
+    tour = np.asarray(order, dtype=np.int64).copy()
+    pos = np.empty(n, dtype=np.int64)
+    pos[tour] = np.arange(n)
+    kicks = max(10, 20_000 // n)
+    eps = 1e-9 * max(1.0, float(np.abs(Df[np.arange(n - 1), np.arange(1, n)]).sum()))
+    best = math.inf
+    stall = 0
+    while True:
+        c = ils_kernel.iterate(W, nbr, tour, pos, kicks, eps, seed)
+        seed += 1
+        stall = stall + kicks if c >= best - eps else 0
+        best = min(best, c)
+        if stall >= ILS_STALL or time.perf_counter() >= deadline:
+            break
+    t = np.roll(tour, -int(pos[0]))
+    if t[1] == n - 1:  # the cycle read the other way round
+        t = np.concatenate([t[:1], t[1:][::-1]])
+    out = [int(x) for x in t]
+    if out[0] != 0 or out[-1] != n - 1 or order_cost(Df, out) > order_cost(Df, list(order)):
+        return list(order)  # pragma: no cover - the pinned edge keeps the ends; never worse
+    return out
 
 
 def order_cost(D: np.ndarray, order: list[int]) -> float:

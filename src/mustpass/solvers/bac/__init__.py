@@ -10,7 +10,12 @@ link ``{s, d}`` fixed to 1 at cost 0, distinct circuit nodes even when ``s`` and
 model (a binary per usable arc, out- and in-degree 1 with the link implicit;
 cuts ``x(delta-(S)) >= 1``).
 
-1. First incumbent: :func:`~mustpass.search.heuristics.heuristic_order`.
+1. First incumbent: :func:`~mustpass.search.heuristics.heuristic_order`; on the
+   symmetric model it is then improved by iterated local search
+   (:func:`~mustpass.search.heuristics.iterated_order`) for at most 1 s and 5 %
+   of the time left, stopping sooner once 5,000 kicks in a row gain nothing
+   (on TSPLIB up to 1,002 cities: 0.21 % above the optimum on average, against
+   2.57 % before, ``benchmarks/incumbent_tsplib.py``).
 2. Root (``T >= 40`` with a finite incumbent): the subtour LP on a sparse core
    (each node's ``core_neighbours`` nearest columns and the incumbent's), cut
    and priced over every column of the closure with HiGHS
@@ -47,7 +52,7 @@ import numpy as np
 
 from mustpass.errors import SolverError
 from mustpass.problem import Instance
-from mustpass.search.heuristics import heuristic_order
+from mustpass.search.heuristics import heuristic_order, iterated_order
 from mustpass.solvers.result import REPORT_MARGIN, SolverResult, Status, single_order_result
 from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
 
@@ -57,6 +62,8 @@ _ROOT_MIN_T = 40  # smaller closures go to SCIP on every column
 _FIRST_TREE_RATIO = 1.5  # more survivors than this many times the LP's columns: a first tree on those
 _FIRST_TREE_S = 6.0  # the first tree's most seconds
 _FIRST_TREE_SHARE = 0.15  # and its most share of the time left
+_ILS_MAX_S = 1.0  # the most seconds of iterated local search on the first incumbent (symmetric model)
+_ILS_SHARE = 0.05  # and its most share of the time left
 
 
 def solve_bac(
@@ -140,6 +147,12 @@ def solve_bac(
 
     offer(heuristic_order(D, deadline=stop))
     extra["heuristic_cost"] = best["cost"]
+    if symmetric and T >= 8 and best["order"] is not None:
+        left = math.inf if stop is None else stop - time.perf_counter()
+        t_ils = time.perf_counter()
+        offer(iterated_order(D, best["order"], t_ils + max(0.0, min(_ILS_MAX_S, _ILS_SHARE * left))))
+        extra["ils_cost"] = best["cost"]
+        extra["ils_s"] = time.perf_counter() - t_ils
     try:
         return _run(D, symmetric, stop, offer, proved, result, best, extra,
                     core_neighbours, pricing and T >= root_from, max_price or T,
