@@ -80,8 +80,8 @@ _CHOICES_DP_MAX = {"reward": 18, "cost": 12}
 
 #: Precedence without windows on more mandatory waypoints than dp's dense sweep takes (sequential
 #: ordering): ``bac``'s windows-and-precedence branch and cut first, which runs dp for a share of
-#: the time before SCIP. On the TSPLIB SOP instances up to 100 nodes at 60 s it proves 11 of 22
-#: (p43.1, rbg048a, rbg050c and ESC63 by SCIP), against dp's 7 at 10 s
+#: the time before SCIP. On the TSPLIB SOP instances up to 100 nodes at 60 s it proves 12 of 22
+#: (p43.1, rbg048a, rbg050c, ESC63 and ESC78 by SCIP), against dp's 7 at 10 s
 #: (``benchmarks/results/missions_bc_sop.md``); with windows it adds nothing over dp.
 _ORDERING_MIN = 17
 
