@@ -51,6 +51,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/exact.py --quick --seeds 2 --out $(BENCH)
 	$(PY) benchmarks/search.py --quick --out $(BENCH)
 	$(PY) benchmarks/incumbent.py --quick --out $(BENCH)/incumbent
+	$(PY) benchmarks/incumbent_tsplib.py --quick --out $(BENCH)/incumbent_tsplib
 	$(PY) benchmarks/planner.py --quick --cold --out $(BENCH)/planner.md
 	$(PY) benchmarks/service_load.py --quick --out $(BENCH)/service_load.md
 	$(PY) benchmarks/calibrate.py --quick --out $(BENCH)/calibration.json
