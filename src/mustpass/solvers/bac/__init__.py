@@ -52,6 +52,7 @@ import numpy as np
 
 from mustpass.errors import SolverError
 from mustpass.problem import Instance
+from mustpass.search import ils_kernel  # noqa: F401 - its kernels load with the solver, before any clock
 from mustpass.search.heuristics import heuristic_order, iterated_order
 from mustpass.solvers.result import REPORT_MARGIN, SolverResult, Status, single_order_result
 from mustpass.solvers.spec import MISSION_CONSTRAINTS, SolverSpec
