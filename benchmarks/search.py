@@ -49,6 +49,12 @@ def _solve(cg, s, d, M, solver, limit, **opts):
     return time.perf_counter() - t, sol
 
 
+def _warm(solvers):
+    """The one-off costs (imports, numba kernels) paid before any timed solve."""
+    named = [s for s in solvers if s != "auto"]
+    mustpass.warm_up(*named) if len(named) == len(solvers) else mustpass.warm_up()
+
+
 def _write(name, text, rows, args):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -166,6 +172,7 @@ def section_sttsp(args):
     files = sorted((shared / "data/sttsp/INSTANCES").glob("*.sttsp"),
                    key=lambda p: (p.stat().st_size, p.name))
     solvers = args.solvers or [args.solver]
+    _warm(solvers)
     rows = []
     for p in files:
         name = p.stem
@@ -184,8 +191,8 @@ def section_sttsp(args):
     text = _header(args)
     text += ("Closed walk from the first required node through all required nodes (size: required nodes), "
              f"limit {args.limit:g} s each, solvers {', '.join(solvers)} in the same run (cpsat with one "
-             "worker); a time counts when the status is optimal at the published value. rome99 read with "
-             "duplicates='first'.\n\n")
+             "worker), each warmed up first (`mustpass.warm_up`: imports and numba kernels); a time counts when "
+             "the status is optimal at the published value. rome99 read with duplicates='first'.\n\n")
     _write("sttsp", text + _peer_tables(rows, [p.stem for p in files], solvers, args, 20.0), rows, args)
 
 
@@ -200,6 +207,7 @@ def section_tsplib(args):
             or (r["kind"] == "ATSP" and int(r["dimension"]) <= args.max_atsp)]
     todo.sort(key=lambda r: (r["kind"], int(r["dimension"]), r["name"]))
     solvers = args.solvers or [args.solver]
+    _warm(solvers)
     rows = []
     for r in todo:
         sub = "tsp" if r["kind"] == "TSP" else "atsp"
@@ -217,7 +225,8 @@ def section_tsplib(args):
     text = _header(args)
     text += (f"Tour = closed walk from node 1 through all nodes (size: nodes); symmetric files up to "
              f"{args.max_tsp} cities, ATSP up to {args.max_atsp}; limit {args.limit:g} s each, solvers "
-             f"{', '.join(solvers)} in the same run (cpsat with one worker); proved = optimal at the published "
+             f"{', '.join(solvers)} in the same run (cpsat with one worker), each warmed up first "
+             "(`mustpass.warm_up`); proved = optimal at the published "
              "value or below it (a walk may beat the tour where the matrix breaks the triangle inequality).\n\n")
     _write("tsplib", text + _peer_tables(rows, [r["name"] for r in todo], solvers, args, 10.0), rows, args)
 
