@@ -300,3 +300,26 @@ def test_a_corrupted_sqlite_file_is_refused(tmp_path):
     with pytest.raises(StoreError, match="corrupt"):
         open_store(str(path))
     assert sha(path) == before
+
+
+def test_a_process_behind_catches_up_to_the_row_it_read_not_past_it(store_spec):
+    """Process a reads the mission's row at version 1, then b appends version 2 before a replays:
+    a rebuilds to version 1 (the row it read), its commit then loses the version check, and the
+    event is applied after b's. Replaying past the row answered 409 ``replay_failed``."""
+    from mustpass.service.errors import ServiceError
+
+    with client(store_spec) as a, client(store_spec) as b:
+        m = a.post("/missions", json=body()).json()
+        ev = f"/missions/{m['id']}/events"
+        assert b.post(ev, json={"type": "add_waypoint", "node": "14"}).status_code == 200
+        book_a = a.app.state.mustpass.book
+        row = book_a.store.mission(m["id"])  # version 1; a's own copy is at version 0
+        assert row.version == 1 and book_a.cache[m["id"]].version == 0
+        assert b.post(ev, json={"type": "add_waypoint", "node": "12"}).status_code == 200  # version 2
+        try:
+            rebuilt = book_a._current(row)
+        except ServiceError as e:  # pragma: no cover - the bug this guards against
+            pytest.fail(f"rebuilding to the row read answered {e}")
+        assert rebuilt.version == 1 and "14" in [str(w) for w in rebuilt.waypoints]
+        r = a.post(ev, json={"type": "remove_waypoint", "node": "14"})
+        assert r.status_code == 200 and r.json()["version"] == 3, r.text

@@ -150,10 +150,14 @@ class Book:
         """The cached mission brought to ``row.version`` (rebuilt when needed)."""
         m = self.cache.get(row.id)
         try:
+            # only up to the row's version: another process may append after the row was read (its
+            # commit then fails the version check, and the event is tried again from the new row)
             if m is None or m.version > row.version:
-                m = replay(self.store.events(row.id), self.build, row.id)
+                rows = [e for e in self.store.events(row.id) if e.version <= row.version]
+                m = replay(rows, self.build, row.id)
             elif m.version < row.version:
-                m = replay(self.store.events(row.id, after=m.version), self.build, row.id, into=m)
+                rows = [e for e in self.store.events(row.id, after=m.version) if e.version <= row.version]
+                m = replay(rows, self.build, row.id, into=m)
         except ServiceError:
             self.cache.pop(row.id, None)
             raise
