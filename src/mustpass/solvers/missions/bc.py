@@ -281,14 +281,18 @@ def _search_costs(p: MissionProblem, prep: _Prep) -> np.ndarray:
     return np.where(prep.arcs & np.isfinite(p.cost), p.cost, _NO_ARC).astype(np.float64)
 
 
-def _cheapest_next(p: MissionProblem, prep: _Prep) -> list[int] | None:
-    """A walk from the start: next, the cheapest usable arc to a terminal whose predecessors are all
-    served; ``None`` at a dead end."""
+def _greedy_walk(p: MissionProblem, prep: _Prep, score: np.ndarray) -> list[int] | None:
+    """A walk built from the start over the usable arcs: next, among the terminals whose
+    predecessors are served and whose window is still open, the one of the largest ``score[u, v]``;
+    ``None`` at a dead end (the leg into the end is left to :func:`evaluate_order`)."""
     T, end = prep.T, prep.T - 1
-    pending = prep.before.sum(axis=0).astype(np.int64) - prep.before[0].astype(np.int64)
+    E, L, tol = prep.E, prep.L, prep.tol
+    pending = prep.before.sum(axis=0).astype(np.int64)  # unserved predecessors
     served = np.zeros(T, dtype=bool)
     served[0] = True
+    pending -= prep.before[0].astype(np.int64)
     order = [0]
+    t = E[0]
     for _ in range(T - 2):
         u = order[-1]
         ok = prep.arcs[u] & ~served & (pending == 0)
@@ -296,20 +300,26 @@ def _cheapest_next(p: MissionProblem, prep: _Prep) -> list[int] | None:
         cand = np.flatnonzero(ok)
         if cand.size == 0:
             return None
-        v = int(cand[np.argmin(p.cost[u, cand])])
+        starts = np.maximum(t + p.service[u] + p.time[u, cand], E[cand] - tol)
+        fits = starts <= L[cand] + tol
+        if not fits.any():
+            return None
+        cand, starts = cand[fits], starts[fits]
+        i = int(np.argmax(score[u, cand]))
+        v = int(cand[i])
+        t = float(starts[i])
         order.append(v)
         served[v] = True
         pending -= prep.before[v].astype(np.int64)
-    if not prep.arcs[order[-1], end]:
-        return None
-    return [*order, end]
+    order.append(end)
+    return order
 
 
 def _search(p: MissionProblem, prep: _Prep, order: list[int] | None, stop: float) -> list[int] | None:
     """``order`` (or a cheapest-next walk) improved by iterated or-opt until ``stop``; the walk
     returned is re-checked by :func:`evaluate_order` and costs no more than ``order``."""
-    if order is None:
-        order = _cheapest_next(p, prep)
+    if order is None:  # the cheapest next terminal each time
+        order = _greedy_walk(p, prep, -np.where(np.isfinite(p.cost), p.cost, 0.0))
         if order is None or not evaluate_order(p, order).feasible:
             return None
     start = evaluate_order(p, order)
@@ -715,41 +725,11 @@ class _Model:
         return v / self.scale if self.scale else v
 
     def greedy(self, x: np.ndarray) -> list[int] | None:
-        """A walk built from the start by the LP's arcs: next, among the terminals whose predecessors
-        are served and whose window is still open, the one on the largest ``x`` (ties: the cheapest)."""
-        T, end = self.T, self.T - 1
-        p, prep = self.p, self.prep
-        E, L, tol = prep.E, prep.L, prep.tol
-        xv = np.zeros((T, T))
+        """A walk built from the start by the LP's arcs (:func:`_greedy_walk`): next, the terminal
+        on the largest ``x`` (ties: the cheapest)."""
+        xv = np.zeros((self.T, self.T))
         xv[self.tails, self.heads] = x
-        score = xv - 1e-9 * np.where(np.isfinite(p.cost), p.cost, 0.0)
-        usable = self.index >= 0
-        pending = prep.before.sum(axis=0).astype(np.int64)  # unserved predecessors
-        served = np.zeros(T, dtype=bool)
-        served[0] = True
-        pending -= prep.before[0].astype(np.int64)
-        order = [0]
-        t = E[0]
-        for _ in range(T - 2):
-            u = order[-1]
-            ok = usable[u] & ~served & (pending == 0)
-            ok[end] = False
-            cand = np.flatnonzero(ok)
-            if cand.size == 0:
-                return None
-            starts = np.maximum(t + p.service[u] + p.time[u, cand], E[cand] - tol)
-            fits = starts <= L[cand] + tol
-            if not fits.any():
-                return None
-            cand, starts = cand[fits], starts[fits]
-            i = int(np.argmax(score[u, cand]))
-            v = int(cand[i])
-            t = float(starts[i])
-            order.append(v)
-            served[v] = True
-            pending -= prep.before[v].astype(np.int64)
-        order.append(end)
-        return order
+        return _greedy_walk(self.p, self.prep, xv - 1e-9 * np.where(np.isfinite(self.p.cost), self.p.cost, 0.0))
 
     def solve(self) -> None:
         m = self.m
@@ -925,7 +905,8 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
                 return _result(problem, r.status, r.order, r.bound, r.message, extra, r.nodes)
             first = r.order
             extra["dp_value"] = r.value
-    if _plain(problem):
+    plain = _plain(problem)
+    if plain:
         left = math.inf if deadline is None else deadline - time.perf_counter()
         search_s = min(_SEARCH_MAX_S, _SEARCH_SHARE * left) if math.isfinite(left) else _SEARCH_MAX_S
         t_search = time.perf_counter()
@@ -938,7 +919,8 @@ def solve_mission_bc(problem: MissionProblem, *, deadline: float | None = None, 
     if first is not None:
         # offered once the root is done: a walk given to SCIP before the root made it slower (on
         # ESC63 187 nodes and 16 s against 1 node and 0.1 s; p43.1 15 s against 9.7 s)
-        first = _improve(problem, first, time.perf_counter() + 5 * _IMPROVE_S)
+        if not plain:  # without windows the search above has done or-opt already
+            first = _improve(problem, first, time.perf_counter() + 5 * _IMPROVE_S)
         mm.pending = first
     extra["proof"] = "bc"
     mm.solve()
