@@ -152,12 +152,11 @@ class Book:
         try:
             # only up to the row's version: another process may append after the row was read (its
             # commit then fails the version check, and the event is tried again from the new row)
-            if m is None or m.version > row.version:
-                rows = [e for e in self.store.events(row.id) if e.version <= row.version]
-                m = replay(rows, self.build, row.id)
-            elif m.version < row.version:
-                rows = [e for e in self.store.events(row.id, after=m.version) if e.version <= row.version]
-                m = replay(rows, self.build, row.id, into=m)
+            if m is None or m.version != row.version:
+                into = m if m is not None and m.version < row.version else None  # else from the start
+                after = -1 if into is None else into.version
+                rows = [e for e in self.store.events(row.id, after=after) if e.version <= row.version]
+                m = replay(rows, self.build, row.id, into=into)
         except ServiceError:
             self.cache.pop(row.id, None)
             raise
