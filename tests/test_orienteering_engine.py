@@ -226,3 +226,94 @@ def test_open_end_walks_into_the_end_for_nothing() -> None:
     for problem in (p, q):
         res = solve_orienteering(problem)
         assert res.status == "optimal" and res.order == [0, 1, 2, 3] and res.value == 12.0
+
+
+# ---- prize collecting on edges: the HiGHS tree in front of SCIP (mustpass.solvers.missions.prize_lp)
+
+def _prize_mission(seed: int) -> dict:
+    """A random mission of :func:`_mission` made prize collecting on an undirected graph."""
+    case = _mission(20_000 + seed)
+    if case["G"].is_directed():
+        case["G"] = case["G"].to_undirected()
+    case["objective"] = "cost"
+    if seed % 2:
+        case["budget"] = None
+    return case
+
+
+@pytest.mark.parametrize("block", range(4))
+def test_prize_tree_matches_oracle(block: int) -> None:
+    """Prize collecting on edges goes to the tree, which proves the oracle's value (or infeasibility)."""
+    by_tree = 0
+    for seed in range(50 * block, 50 * block + 50):
+        case = _prize_mission(seed)
+        problem, _ = build_mission(case["G"], **{k: v for k, v in case.items() if k != "G"})
+        by_tree += solve_orienteering(problem).extra.get("tree") == "highs"
+        _agree(case)
+    assert by_tree >= 35  # most of them: the rest have direct legs that miss an edge one way
+
+
+def test_prize_tree_hands_over_to_scip_at_its_node_limit(monkeypatch) -> None:
+    """A tree stopped at its node limit leaves the mission to SCIP, from its best walk: still proved."""
+    from mustpass.solvers.missions import prize_lp
+
+    monkeypatch.setattr(prize_lp, "NODE_LIMIT", 1)
+    stopped = 0
+    for seed in range(200):
+        case = _prize_mission(seed)
+        problem, _ = build_mission(case["G"], **{k: v for k, v in case.items() if k != "G"})
+        stopped += solve_orienteering(problem).extra.get("tree_stopped") == "node limit"
+        _agree(case)
+    assert stopped > 0
+
+
+def test_prize_tree_agrees_with_scip_alone() -> None:
+    """On scenario missions too large for the oracle (20 waypoints), the tree and SCIP alone agree."""
+    import random
+
+    import mustpass
+
+    G = mustpass.scenario("exploration")
+    cg = mustpass.compile_graph(G)
+    rng = random.Random(7)
+    nodes = list(G.nodes)
+    for trial in range(6):
+        s, d, *rest = rng.sample(nodes, 22)
+        M, O = rest[: 2 * trial], rest[2 * trial:]
+        rewards = {v: rng.randint(0, 1500) for v in O}
+        end = None if trial % 2 else d
+        sol = mustpass.solve(cg, s, end, M, optional=rewards, solver="bac")
+        problem, _ = build_mission(G, s, end, M, optional=rewards, objective="cost")
+        alone = solve_orienteering(problem, tree=False)
+        assert sol.status is mustpass.Status.OPTIMAL and alone.status == "optimal"
+        assert sol.stats.extra["tree"] == "highs" and "tree_cuts" in sol.stats.extra
+        assert math.isclose(sol.objective, alone.value, rel_tol=1e-9), (trial, sol.objective, alone.value)
+
+
+def test_prize_tree_budget_is_checked_as_the_reference_sums_it() -> None:
+    """A walk over the budget by less than the LP's tolerance is refused."""
+    C = [[0, 1.0, 1.5], [1.0, 0, 1.0 + 1e-8], [1.5, 1.0 + 1e-8, 0]]
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 10.0}, objective="cost", budget=2.0))
+    assert res.extra["tree"] == "highs"
+    assert res.status == "optimal" and res.order == [0, 2] and res.value == 11.5
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 10.0}, objective="cost", budget=2.0 + 1e-8))
+    assert res.status == "optimal" and res.order == [0, 1, 2] and res.value == 2.0 + 1e-8
+
+
+def test_prize_tree_proves_infeasible_under_the_budget() -> None:
+    C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
+    res = solve_orienteering(problem_from_matrix(C, mandatory=[1], optional={}, objective="cost", budget=9.0))
+    assert res.status == "infeasible" and res.order is None
+
+
+def test_prize_tree_cuts_off_a_walk_over_the_budget_by_rounding() -> None:
+    """Straight to the tree (no reductions before it): the LP takes the walk 0-1-2 at 1e-8 over the
+    budget, within its feasibility tolerance; the reference refuses it, and the tree cuts its legs off."""
+    from mustpass.solvers.missions.prize_lp import solve_prize_lp
+
+    C = [[0, 1.0, 1.5], [1.0, 0, 1.0 + 1e-8], [1.5, 1.0 + 1e-8, 0]]
+    p = problem_from_matrix(C, optional={1: 10.0}, objective="cost", budget=2.0)
+    leg = np.array([[False, True, True], [False, False, True], [False, True, False]])
+    state, order, value, extra = solve_prize_lp(p, leg, np.ones(3, dtype=bool), None, None)
+    assert state == "optimal" and order == [0, 2] and value == 11.5
+    assert extra["budget_nogoods"] == 1

@@ -73,10 +73,12 @@ _AUTO_ORDER = ("dp", "cpsat")
 #: branch and cut first (:mod:`~mustpass.solvers.missions.orienteering`). On the 49 Tsiligirides
 #: instances (21-33 points) it proves all 49 with a median of 0.08 s, against CP-SAT's 0.33 s and
 #: dp's 19 at 10 s; on exploration walk instances its SCIP model costs 10-30 ms, where dp takes
-#: 1-4 ms up to 15 waypoints under a budget and 2-26 ms prize collecting, and dp's prize
-#: collecting passes 0.5 s from 18 waypoints (``benchmarks/missions_choices.py``).
+#: 1-4 ms up to 15 waypoints under a budget, and dp's prize collecting passes 0.5 s from 18
+#: waypoints. Prize collecting goes to bac's HiGHS tree (:mod:`~mustpass.solvers.missions.prize_lp`)
+#: from 12 waypoints, where on the scenarios the two engines named take about the same time and from
+#: 15 the tree is several times faster (``benchmarks/missions_choices.py`` gives auto's times).
 _CHOICES_ORDER = ("bac", "dp", "cpsat")
-_CHOICES_DP_MAX = {"reward": 18, "cost": 12}
+_CHOICES_DP_MAX = {"reward": 18, "cost": 11}
 
 #: Precedence without windows on more mandatory waypoints than dp's dense sweep takes (sequential
 #: ordering): ``bac``'s windows-and-precedence branch and cut first, which runs dp for a share of

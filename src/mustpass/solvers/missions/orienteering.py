@@ -37,7 +37,11 @@ waypoint ``v`` with ``D[0, v] + D[v, end] > budget`` goes, and so does a leg ``u
 ``D[0, u] + cost[u, v] + D[v, end] > budget``; a mandatory waypoint that cannot fit, or that keeps no
 leg in or out, makes the mission infeasible.
 
-Objectives (SCIP minimises). ``"cost"``: ``sum cost x + sum reward[v] (1 - y[v])``, one solve.
+Objectives (SCIP minimises). ``"cost"``: ``sum cost x + sum reward[v] (1 - y[v])``, one solve. On
+the edge model with at most :data:`TREE_MAX_T` terminals, the small HiGHS branch and cut of
+:mod:`~mustpass.solvers.missions.prize_lp` runs first (same model, no greedy walk: its LP points give
+the walks); most such missions it proves in a few nodes, at a fraction of SCIP's set-up, and one that
+passes its node limit goes on to SCIP from its best walk (``extra["tree_stopped"]``).
 ``"reward"``, two solves of one model: first ``-sum reward[v] y[v]`` alone, which proves the best
 reward ``R`` (SCIP finds the objective integral when the rewards are, and prunes a node whose bound
 falls below the next integer); then ``sum cost x`` subject to ``sum reward[v] y[v] >= R`` (less a
@@ -99,6 +103,8 @@ _HEURISTICS_OFF = ("randrounding", "feaspump", "conflictdiving", "farkasdiving",
                    "locks")
 #: Relative slack of the reward row of the second phase (float sums of the rewards).
 _REWARD_TOL = 1e-9
+#: Most terminals for which prize collecting on edges tries the HiGHS tree before SCIP.
+TREE_MAX_T = 48
 
 
 def accepts(problem: MissionProblem) -> bool:
@@ -232,7 +238,7 @@ def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float
         return (-(cost - got), 0.0) if prize else (got, -cost)
 
     best = None
-    for alpha in (1.0, 0.5, 2.0):
+    for alpha in (1.0,) if prize else (1.0, 0.5, 2.0):  # the prize key does not read alpha
         o = _two_opt(C, fill(list(order), alpha))
         if best is None or score(o) > score(best):
             best = o
@@ -626,7 +632,7 @@ def _result(p: MissionProblem, status: str, order: list[int] | None, bound: floa
 
 
 def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None, log: bool = False,
-                       scip_params: dict[str, Any] | None = None) -> MissionResult:
+                       scip_params: dict[str, Any] | None = None, tree: bool = True) -> MissionResult:
     """Solve an orienteering or prize-collecting ``problem`` exactly (see the module Notes).
 
     Parameters
@@ -640,6 +646,9 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     scip_params:
         SCIP parameters (name: value) set after the engine's own; ``"separating"`` and
         ``"heuristics"`` take a setting name (``"OFF"``, ``"FAST"``, ``"DEFAULT"``, ``"AGGRESSIVE"``).
+    tree:
+        Prize collecting on edge legs with at most :data:`TREE_MAX_T` terminals goes first to the
+        HiGHS tree of :mod:`~mustpass.solvers.missions.prize_lp`; ``False``: SCIP alone.
 
     Returns
     -------
@@ -710,10 +719,24 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     if deadline is not None and deadline <= time.perf_counter():
         return _result(p, "unknown", None, None, "deadline reached before the solve", 0, extra, t0)
 
-    first = _greedy(p, np.where(leg, p.cost, np.inf), usable)
+    use_tree = tree and p.objective == "cost" and T <= TREE_MAX_T and _symmetric(p, leg)
+    # the tree's LP points give its walks; a greedy walk is made only for SCIP
+    first = None if use_tree else _greedy(p, np.where(leg, p.cost, np.inf), usable)
     if first is not None and not evaluate_order(p, first).feasible:
         first = None
     if p.objective == "cost":
+        if use_tree:
+            from mustpass.solvers.missions.prize_lp import solve_prize_lp
+
+            state, walk, bound, more = solve_prize_lp(p, leg, usable, first, deadline)
+            extra.update(more)
+            if state == "infeasible":
+                return _result(p, "infeasible", None, None,
+                               "no walk serves the mandatory waypoints within the budget", more["tree_nodes"],
+                               extra, t0)
+            if state == "optimal":
+                return _result(p, "optimal", walk, bound, "", more["tree_nodes"], extra, t0)
+            first = walk if walk is not None else _greedy(p, np.where(leg, p.cost, np.inf), usable)
         status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, "cost", None, first, extra)
         if status == "infeasible":
             return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",
