@@ -9,6 +9,9 @@ flow reaches ``y[k]``): a flow below ``y[k]`` gives the sink side of the minimum
 ``k`` replaced by the member of ``S`` of largest ``y``.
 
 The caller owns the buffers: ``sets[i]`` is the membership row of cut ``i`` and ``ks[i]`` its ``k``.
+
+:func:`odd_blossoms` finds blossoms ``x(E(H)) + x(T) <= y(H) + (|T| - 1) / 2`` violated by a point of
+the edge model, by the odd-components heuristic (see :mod:`~mustpass.solvers.missions.prize_lp`).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 from mustpass.solvers.missions.flow_kernel import augment, find
 
-__all__ = ["separate"]
+__all__ = ["odd_blossoms", "separate"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -83,6 +86,50 @@ def separate(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.
     return n
 
 
+@numba.njit(cache=True, nogil=True)
+def odd_blossoms(T: int, tails: np.ndarray, heads: np.ndarray, x: np.ndarray, y: np.ndarray, eps: float,
+                 viol: float, sets: np.ndarray) -> int:
+    """The number of violated blossoms written to ``sets`` (row ``i``: the handle ``H`` of blossom
+    ``i``; its teeth are its edges at 1 out of ``H``). ``H`` is a component, of at least 3
+    waypoints, of the edges with ``eps < x < 1 - eps`` between waypoints (not the start ``0`` nor the
+    end ``T - 1``), with an odd number of edges at 1 out of it."""
+    end = T - 1
+    parent = np.arange(T)
+    for c in range(tails.shape[0]):
+        u, v = tails[c], heads[c]
+        if u != 0 and v != end and eps < x[c] < 1 - eps:
+            ru, rv = find(parent, u), find(parent, v)
+            if ru != rv:
+                parent[ru] = rv
+    root = np.empty(T, dtype=np.int64)
+    size = np.zeros(T, dtype=np.int64)
+    for v in range(T):
+        root[v] = find(parent, v)
+        size[root[v]] += 1
+    inside = np.zeros(T)  # x(E(H)) + x(T) per root
+    teeth = np.zeros(T, dtype=np.int64)
+    for c in range(tails.shape[0]):
+        ru, rv = root[tails[c]], root[heads[c]]
+        if ru == rv:
+            inside[ru] += x[c]
+        elif x[c] >= 1 - eps:
+            for r in (ru, rv):
+                teeth[r] += 1
+                inside[r] += x[c]
+    yh = np.zeros(T)
+    for v in range(T):
+        yh[root[v]] += y[v]
+    n = 0
+    for r in range(T):
+        if r == 0 or r == end or root[r] != r or size[r] < 3 or teeth[r] % 2 == 0:
+            continue
+        if inside[r] > yh[r] + (teeth[r] - 1) / 2 + viol:
+            for v in range(T):
+                sets[n, v] = root[v] == r
+            n += 1
+    return n
+
+
 def _warm() -> None:
     tails = np.array([0, 1], dtype=np.int64)
     heads = np.array([1, 2], dtype=np.int64)
@@ -91,6 +138,7 @@ def _warm() -> None:
     sets = np.zeros((3, 3), dtype=np.bool_)
     ks = np.zeros(3, dtype=np.int64)
     separate(3, tails, heads, x, y, 1.0, 1e-6, 1e-4, sets, ks)
+    odd_blossoms(3, tails, heads, x, y, 1e-6, 1e-4, sets)
 
 
 from mustpass._kernels import load_kernels

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from mustpass.solvers.missions.orienteering_kernel import separate
+from mustpass.solvers.missions.orienteering_kernel import odd_blossoms, separate
 from mustpass.solvers.missions.problem import (
     MissionProblem,
     budget_slack,
@@ -169,48 +169,21 @@ class _Tree:
         return added
 
     def blossoms(self, x: np.ndarray, y: np.ndarray) -> int:
-        """Add the violated blossoms ``x(E(H)) + x(T) <= y(H) + (|T| - 1) / 2`` found by the odd
-        components heuristic: ``H`` a component of the fractional edges among the waypoints, ``T`` its
-        edges at 1 out of ``H``, ``|T|`` odd; how many."""
-        T, end = self.T, self.T - 1
-        frac = (x > _EPS) & (x < 1 - _EPS)
-        inner = (self.tails != 0) & (self.heads != end)
-        parent = list(range(T))
-
-        def find(v: int) -> int:
-            while parent[v] != v:
-                parent[v] = parent[parent[v]]
-                v = parent[v]
-            return v
-
-        for c in np.flatnonzero(frac & inner).tolist():
-            a, b = find(int(self.tails[c])), find(int(self.heads[c]))
-            if a != b:
-                parent[a] = b
-        roots = np.array([find(v) for v in range(T)])
-        added = 0
-        for r in np.unique(roots[np.flatnonzero(np.bincount(roots, minlength=T) >= 3)]).tolist():
-            H = roots == r
-            H[[0, end]] = False
-            if H.sum() < 3:
-                continue
+        """Add the violated blossoms ``x(E(H)) + x(T) <= y(H) + (|T| - 1) / 2`` that
+        :func:`~mustpass.solvers.missions.orienteering_kernel.odd_blossoms` finds; how many."""
+        found = odd_blossoms(self.T, self.tails, self.heads, x, y, _EPS, _VIOLATION, self.sets)
+        for i in range(found):
+            H = self.sets[i]
             inside = H[self.tails] & H[self.heads]
-            cross = H[self.tails] != H[self.heads]
-            teeth = np.flatnonzero(cross & (x >= 1 - _EPS))
-            if teeth.size % 2 == 0:
-                continue
-            if float(x[inside].sum() + x[teeth].sum()) <= float(y[H].sum()) + (teeth.size - 1) / 2 + _VIOLATION:
-                continue
-            cols = np.concatenate([np.flatnonzero(inside), teeth]).astype(np.int32)
-            vals = np.ones(cols.size)
-            rhs = (teeth.size - 1) / 2 + float(np.sum(H & ~(self.ycol >= 0)))
+            teeth = np.flatnonzero((H[self.tails] != H[self.heads]) & (x >= 1 - _EPS))
             yc = self.ycol[np.flatnonzero(H & (self.ycol >= 0))].astype(np.int32)
+            cols = np.concatenate([np.flatnonzero(inside), teeth]).astype(np.int32)
             cols = np.concatenate([cols, yc])
-            vals = np.concatenate([vals, -np.ones(yc.size)])
+            vals = np.concatenate([np.ones(cols.size - yc.size), -np.ones(yc.size)])
+            rhs = (teeth.size - 1) / 2 + float(np.sum(H & (self.ycol < 0)))  # y = 1 off the columns
             self.h.addRow(-math.inf, rhs, cols.size, cols, vals)
             self.cuts += 1
-            added += 1
-        return added
+        return found
 
     def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]]:
         """The start-end path of an integral point and the node sets of its cycles."""
