@@ -121,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.ks, args.optionals, args.trials = [5], [10], 5
     header = stamp()
+    mustpass.warm_up()  # imports and numba kernels, before any clock starts
     rows = run(args)
     text = [
         header,
@@ -130,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.trials} instances per graph, number of mandatory nodes and number of optional waypoints "
         "(integer rewards); `cost`: prize-collecting (the walk's cost plus the rewards left unserved); "
         "`reward`: the reward served under a budget of half the cheapest walk through every waypoint (at least "
-        f"the cheapest through the mandatory ones); the end fixed or open (`end=None`); {args.limit:g} s per solve. "
+        f"the cheapest through the mandatory ones); the end fixed or open (`end=None`); {args.limit:g} s per solve, "
+        "after `mustpass.warm_up()` (imports and numba kernels). "
         "`auto` is `mustpass.solve`, with the engines it chose; the peer is `solver=\"cpsat\"` with 1 worker; "
         "`agree`: instances both proved, at the same objective (a disagreement stops the run).",
         "",

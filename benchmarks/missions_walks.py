@@ -130,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.ks, args.trials = [10], 5
     header = stamp()
+    mustpass.warm_up()  # imports and numba kernels, before any clock starts
     rows, replans = run(args)
     text = [
         header,
@@ -137,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         "# Missions with time windows on walk instances",
         "",
         f"{args.trials} instances per graph and number of mandatory nodes; windows planted around one random order's arrivals, of "
-        f"width a share of that walk's length (`none`: the bare instance); {args.limit:g} s per solve. "
+        f"width a share of that walk's length (`none`: the bare instance); {args.limit:g} s per solve, "
+        "after `mustpass.warm_up()` (imports and numba kernels). "
         "`auto` is `mustpass.solve`; the peer is `solver=\"cpsat\"` with 1 worker; `agree`: instances both proved, "
         "at the same objective (a disagreement stops the run).",
         "",

@@ -301,6 +301,18 @@ def test_warm_up_reports_every_solver(monkeypatch):
         assert name in sys.modules
 
 
+def test_warm_up_loads_the_mission_engines():
+    """A solver that takes missions is warmed on missions too: its engines (and their kernels) are
+    imported before any clock starts, the prize-collecting tree among them."""
+    import subprocess
+
+    code = ("import sys, mustpass; mustpass.warm_up('bac', 'dp'); "
+            "print(' '.join(m for m in ('orienteering', 'prize_lp', 'bc', 'dp') "
+            "if 'mustpass.solvers.missions.' + m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.split() == ["orienteering", "prize_lp", "bc", "dp"], out.stderr
+
+
 def test_walk_result():
     G = nx.path_graph(4)
     nx.set_edge_attributes(G, 1, "weight")

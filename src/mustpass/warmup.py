@@ -44,7 +44,8 @@ def warm_up(*solvers: str) -> dict[str, float]:
 
     For each solver: its module is imported (numba kernels included), then it
     solves a 10-node instance (seven mandatory nodes) once without a time limit, which imports its backend
-    and makes a first model. Returns the seconds each solver took; a second call
+    and makes a first model, and, when it takes missions, three small missions (optional waypoints
+    under each objective, a time window), which load its mission engines. Returns the seconds each solver took; a second call
     costs next to nothing.
 
     Examples
@@ -60,8 +61,21 @@ def warm_up(*solvers: str) -> dict[str, float]:
     out: dict[str, float] = {}
     for name in solvers or tuple(BUILTIN):
         t = time.perf_counter()
-        get_solver(name)
+        spec = get_solver(name)
         # seven mandatory nodes: beyond dp.SMALL_K, so dp's sweep kernel is loaded too
         solve(G, 0, 9, [1, 2, 3, 4, 6, 7, 8], solver=name, time_limit=math.inf)
+        if spec.mission_run is not None:  # its mission engines and their kernels too
+            for keywords in _MISSIONS:
+                if set(keywords) <= spec.constraints:
+                    solve(G, 0, 9, [1, 2, 3], solver=name, time_limit=math.inf, **keywords)
         out[name] = time.perf_counter() - t
     return out
+
+
+#: The missions :func:`warm_up` solves with each solver that takes them: optional waypoints (the
+#: orienteering engines, ``bac``'s prize-collecting tree among them) and time windows.
+_MISSIONS: tuple[dict, ...] = (
+    {"optional": {5: 3.0, 6: 1.0}},
+    {"optional": {5: 3.0, 6: 1.0}, "objective": "reward", "budget": 12.0},
+    {"time_windows": {2: (0.0, 4.0)}},
+)
