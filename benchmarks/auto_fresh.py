@@ -69,8 +69,9 @@ def _ball(road: nx.Graph, n: int, seed: int) -> nx.Graph:
     return G.subgraph(big).copy()
 
 
-def graphs(per_family: int) -> list[tuple[str, nx.Graph]]:
-    """``(family, graph)`` pairs, ``per_family`` of each family (road balls only with the shared data)."""
+def graphs(per_family: int, families: list[str], seed0: int) -> list[tuple[str, nx.Graph]]:
+    """``(family, graph)`` pairs, ``per_family`` of each of ``families`` (road balls only with the shared
+    data), the graphs drawn from ``seed0`` on."""
     road = None
     shared = shared_dir()
     path = shared / "data" / "roads" / "dimacs9" / "rome99.gr" if shared else None
@@ -79,9 +80,9 @@ def graphs(per_family: int) -> list[tuple[str, nx.Graph]]:
 
         road = read_graph(path)
     out = []
-    for family in FAMILIES:
+    for family in families:
         for i in range(per_family):
-            seed = SEED0 + 100 * FAMILIES.index(family) + i
+            seed = seed0 + 100 * FAMILIES.index(family) + i
             n = int(np.random.default_rng(seed).integers(500, 2001))
             if family in ("terrain", "waxman"):
                 G = family_graph(family, n, seed=seed)
@@ -101,11 +102,11 @@ def run(args: argparse.Namespace) -> list[dict]:
     from tqdm import tqdm
 
     mustpass.warm_up(*args.solvers)
-    pairs = graphs(args.per_family)
+    pairs = graphs(args.per_family, args.families, args.seed)
     rows = []
     for i, (family, G) in enumerate(tqdm(pairs, desc="instances", unit="instance")):
         k = args.ks[i % len(args.ks)]
-        s, d, M = random_instance(G, k, seed=SEED0 + i)
+        s, d, M = random_instance(G, k, seed=args.seed + i)
         cg = mustpass.compile_graph(G)
         row = {"family": family, "n": G.number_of_nodes(), "k": k, "times": {}, "costs": {}}
         for name in (*args.solvers, "auto"):
@@ -145,7 +146,8 @@ def report(rows: list[dict], args: argparse.Namespace, header: str) -> str:
                 ", ".join(f"{n} {c}" for n, c in unproved.items())]]
     return "\n".join([
         header, "", "# `auto` on fresh graphs of 500-2,000 nodes", "",
-        f"{args.per_family} instances per family, {', '.join(map(str, args.ks))} mandatory nodes (cycled); each "
+        f"{args.per_family} instances per family ({', '.join(args.families)}; seeds from {args.seed}), "
+        f"{', '.join(map(str, args.ks))} mandatory nodes (cycled); each "
         f"solver and `auto` once, {args.limit:g} s each, after `mustpass.warm_up()`. Times in seconds "
         "(closure included; `-`: not proved). `auto / best`: auto's time over the fastest proof among the "
         "solvers (auto unproved counts at the limit).", "",
@@ -162,9 +164,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ks", type=int, nargs="+", default=[12, 20, 30, 40, 50, 60])
     p.add_argument("--limit", type=float, default=10.0, help="seconds per solve")
     p.add_argument("--solvers", default="dp,bnb,ilp,bac", help="comma-separated")
+    p.add_argument("--families", default=",".join(FAMILIES), help="comma-separated, of: " + ", ".join(FAMILIES))
+    p.add_argument("--seed", type=int, default=SEED0, help=f"first seed of the graphs and instances (default {SEED0})")
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args(argv)
     args.solvers = [s for s in args.solvers.split(",") if s]
+    args.families = [f for f in args.families.split(",") if f]
+    unknown = sorted(set(args.families) - set(FAMILIES))
+    if unknown:
+        p.error(f"unknown famil{'y' if len(unknown) == 1 else 'ies'} {', '.join(unknown)}; known: {', '.join(FAMILIES)}")
     header = stamp(None if argv is None else "python benchmarks/auto_fresh.py " + " ".join(argv))
     text = report(run(args), args, header)
     print(text)

@@ -234,6 +234,16 @@ def test_auto_picks_bac_from_its_threshold_on_undirected_graphs():
     assert choose_solver(inst, BAC_MIN_LIMIT_S / 10)[0].name != "bac"  # too short a limit for SCIP's start
     small = make_instance(G, s, d, M[: BAC_FROM_K - 1])
     assert choose_solver(small)[0].name != "bac"
-    D = random_geometric(400, seed=4, mean_degree=5, directed=True)
-    s, d, M = random_instance(D, BAC_FROM_K, seed=1)
-    assert choose_solver(make_instance(D, s, d, M))[0].name != "bac"
+
+
+
+def test_auto_picks_bac_from_its_threshold_on_directed_graphs():
+    from mustpass.solvers.portfolio import BAC_DIRECTED_FROM_K, BAC_DIRECTED_MIN_LIMIT_S, choose_solver
+
+    D = random_geometric(400, seed=4, mean_degree=5, directed=True, one_way=0.3)
+    s, d, M = random_instance(D, BAC_DIRECTED_FROM_K, seed=1)
+    inst = make_instance(D, s, d, M)
+    spec, why = choose_solver(inst)
+    assert spec.name == "bac" and "directed" in why
+    assert choose_solver(inst, BAC_DIRECTED_MIN_LIMIT_S / 10)[0].name != "bac"
+    assert choose_solver(make_instance(D, s, d, M[: BAC_DIRECTED_FROM_K - 1]))[0].name != "bac"

@@ -38,13 +38,20 @@ from mustpass.problem import Instance
 from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
 from mustpass.solvers.registry import BUILTIN_TRAITS, SolverSpec, get_solver, loaded_spec, solver_names
 
-__all__ = ["BAC_FROM_K", "BAC_MIN_LIMIT_S", "choose_solver"]
+__all__ = ["BAC_DIRECTED_FROM_K", "BAC_DIRECTED_MIN_LIMIT_S", "BAC_FROM_K", "BAC_MIN_LIMIT_S", "choose_solver"]
 
 #: Mandatory nodes from which ``auto`` runs ``bac`` on undirected graphs.
 BAC_FROM_K = 150
 #: The least time limit (seconds) under which that rule applies: under shorter ones
 #: ``ilp``'s walks were the better ones where neither proved.
 BAC_MIN_LIMIT_S = 30.0
+#: Mandatory nodes from which ``auto`` runs ``bac`` on directed graphs: on fresh one-way and
+#: asymmetric geometric graphs of 500-2,000 nodes with 40-150 mandatory nodes it proved 14 of 18
+#: instances faster than ``ilp`` (the next best), about half its time at the median; at 20-30
+#: ``ilp`` or ``bnb`` was faster (``benchmarks/auto_fresh.py``).
+BAC_DIRECTED_FROM_K = 40
+#: The least time limit (seconds) under which the directed rule applies (those runs had 10 and 30 s).
+BAC_DIRECTED_MIN_LIMIT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -106,12 +113,14 @@ def choose_solver(
     (the shipped file, or ``$MUSTPASS_CALIBRATION``).
     """
     cal = calibration or load_calibration()
-    if (inst.k >= BAC_FROM_K and not inst.graph.directed and "bac" in solver_names()
-            and (time_limit is None or time_limit >= BAC_MIN_LIMIT_S)):
+    directed = inst.graph.directed
+    since, least = (BAC_DIRECTED_FROM_K, BAC_DIRECTED_MIN_LIMIT_S) if directed else (BAC_FROM_K, BAC_MIN_LIMIT_S)
+    if inst.k >= since and "bac" in solver_names() and (time_limit is None or time_limit >= least):
         spec = loaded_spec("bac") or get_solver("bac")
         if spec.run.__module__.startswith("mustpass.solvers."):  # the built-in one, not a caller's
-            return spec, (f"{inst.k} mandatory nodes on an undirected graph: bac (branch and cut) from "
-                          f"{BAC_FROM_K} on, measured faster than ilp there")
+            kind = "a directed" if directed else "an undirected"
+            return spec, (f"{inst.k} mandatory nodes on {kind} graph: bac (branch and cut) from "
+                          f"{since} on, measured faster than ilp there")
     cands = _candidates(inst, cal)
     exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
