@@ -247,3 +247,15 @@ def test_auto_picks_bac_from_its_threshold_on_directed_graphs():
     assert spec.name == "bac" and "directed" in why
     assert choose_solver(inst, BAC_DIRECTED_MIN_LIMIT_S / 10)[0].name != "bac"
     assert choose_solver(make_instance(D, s, d, M[: BAC_DIRECTED_FROM_K - 1]))[0].name != "bac"
+
+
+def test_auto_does_not_rank_bnb_from_its_tail_threshold():
+    """From BNB_TAIL_FROM_K mandatory nodes bnb is left out of auto's provers (its heavy tail)."""
+    from mustpass.solvers.portfolio import BNB_TAIL_FROM_K, choose_solver
+
+    G = random_geometric(400, seed=5, mean_degree=5)
+    s, d, M = random_instance(G, BNB_TAIL_FROM_K, seed=2)
+    spec, why = choose_solver(make_instance(G, s, d, M))
+    assert spec.name != "bnb" and "bnb" in why and "heavy tail" in why
+    spec, why = choose_solver(make_instance(G, s, d, M[:20]))
+    assert "heavy tail" not in why

@@ -38,7 +38,8 @@ from mustpass.problem import Instance
 from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
 from mustpass.solvers.registry import BUILTIN_TRAITS, SolverSpec, get_solver, loaded_spec, solver_names
 
-__all__ = ["BAC_DIRECTED_FROM_K", "BAC_DIRECTED_MIN_LIMIT_S", "BAC_FROM_K", "BAC_MIN_LIMIT_S", "choose_solver"]
+__all__ = ["BAC_DIRECTED_FROM_K", "BAC_DIRECTED_MIN_LIMIT_S", "BAC_FROM_K", "BAC_MIN_LIMIT_S", "BNB_TAIL_FROM_K",
+           "choose_solver"]
 
 #: Mandatory nodes from which ``auto`` runs ``bac`` on undirected graphs.
 BAC_FROM_K = 150
@@ -52,6 +53,12 @@ BAC_MIN_LIMIT_S = 30.0
 BAC_DIRECTED_FROM_K = 40
 #: The least time limit (seconds) under which the directed rule applies (those runs had 10 and 30 s).
 BAC_DIRECTED_MIN_LIMIT_S = 10.0
+#: Mandatory nodes from which ``auto`` no longer ranks ``bnb`` as a prover when another one can
+#: take the instance: its time has a heavy tail there. On 20 fresh graphs of 500-2,000 nodes with
+#: 30 or 40 mandatory nodes (the five families of ``benchmarks/auto_fresh.py``, two seed sets) it
+#: took up to 26 times ``ilp``'s time, and timed out at 10 s where ``ilp`` proved in 0.034 s, while
+#: ``ilp`` was never more than 3.3 times slower than it.
+BNB_TAIL_FROM_K = 30
 
 
 @dataclass(frozen=True)
@@ -104,6 +111,15 @@ def _gap(c: _Candidate, inst: Instance, time_limit: float, cal: Calibration) -> 
     return 0.0 if c.seconds <= time_limit else 1.0
 
 
+def _builtin(name: str) -> bool:
+    """Whether the solver registered as ``name`` is the built-in one (not a caller's); imports nothing
+    (a built-in name not loaded yet is the built-in one)."""
+    spec = loaded_spec(name)
+    if spec is None:
+        return name in solver_names()
+    return spec.run.__module__.startswith("mustpass.solvers.")
+
+
 def choose_solver(
     inst: Instance, time_limit: float | None = None, *, calibration: Calibration | None = None
 ) -> tuple[SolverSpec, str]:
@@ -115,9 +131,9 @@ def choose_solver(
     cal = calibration or load_calibration()
     directed = inst.graph.directed
     since, least = (BAC_DIRECTED_FROM_K, BAC_DIRECTED_MIN_LIMIT_S) if directed else (BAC_FROM_K, BAC_MIN_LIMIT_S)
-    if inst.k >= since and "bac" in solver_names() and (time_limit is None or time_limit >= least):
-        spec = loaded_spec("bac") or get_solver("bac")
-        if spec.run.__module__.startswith("mustpass.solvers."):  # the built-in one, not a caller's
+    if inst.k >= since and (time_limit is None or time_limit >= least):
+        if _builtin("bac"):  # the built-in one, not a caller's
+            spec = loaded_spec("bac") or get_solver("bac")
             kind = "a directed" if directed else "an undirected"
             return spec, (f"{inst.k} mandatory nodes on {kind} graph: bac (branch and cut) from "
                           f"{since} on, measured faster than ilp there")
@@ -125,9 +141,13 @@ def choose_solver(
     exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
         raise RuntimeError("no registered solver can take this instance")
+    head = f"{inst.k} mandatory nodes"
+    if inst.k >= BNB_TAIL_FROM_K and any(c.name != "bnb" for c in exact) and _builtin("bnb"):
+        if any(c.name == "bnb" for c in exact):
+            head += f" (bnb not ranked from {BNB_TAIL_FROM_K} on: a heavy tail)"
+        exact = [c for c in exact if c.name != "bnb"]
     best = exact[0]
     ranking = " < ".join(f"{c.name} {c.seconds:.2g} s" for c in exact)
-    head = f"{inst.k} mandatory nodes"
     if time_limit is None or math.isinf(time_limit) or best.seconds <= time_limit:
         within = "" if time_limit is None or math.isinf(time_limit) else f", within the {time_limit:g} s limit"
         return get_solver(best.name), f"{head}: {best.name} is the fastest prover{within} (est. {ranking})"
