@@ -49,7 +49,8 @@ BAC_MIN_LIMIT_S = 30.0
 #: Mandatory nodes from which ``auto`` runs ``bac`` on directed graphs: on fresh one-way and
 #: asymmetric geometric graphs of 500-2,000 nodes with 40-150 mandatory nodes it proved 14 of 18
 #: instances faster than ``ilp`` (the next best), in 0.61 of its time at the median; at 20-30
-#: ``ilp`` or ``bnb`` was faster (``benchmarks/auto_fresh.py``).
+#: ``ilp`` or ``bnb`` was faster (``benchmarks/auto_fresh.py``; ``benchmarks/results/auto_fresh_770000.md``
+#: and ``auto_fresh_directed_880000.md``).
 BAC_DIRECTED_FROM_K = 40
 #: The least time limit (seconds) under which the directed rule applies (those runs had 10 and 30 s).
 BAC_DIRECTED_MIN_LIMIT_S = 10.0
