@@ -317,3 +317,28 @@ def test_prize_tree_cuts_off_a_walk_over_the_budget_by_rounding() -> None:
     state, order, value, extra = solve_prize_lp(p, leg, np.ones(3, dtype=bool), None, None)
     assert state == "optimal" and order == [0, 2] and value == 11.5
     assert extra["budget_nogoods"] == 1
+
+
+def test_prize_tree_runs_after_another_highs_solve_in_the_process() -> None:
+    """A HiGHS MIP solved first (which starts HiGHS's thread scheduler) leaves the tree's LP working:
+    it must not set an option that HiGHS refuses once the scheduler runs."""
+    import mustpass
+    from mustpass.random_graphs import random_geometric, random_instance
+
+    G = random_geometric(200, seed=1)
+    s, d, M = random_instance(G, 30, seed=1)
+    assert mustpass.solve(G, s, d, M, solver="ilp").status is mustpass.Status.OPTIMAL
+    C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 10.0}, objective="cost"))
+    assert res.status == "optimal" and res.extra["tree"] == "highs" and "tree_stopped" not in res.extra
+
+
+def test_prize_tree_hands_over_to_scip_when_its_lp_fails(monkeypatch) -> None:
+    """An LP that HiGHS does not solve stops the tree; SCIP proves the mission."""
+    from mustpass.solvers.missions import prize_lp
+
+    monkeypatch.setattr(prize_lp._Tree, "solve", lambda self: ("failed", math.nan, np.empty(0), np.empty(0)))
+    C = [[0, 5, 1], [5, 0, 5], [1, 5, 0]]
+    res = solve_orienteering(problem_from_matrix(C, optional={1: 10.0}, objective="cost"))
+    assert res.extra["tree_stopped"] == "LP failed"
+    assert res.status == "optimal" and res.order == [0, 1, 2] and res.value == 10.0

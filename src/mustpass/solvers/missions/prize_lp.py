@@ -112,7 +112,6 @@ class _Tree:
         lp.a_matrix_.value_ = value
         h = self.h = new_highs()
         h.setOptionValue("output_flag", False)
-        h.setOptionValue("threads", 1)
         h.setOptionValue("presolve", "off")
         h.passModel(lp)
         if self.budget is not None:
