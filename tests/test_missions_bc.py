@@ -343,30 +343,3 @@ def test_the_search_reaches_published_sop_values(shared_data: Path, name: str) -
     walk = bc._search(p, prep, None, time.perf_counter() + 2.0)
     check = evaluate_order(p, walk)
     assert check.feasible and check.value <= 1.01 * d.published, check.value
-
-
-def test_auto_takes_the_branch_and_cut_for_windows_on_many_waypoints():
-    """Windows on 20 mandatory waypoints that the bare optimum breaks: auto runs bac's branch and cut
-    (dp first inside it), and proves what dp named proves."""
-    import random
-
-    import networkx as nx
-
-    import mustpass
-    from mustpass.missions import _WINDOWS_BC_MIN
-
-    G = mustpass.scenario("exploration")
-    cg = mustpass.compile_graph(G)
-    rng = random.Random(3)
-    s, d, *M = rng.sample(list(G.nodes), _WINDOWS_BC_MIN + 2)
-    order = rng.sample(M, len(M))  # windows around a random order's arrivals: the bare optimum breaks them
-    t, here, windows = 0.0, s, {}
-    for m in order:
-        t += nx.shortest_path_length(G, here, m, weight="weight")
-        windows[m] = (max(0.0, t - 50), t + 50)
-        here = m
-    sol = mustpass.solve(cg, s, d, M, time_windows=windows, time_limit=60)
-    ref = mustpass.solve(cg, s, d, M, time_windows=windows, solver="dp", time_limit=60)
-    assert sol.solver == "auto:bac" and sol.status is mustpass.Status.OPTIMAL
-    assert ref.status is mustpass.Status.OPTIMAL and sol.objective == ref.objective
-    assert mustpass.solve(cg, s, d, M[:-1], time_windows={m: windows[m] for m in M[:-1]}).solver != "auto:bac"

@@ -87,14 +87,6 @@ _CHOICES_DP_MAX = {"reward": 18, "cost": 11}
 #: (``benchmarks/results/missions_bc_sop.md``); with windows it adds nothing over dp.
 _ORDERING_MIN = 17
 
-#: Time windows on this many mandatory waypoints or more, when the bare optimum breaks them: ``bac``'s
-#: windows-and-precedence branch and cut first. On exploration and Rome walk instances with 20
-#: mandatory nodes and wide windows, dp alone left 9 of 20 unproved at 10 s, with walks up to 25 %
-#: above the optimum; the branch and cut (dp for 15 % of the time, then SCIP from its walk) proved
-#: 3 of those 9 and found better walks on 8 of them (the width-1.0 instances of
-#: ``benchmarks/missions_walks.py``, each engine named).
-_WINDOWS_BC_MIN = 20
-
 #: Up to this many mandatory nodes the bare relaxation runs dp without asking the calibration
 #: (dp is its fastest prover there on every calibrated graph; the choice costs as much as the solve).
 _RELAX_DP_MAX = 10
@@ -325,7 +317,7 @@ def choose_engine(solver: str, mission: MissionSpec, open_end: bool, problem: An
                               f"solvers that do: {', '.join(able) or 'none'}")
         return [spec]
     # names: each solver module is imported only when it runs
-    if problem is not None and (_choices_first(problem) or _ordering_first(problem) or _windows_first(problem)):
+    if problem is not None and (_choices_first(problem) or _ordering_first(problem)):
         return list(_CHOICES_ORDER)
     return list(_AUTO_ORDER)
 
@@ -336,15 +328,6 @@ def _ordering_first(problem: Any) -> bool:
     T = problem.T
     return (bool(problem.precedence) and not problem.has_windows and problem.objective == "cost" and not problem.open_end
             and not problem.optional.any() and T - 2 >= _ORDERING_MIN and bool(problem.mandatory[1 : T - 1].all()))
-
-
-def _windows_first(problem: Any) -> bool:
-    """Whether ``auto`` takes ``bac``'s windows-and-precedence branch and cut first (which runs dp for a
-    share of the time, then SCIP from dp's walk): time windows, the cost objective, every waypoint
-    mandatory, a fixed end, at least :data:`_WINDOWS_BC_MIN` of them."""
-    T = problem.T
-    return (problem.has_windows and problem.objective == "cost" and not problem.open_end
-            and not problem.optional.any() and T - 2 >= _WINDOWS_BC_MIN and bool(problem.mandatory[1 : T - 1].all()))
 
 
 def _choices_first(problem: Any) -> bool:
