@@ -314,7 +314,7 @@ def test_prize_tree_cuts_off_a_walk_over_the_budget_by_rounding() -> None:
     C = [[0, 1.0, 1.5], [1.0, 0, 1.0 + 1e-8], [1.5, 1.0 + 1e-8, 0]]
     p = problem_from_matrix(C, optional={1: 10.0}, objective="cost", budget=2.0)
     leg = np.array([[False, True, True], [False, False, True], [False, True, False]])
-    state, order, value, extra = solve_prize_lp(p, leg, np.ones(3, dtype=bool), None, None)
+    state, order, value, extra = solve_prize_lp(p, leg, np.ones(3, dtype=bool), None)
     assert state == "optimal" and order == [0, 2] and value == 11.5
     assert extra["budget_nogoods"] == 1
 

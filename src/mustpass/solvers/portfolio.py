@@ -132,12 +132,10 @@ def choose_solver(
     cal = calibration or load_calibration()
     directed = inst.graph.directed
     since, least = (BAC_DIRECTED_FROM_K, BAC_DIRECTED_MIN_LIMIT_S) if directed else (BAC_FROM_K, BAC_MIN_LIMIT_S)
-    if inst.k >= since and (time_limit is None or time_limit >= least):
-        if _builtin("bac"):  # the built-in one, not a caller's
-            spec = loaded_spec("bac") or get_solver("bac")
-            kind = "a directed" if directed else "an undirected"
-            return spec, (f"{inst.k} mandatory nodes on {kind} graph: bac (branch and cut) from "
-                          f"{since} on, measured faster than ilp there")
+    if inst.k >= since and (time_limit is None or time_limit >= least) and _builtin("bac"):
+        kind = "a directed" if directed else "an undirected"
+        return loaded_spec("bac") or get_solver("bac"), (f"{inst.k} mandatory nodes on {kind} graph: bac (branch "
+                                                          f"and cut) from {since} on, measured faster than ilp there")
     cands = _candidates(inst, cal)
     exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:

@@ -260,7 +260,103 @@ def _greedy(p: MissionProblem, C: np.ndarray, usable: np.ndarray, seconds: float
     return best
 
 
-class _Model:
+class Legs:
+    """The columns of the node-selection model (one per usable leg, or per edge when the legs are
+    symmetric), the flow network of their separation, and what an LP point says: the walk of an
+    integral point and the violated subtour cuts. Shared by SCIP's model and the HiGHS tree of
+    :mod:`~mustpass.solvers.missions.prize_lp`."""
+
+    def __init__(self, T: int, leg: np.ndarray, symmetric: bool) -> None:
+        self.T = T
+        end = T - 1
+        self.symmetric = symmetric
+        cols = np.triu(leg, 1) if symmetric else leg
+        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(cols))
+        self.n = len(self.tails)
+        if symmetric:  # the flow network of the separation: both directions, the end tied to the start
+            self.ftails = np.concatenate([self.tails, self.heads, [0, end]]).astype(np.int64)
+            self.fheads = np.concatenate([self.heads, self.tails, [end, 0]]).astype(np.int64)
+        else:
+            self.ftails, self.fheads = self.tails, self.heads
+        self.sets = np.zeros((T, T), dtype=np.bool_)
+        self.ks = np.zeros(T, dtype=np.int64)
+
+    def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]]:
+        """The start-end path of an integral point and the node sets of its other cycles."""
+        T, end = self.T, self.T - 1
+        on = np.flatnonzero(x > 0.5)
+        if self.symmetric:
+            nbr: dict[int, list[int]] = {}
+            for c in on.tolist():
+                u, v = int(self.tails[c]), int(self.heads[c])
+                nbr.setdefault(u, []).append(v)
+                nbr.setdefault(v, []).append(u)
+            succ = {}
+            prev, u = -1, 0
+            while u != end and u in nbr:  # orient the path from the start
+                nxt = [w for w in nbr[u] if w != prev]
+                if not nxt or nxt[0] in succ or nxt[0] == 0:
+                    break
+                succ[u] = nxt[0]
+                prev, u = u, nxt[0]
+            for r, near in nbr.items():  # orient the other cycles
+                if r in succ or r == end or r == 0 or any(succ.get(q) == r for q in near):
+                    continue
+                prev, u = -1, r
+                while u not in succ:
+                    nxt = [w for w in nbr[u] if w != prev]
+                    if not nxt:
+                        break
+                    succ[u] = nxt[0]
+                    prev, u = u, nxt[0]
+        else:
+            succ = {int(self.tails[c]): int(self.heads[c]) for c in on}
+        path = [0]
+        seen = {0}
+        while path[-1] != end and path[-1] in succ and succ[path[-1]] not in seen:
+            path.append(succ[path[-1]])
+            seen.add(path[-1])
+        cycles = []
+        rest = [u for u in succ if u not in seen]
+        done: set[int] = set()
+        for u in rest:
+            if u in done:
+                continue
+            cyc = [u]
+            done.add(u)
+            w = succ.get(u)
+            while w is not None and w not in done and w not in seen:
+                cyc.append(w)
+                done.add(w)
+                w = succ.get(w)
+            S = np.zeros(T, dtype=bool)
+            S[cyc] = True
+            cycles.append(S)
+        return path, cycles
+
+    def cut_columns(self, S: np.ndarray) -> np.ndarray:
+        if self.symmetric:
+            return np.flatnonzero(S[self.heads] != S[self.tails])
+        return np.flatnonzero(S[self.heads] & ~S[self.tails])
+
+
+    def violated(self, x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, int]]:
+        """Violated cuts ``(S, k)`` of an LP point (:func:`~mustpass.solvers.missions.orienteering_kernel.separate`)."""
+        f = 2.0 if self.symmetric else 1.0
+        fx = np.concatenate([x, x, [3.0, 3.0]]) if self.symmetric else x
+        n = separate(self.T, self.ftails, self.fheads, fx, y, f, _EPS, _VIOLATION, self.sets, self.ks)
+        out = []
+        for i in range(n):
+            S = self.sets[i].copy()
+            k = int(self.ks[i])
+            if S[0] or S[self.T - 1]:  # pragma: no cover - the flow network ties the end to the start
+                continue
+            if float(x[self.cut_columns(S)].sum()) < f * y[k] - _VIOLATION:
+                out.append((S, k))
+        return out
+
+
+class _Model(Legs):
     """The SCIP model of one mission and its subtour constraint handler."""
 
     def __init__(self, p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None,
@@ -268,20 +364,12 @@ class _Model:
                  reward_at_least: float | None = None) -> None:
         from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
+        super().__init__(p.T, leg, _symmetric(p, leg))
         self.p = p
-        T = self.T = p.T
+        T = self.T
         end = T - 1
         self.C = np.where(leg, p.cost, np.inf)
-        self.symmetric = _symmetric(p, leg)
-        cols = np.triu(leg, 1) if self.symmetric else leg
-        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(cols))
-        self.n = len(self.tails)
         self.arc = {(int(u), int(v)): c for c, (u, v) in enumerate(zip(self.tails, self.heads))}
-        if self.symmetric:  # the flow network of the separation: both directions, the end tied to the start
-            self.ftails = np.concatenate([self.tails, self.heads, [0, end]]).astype(np.int64)
-            self.fheads = np.concatenate([self.heads, self.tails, [end, 0]]).astype(np.int64)
-        else:
-            self.ftails, self.fheads = self.tails, self.heads
         self.deadline = deadline
         # the walk cost may pass the budget by the reference's rounding slack
         self.budget = None if p.budget is None else float(p.budget) + budget_slack(p.budget)
@@ -367,8 +455,6 @@ class _Model:
                           maxprerounds=0, delaysepa=False, delayprop=False, needscons=False)
         self.m = m
         self.tx: list[Any] = []
-        self.sets = np.zeros((T, T), dtype=np.bool_)
-        self.ks = np.zeros(T, dtype=np.int64)
         self.ty: dict[int, Any] = {}
 
     def cost_at_reward(self, reward_at_least: float) -> None:
@@ -405,65 +491,7 @@ class _Model:
                 y[v] = m.getSolVal(sol, var)
         return x, y
 
-    def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]]:
-        """The start-end path of an integral point and the node sets of its other cycles."""
-        T, end = self.T, self.T - 1
-        on = np.flatnonzero(x > 0.5)
-        if self.symmetric:
-            nbr: dict[int, list[int]] = {}
-            for c in on.tolist():
-                u, v = int(self.tails[c]), int(self.heads[c])
-                nbr.setdefault(u, []).append(v)
-                nbr.setdefault(v, []).append(u)
-            succ = {}
-            prev, u = -1, 0
-            while u != end and u in nbr:  # orient the path from the start
-                nxt = [w for w in nbr[u] if w != prev]
-                if not nxt or nxt[0] in succ or nxt[0] == 0:
-                    break
-                succ[u] = nxt[0]
-                prev, u = u, nxt[0]
-            for r, near in nbr.items():  # orient the other cycles
-                if r in succ or r == end or r == 0 or any(succ.get(q) == r for q in near):
-                    continue
-                prev, u = -1, r
-                while u not in succ:
-                    nxt = [w for w in nbr[u] if w != prev]
-                    if not nxt:
-                        break
-                    succ[u] = nxt[0]
-                    prev, u = u, nxt[0]
-        else:
-            succ = {int(self.tails[c]): int(self.heads[c]) for c in on}
-        path = [0]
-        seen = {0}
-        while path[-1] != end and path[-1] in succ and succ[path[-1]] not in seen:
-            path.append(succ[path[-1]])
-            seen.add(path[-1])
-        cycles = []
-        rest = [u for u in succ if u not in seen]
-        done: set[int] = set()
-        for u in rest:
-            if u in done:
-                continue
-            cyc = [u]
-            done.add(u)
-            w = succ.get(u)
-            while w is not None and w not in done and w not in seen:
-                cyc.append(w)
-                done.add(w)
-                w = succ.get(w)
-            S = np.zeros(T, dtype=bool)
-            S[cyc] = True
-            cycles.append(S)
-        return path, cycles
-
     # ---- cuts
-    def cut_columns(self, S: np.ndarray) -> np.ndarray:
-        if self.symmetric:
-            return np.flatnonzero(S[self.heads] != S[self.tails])
-        return np.flatnonzero(S[self.heads] & ~S[self.tails])
-
     def add_gsec(self, S: np.ndarray, k: int, force: bool) -> bool:
         """Add ``x(delta-(S)) >= y[k]`` as a global cut; whether SCIP found the node infeasible."""
         idx = self.cut_columns(S)
@@ -477,21 +505,6 @@ class _Model:
                              True, removable=False)
         self.extra["budget_nogoods"] += 1
         return infeasible
-
-    def violated(self, x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, int]]:
-        """Violated cuts ``(S, k)`` of an LP point (:func:`~mustpass.solvers.missions.orienteering_kernel.separate`)."""
-        f = 2.0 if self.symmetric else 1.0
-        fx = np.concatenate([x, x, [3.0, 3.0]]) if self.symmetric else x
-        n = separate(self.T, self.ftails, self.fheads, fx, y, f, _EPS, _VIOLATION, self.sets, self.ks)
-        out = []
-        for i in range(n):
-            S = self.sets[i].copy()
-            k = int(self.ks[i])
-            if S[0] or S[self.T - 1]:  # pragma: no cover - the flow network ties the end to the start
-                continue
-            if float(x[self.cut_columns(S)].sum()) < f * y[k] - _VIOLATION:
-                out.append((S, k))
-        return out
 
     def offer(self, order: list[int]) -> bool:
         """Give SCIP the walk ``order``; whether it took it."""
@@ -719,16 +732,18 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
     if deadline is not None and deadline <= time.perf_counter():
         return _result(p, "unknown", None, None, "deadline reached before the solve", 0, extra, t0)
 
+    def greedy_walk() -> list[int] | None:  # SCIP's first walk, when the reference takes it
+        g = _greedy(p, np.where(leg, p.cost, np.inf), usable)
+        return g if g is not None and evaluate_order(p, g).feasible else None
+
     use_tree = tree and p.objective == "cost" and T <= TREE_MAX_T and _symmetric(p, leg)
     # the tree's LP points give its walks; a greedy walk is made only for SCIP
-    first = None if use_tree else _greedy(p, np.where(leg, p.cost, np.inf), usable)
-    if first is not None and not evaluate_order(p, first).feasible:
-        first = None
+    first = None if use_tree else greedy_walk()
     if p.objective == "cost":
         if use_tree:
             from mustpass.solvers.missions.prize_lp import solve_prize_lp
 
-            state, walk, bound, more = solve_prize_lp(p, leg, usable, first, deadline)
+            state, walk, bound, more = solve_prize_lp(p, leg, usable, deadline)
             extra.update(more)
             if state == "infeasible":
                 return _result(p, "infeasible", None, None,
@@ -736,7 +751,7 @@ def solve_orienteering(problem: MissionProblem, *, deadline: float | None = None
                                extra, t0)
             if state == "optimal":
                 return _result(p, "optimal", walk, bound, "", more["tree_nodes"], extra, t0)
-            first = walk if walk is not None else _greedy(p, np.where(leg, p.cost, np.inf), usable)
+            first = walk if walk is not None else greedy_walk()
         status, order, dual, nodes, mm = _run(p, leg, usable, deadline, log, scip_params, "cost", None, first, extra)
         if status == "infeasible":
             return _result(p, "infeasible", None, None, "no walk serves the mandatory waypoints within the budget",

@@ -44,7 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from mustpass.solvers.missions.orienteering_kernel import odd_blossoms, separate
+from mustpass.solvers.missions.orienteering import Legs
+from mustpass.solvers.missions.orienteering_kernel import odd_blossoms
 from mustpass.solvers.missions.problem import (
     MissionProblem,
     budget_slack,
@@ -65,7 +66,7 @@ STRONG = 2
 _ROUNDS = 50
 
 
-class _Tree:
+class _Tree(Legs):
     """The LP of one mission and the search over it."""
 
     def __init__(self, p: MissionProblem, leg: np.ndarray, usable: np.ndarray) -> None:
@@ -73,13 +74,10 @@ class _Tree:
 
         from mustpass.solvers.ilp.model import new_highs
 
+        super().__init__(p.T, leg, True)
         self.p = p
-        T = self.T = p.T
+        T, n = self.T, self.n
         end = T - 1
-        self.tails, self.heads = (a.astype(np.int64) for a in np.nonzero(np.triu(leg, 1)))
-        n = self.n = len(self.tails)
-        self.ftails = np.concatenate([self.tails, self.heads, [0, end]]).astype(np.int64)
-        self.fheads = np.concatenate([self.heads, self.tails, [end, 0]]).astype(np.int64)
         self.col = np.full((T, T), -1, dtype=np.int64)
         self.col[self.tails, self.heads] = np.arange(n)
         self.served = np.flatnonzero(p.optional & usable)
@@ -117,8 +115,6 @@ class _Tree:
         if self.budget is not None:
             h.addRow(-math.inf, self.budget, n, np.arange(n, dtype=np.int32), self.cost)
         self.offset = float(rew.sum())
-        self.sets = np.zeros((T, T), dtype=np.bool_)
-        self.ks = np.zeros(T, dtype=np.int64)
         self.cuts = 0
         self.nogoods = 0
         self.lp_solves = 0
@@ -143,7 +139,7 @@ class _Tree:
 
     def add_cut(self, S: np.ndarray, k: int) -> None:
         """``x(delta(S)) - 2 y[k] >= 0`` (``>= 2`` when ``k`` is always served)."""
-        cols = np.flatnonzero(S[self.heads] != S[self.tails]).astype(np.int32)
+        cols = self.cut_columns(S).astype(np.int32)
         vals = np.ones(cols.size)
         lower = 2.0
         if self.ycol[k] >= 0:
@@ -154,18 +150,11 @@ class _Tree:
         self.cuts += 1
 
     def separate(self, x: np.ndarray, y: np.ndarray) -> int:
-        """Add the violated subtour cuts of the LP point; how many."""
-        fx = np.concatenate([x, x, [3.0, 3.0]])
-        found = separate(self.T, self.ftails, self.fheads, fx, y, 2.0, _EPS, _VIOLATION, self.sets, self.ks)
-        added = 0
-        for i in range(found):
-            S = self.sets[i]
-            if S[0] or S[self.T - 1]:  # pragma: no cover - the flow network ties the end to the start
-                continue
-            if float(x[np.flatnonzero(S[self.heads] != S[self.tails])].sum()) < 2.0 * y[self.ks[i]] - _VIOLATION:
-                self.add_cut(S.copy(), int(self.ks[i]))
-                added += 1
-        return added
+        """Add the violated subtour cuts of the LP point (:meth:`Legs.violated`); how many."""
+        cuts = self.violated(x, y)
+        for S, k in cuts:
+            self.add_cut(S, k)
+        return len(cuts)
 
     def blossoms(self, x: np.ndarray, y: np.ndarray) -> int:
         """Add the violated blossoms ``x(E(H)) + x(T) <= y(H) + (|T| - 1) / 2`` that
@@ -183,39 +172,6 @@ class _Tree:
             self.h.addRow(-math.inf, rhs, cols.size, cols, vals)
             self.cuts += 1
         return found
-
-    def walk(self, x: np.ndarray) -> tuple[list[int], list[np.ndarray]]:
-        """The start-end path of an integral point and the node sets of its cycles."""
-        T, end = self.T, self.T - 1
-        nbr: list[list[int]] = [[] for _ in range(T)]
-        for c in np.flatnonzero(x > 0.5).tolist():
-            u, v = int(self.tails[c]), int(self.heads[c])
-            nbr[u].append(v)
-            nbr[v].append(u)
-        seen = np.zeros(T, dtype=bool)
-        path = [0]
-        seen[0] = True
-        while path[-1] != end:
-            nxt = [w for w in nbr[path[-1]] if not seen[w]]
-            if not nxt:
-                break
-            path.append(nxt[0])
-            seen[nxt[0]] = True
-        cycles = []
-        for r in range(T):
-            if seen[r] or not nbr[r]:
-                continue
-            S = np.zeros(T, dtype=bool)
-            stack = [r]
-            while stack:
-                u = stack.pop()
-                if S[u]:
-                    continue
-                S[u] = True
-                stack.extend(w for w in nbr[u] if not S[w])
-            seen |= S
-            cycles.append(S)
-        return path, cycles
 
     def nogood(self, path: list[int]) -> None:
         """``x(walk) <= |walk| - 1``: the legs of a walk whose float sum passes the budget."""
@@ -255,13 +211,13 @@ def _strong(tree: _Tree, z: np.ndarray, value: float, lo: np.ndarray, hi: np.nda
     return best_c, best_sides
 
 
-def solve_prize_lp(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, first: list[int] | None,
-                   deadline: float | None, node_limit: int | None = None,
+def solve_prize_lp(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, deadline: float | None,
+                   node_limit: int | None = None,
                    ) -> tuple[str, list[int] | None, float, dict[str, Any]]:
     """The HiGHS tree on a prize-collecting mission with edge legs (see the module Notes).
 
     ``leg``: the usable legs (``leg[u, v] == leg[v, u]`` at one cost between waypoints, none into the
-    start or out of the end); ``usable``: the terminals kept; ``first``: a walk to start from;
+    start or out of the end); ``usable``: the terminals kept;
     ``node_limit``: :data:`NODE_LIMIT` when ``None``. Returns ``(status, order, bound, extra)``: ``status`` ``"optimal"`` or ``"infeasible"`` (both
     proved), or ``"stopped"`` (see the Notes) with the best walk so far (``None``: none) and the root's
     bound (``nan``: none).
@@ -270,12 +226,8 @@ def solve_prize_lp(p: MissionProblem, leg: np.ndarray, usable: np.ndarray, first
     tree = _Tree(p, leg, usable)
     costs = np.concatenate([tree.cost, p.reward[tree.served].astype(float)])
     integral = bool(np.all(costs == np.round(costs)))
-    best: list[int] | None = None
+    best: list[int] | None = None  # the LP's walks are the only ones: no first walk is needed
     inc = math.inf
-    if first is not None:
-        check = evaluate_order(p, first)
-        if check.feasible:
-            best, inc = list(first), float(check.value)
 
     def tol(value: float) -> float:
         return 1e-6 if integral else 1e-9 * max(1.0, abs(value))
