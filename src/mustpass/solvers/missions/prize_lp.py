@@ -44,7 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from mustpass.solvers.missions.orienteering import Legs
+from mustpass.solvers.missions.legs import EPS as _EPS
+from mustpass.solvers.missions.legs import VIOLATION as _VIOLATION
+from mustpass.solvers.missions.legs import Legs
 from mustpass.solvers.missions.orienteering_kernel import odd_blossoms
 from mustpass.solvers.missions.problem import (
     MissionProblem,
@@ -56,10 +58,6 @@ __all__ = ["NODE_LIMIT", "solve_prize_lp"]
 
 #: Tree nodes the HiGHS tree may open before it hands the mission to SCIP.
 NODE_LIMIT = 64
-#: Values below this count as zero in the support graph; integrality tolerance.
-_EPS = 1e-6
-#: A cut counts as violated when the LP point misses it by more than this.
-_VIOLATION = 1e-4
 #: Branching candidates whose two sides are solved before one is chosen.
 STRONG = 2
 #: Cut rounds per tree node before it branches anyway.
