@@ -146,6 +146,22 @@ def test_dense_matches_oracle_with_many_labels(case: dict) -> None:
     _agree(case, sweep=None)
 
 
+@_settings(800)
+@given(missions())
+def test_dense_with_completion_bounds_from_the_start_matches_oracle(case: dict) -> None:
+    # the bounds and the first walk join a sweep only once it passes _SMALL_BOUND_FROM labels: here
+    # from its first subset on, so they cut on every mission
+    with mock.patch.object(dp, "_SMALL_BOUND_FROM", -1000):
+        _agree(case)
+
+
+@_settings(250)
+@given(missions(max_waypoints=6, against=True))
+def test_dense_with_completion_bounds_and_many_labels_matches_oracle(case: dict) -> None:
+    with mock.patch.object(dp, "_SMALL_BOUND_FROM", -1000):
+        _agree(case, sweep=None)
+
+
 @_settings(250)
 @given(missions(max_waypoints=6, against=True))
 def test_label_overflow_falls_back_to_the_stagewise_sweep(case: dict) -> None:
@@ -287,13 +303,51 @@ def _deadline(case: dict, ticks: int) -> None:
 
 # ---- hand-made cases -------------------------------------------------------------------------------
 
+def test_completion_bounds_are_the_cheapest_orders() -> None:
+    from itertools import permutations
+
+    from mustpass.solvers.missions import small_kernel
+
+    rnd = np.random.default_rng(3)
+    T = 7
+    D = rnd.integers(1, 30, size=(T, T)).astype(float)
+    np.fill_diagonal(D, 0.0)
+    n, end = 5, T - 1
+    term = np.arange(1, 6, dtype=np.int64)  # local waypoint j is terminal j + 1
+    mlist = np.array([0, 2, 3], dtype=np.int64)  # three of them mandatory
+    hk = small_kernel.completion_bounds(n, term, mlist, D, end)
+    for R in range(1 << mlist.size):
+        left = [int(term[mlist[r]]) for r in range(mlist.size) if R >> r & 1]
+        for j in range(n + 1):
+            u = 0 if j == n else int(term[j])
+            best = min(sum(D[a, b] for a, b in zip([u, *p], [*p, end])) for p in permutations(left))
+            assert hk[R, j] == best, (R, j)
+
+
+def test_a_wide_sweep_starts_from_the_first_walk_and_cuts_by_the_bounds() -> None:
+    # ten waypoints on a line with windows that bind nothing: the sweep outgrows _SMALL_BOUND_FROM
+    # labels, then the walk along the line is its incumbent and the bounds cut all but that walk
+    T = 12
+    x = np.arange(T, dtype=float)
+    C = np.abs(x[:, None] - x[None, :])
+    p = problem_from_matrix(C, mandatory=range(1, T - 1), windows={v: (0.0, 100.0) for v in range(1, T - 1)})
+    r = solve_mission_dp(p)
+    assert r.status == "optimal" and r.order == list(range(T)) and r.value == T - 1
+    assert r.extra["incumbent_from"] == "walk"
+    with mock.patch.object(dp, "_SMALL_BOUND_FROM", 10**9):  # no bounds: the full sweep
+        full = solve_mission_dp(p)
+    assert full.order == r.order and full.nodes > 4 * r.nodes, (full.nodes, r.nodes)
+
+
 def _against(k: int, seed: int = 0) -> MissionProblem:
     """``k`` waypoints on direct legs whose time is ``100 - cost``: every order of a subset costs and
-    takes its own amount, along one line, so a state's labels are all Pareto-optimal."""
+    takes its own amount, along one line, so a state's labels are all Pareto-optimal (the earliest
+    arrival within a budget that binds no walk: no bound on the cost still to pay cuts a label)."""
     rnd = np.random.default_rng(seed)
     T = k + 2
     C = rnd.integers(1, 60, size=(T, T)).astype(float)
-    return problem_from_matrix(C, time=100.0 - C, mandatory=range(1, T - 1), windows={T - 1: (0, 1e6)})
+    return problem_from_matrix(C, time=100.0 - C, mandatory=range(1, T - 1), windows={T - 1: (0, 1e6)},
+                               objective="arrival", budget=1e6)
 
 
 def _brute(problem: MissionProblem) -> float:

@@ -44,7 +44,15 @@ With at most :data:`_SMALL_MAX` servable waypoints a dense sweep runs instead, w
 one-larger supersets), and for each ``j`` in ``S`` the Pareto set of the labels of ``(S, j)``, pulled
 from the labels of every ``(S - j, i)`` by the same extension and the same window, reachability and
 budget cuts. Its labels sit in one pool with back-pointers, so the optimal order is read back at the
-end. A state with more than :data:`_SMALL_LABELS` Pareto labels stops it and the stage-wise sweep
+end. A sweep that passes :data:`_SMALL_BOUND_FROM` labels (wide windows: most orders stay feasible)
+then adds a stronger bound and an incumbent: ``hk[R, j]``, the cheapest order from ``j`` through the
+unserved mandatory waypoints ``R`` to the end on the cost closure, windows and precedence dropped
+(Held-Karp run backwards, :func:`~mustpass.solvers.missions.small_kernel.completion_bounds`), is a
+lower bound on the cost still to pay that joins the budget and incumbent cuts; and a walk through the
+mandatory waypoints by the pilot method (each step to the waypoint whose greedy completion, least leg
+plus ``hk``, is cheapest, where the windows allow) seeds the incumbent when it is better. On the
+exploration scenario with 10 mandatory waypoints and windows as wide as the walk, the two took the
+sweep from about 5,500 labels to about 300. A state with more than :data:`_SMALL_LABELS` Pareto labels stops it and the stage-wise sweep
 solves the mission instead: no label is ever dropped. When the deadline stops the dense sweep, its
 best walk so far is returned with the start's bound (every walk extends the start's label); from
 :data:`_BEAM_MIN` waypoints on, a deadline that leaves less time than the dense sweep may need sends
@@ -89,6 +97,9 @@ _SEED_MIN = 8
 _SMALL_LABELS = 16  # Pareto labels a state of the dense sweep may hold (at most 127); more: the stage-wise sweep
 _SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
 _SMALL_CHUNK_LABELS = 1 << 16  # and labels
+#: Labels of the dense sweep from which it computes its completion bounds and a first walk
+#: (:func:`~mustpass.solvers.missions.small_kernel.completion_bounds`; a narrow sweep is done sooner).
+_SMALL_BOUND_FROM = 256
 #: Seconds per state ``(S, j)`` the dense sweep may take (about 0.4 s for the 2**16 * 16 states of 16
 #: waypoints without windows); with less time left than that before the deadline, from
 #: :data:`_BEAM_MIN` waypoints on, the stage-wise sweep runs instead, so its beams find a walk in time.
@@ -104,6 +115,7 @@ class _Prep:
     C: np.ndarray
     Tm: np.ndarray
     tmin: np.ndarray
+    cclos: np.ndarray
     cclos_end: np.ndarray
     early: np.ndarray
     late: np.ndarray
@@ -317,7 +329,7 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
     objective = OBJECTIVES.index(problem.objective)
     budget = math.inf if problem.budget is None else float(problem.budget)
     return _Prep(
-        T=T, W=W, C=C, Tm=Tm, tmin=tmin, cclos_end=np.ascontiguousarray(cclos[:, end]), early=early,
+        T=T, W=W, C=C, Tm=Tm, tmin=tmin, cclos=cclos, cclos_end=np.ascontiguousarray(cclos[:, end]), early=early,
         late=late, serv=serv, cand=cand, premask=premask, mandeff=mandeff, isopt=opt & servable,
         reward=reward, minin=minin, optlb=optlb, mord=mord, rowmax=np.ascontiguousarray(rowmax),
         # the kernels compare a walk's cost with the budget and its float slack (evaluate_order's rule)
@@ -502,12 +514,35 @@ def _root_bound(P: _Prep) -> float:
     return P.orem0
 
 
+def _rollout(P: _Prep, n: int, term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, needmask: int,
+             hk: np.ndarray, inc: np.ndarray) -> list[int] | None:
+    """The dense sweep's incumbent ``inc`` (cost objective) replaced by
+    :func:`~mustpass.solvers.missions.small_kernel.rollout`'s walk through the mandatory waypoints
+    where that is better; the walk (terminals) when it is, else ``None``."""
+    walk = np.empty(mlist.size, dtype=np.int64)
+    end = P.T - 1
+    c = small_kernel.rollout(n, term, pmask, mlist, hk, P.C, P.Tm, P.tmin, P.early, P.late, P.serv, end,
+                             P.dep0, P.budget, walk)
+    if not math.isfinite(c):
+        return None
+    left = float(sum(P.reward[term[j]] for j in range(n) if not needmask >> j & 1))  # optional, unserved
+    value = c + left + P.rlost
+    if inc[2] != 0.0 and value >= inc[0]:
+        return None
+    inc[0], inc[1], inc[2], inc[3] = value, c, 1.0, -1.0
+    return [0, *term[walk].tolist(), end]
+
+
 def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray, list[int]] | None = None,
-           ) -> tuple[str, list[int] | None, int] | None:
-    """The dense subset sweep: ``(state, order, labels)``, ``state`` ``"done"`` or ``"deadline"``;
+           bound_from: int | None = None) -> tuple[str, list[int] | None, int, str] | None:
+    """The dense subset sweep: ``(state, order, labels, source)``, ``state`` ``"done"`` or ``"deadline"``,
+    ``source`` where the order comes from (``"beam0"``: the seed, ``"walk"``: the first walk,
+    ``"dense"``: the sweep, ``""``: none);
     ``None`` when a state overflows its Pareto buffer or the tables would pass ``limit`` bytes.
     ``seed``: an incumbent ``(inc, order)`` found before (the stage-wise kernel's ``inc``), which the
-    sweep's cuts start from and which stands unless a strictly better walk is found."""
+    sweep's cuts start from and which stands unless a strictly better walk is found. ``bound_from``:
+    the labels from which the completion bounds and the first walk join (:data:`_SMALL_BOUND_FROM`
+    when ``None``)."""
     n = int(P.cand.size)
     term = P.cand.astype(np.int64)
     local = {int(t): i for i, t in enumerate(term)}
@@ -546,19 +581,33 @@ def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray,
     pool[3][0] = -1
     top = np.ones(1, dtype=np.int64)
     inc = np.zeros(4)
+    seed_from = "beam0"
     if seed is not None:  # the stage-wise kernel's layout: [value, cost, reward, found]
         inc[0], inc[1], inc[2] = seed[0][0], seed[0][1], 1.0
         inc[3] = -1.0  # the seed's walk, not a label of the pool
     kmax = min(_SMALL_LABELS, 127)  # a state's label count is an int8
     buf = (np.empty(kmax), np.empty(kmax), np.empty(kmax, dtype=np.int64))
-    head = 0
+    end = P.T - 1
+    bound_from = _SMALL_BOUND_FROM if bound_from is None else bound_from
+    hk = np.zeros((1, n + 1))  # no completion bound until the sweep proves big enough to need one
+    bounded = not (P.objective == 0 or math.isfinite(P.budget)) or not mlist.size
+    head = calls = 0
     while head < tail[0]:
         if deadline is not None and _time.perf_counter() >= deadline:
             break
+        if not bounded and calls:  # the first call stopped at its room: a wide sweep
+            bounded = True
+            hk = small_kernel.completion_bounds(n, term, mlist, P.cclos, end)
+            if P.objective == 0:
+                walk = _rollout(P, n, term, pmask, mlist, needmask, hk, inc)
+                if walk is not None:
+                    seed, seed_from = (inc.copy(), walk), "walk"
+        room = bound_from + n * kmax if not bounded else int(top[0]) + _SMALL_CHUNK_LABELS
+        calls += 1
         head = small_kernel.sweep(
-            head, head + _SMALL_CHUNK, int(top[0]) + _SMALL_CHUNK_LABELS, queue, tail, queued, n, term,
+            head, head + _SMALL_CHUNK, room, queue, tail, queued, n, term,
             pmask, mlist, needmask, optmask, P.C, P.Tm, P.tmin, P.cclos_end, P.early, P.late, P.serv,
-            P.minin, P.reward, P.optlb, P.T - 1, P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
+            P.minin, P.reward, P.optlb, hk, P.T - 1, P.budget, P.btol, P.rlost, P.objective, P.use_cost, P.use_time, off, cnt, live, *pool, top,
             inc, *buf,
         )
         if head == small_kernel.OVERFLOW:
@@ -572,16 +621,18 @@ def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray,
                 new[: old.size] = old
                 pool[k] = new
     order = None
+    source = ""
     if inc[2] != 0.0 and inc[3] < 0:
-        order = seed[1]
+        order, source = seed[1], seed_from  # type: ignore[index]
     elif inc[2] != 0.0:
+        source = "dense"
         order = []
         q = int(inc[3])
         while q > 0:
             order.append(int(term[pool[3][q]]))
             q = int(pool[2][q])
         order = [0, *reversed(order), P.T - 1]
-    return ("done" if head >= tail[0] else "deadline"), order, int(top[0]) - 1
+    return ("done" if head >= tail[0] else "deadline"), order, int(top[0]) - 1, source
 
 
 def solve_mission_dp(
@@ -637,8 +688,7 @@ def solve_mission_dp(
                 seed = (inc, sw.best_order)
         dense = _dense(P, limit, deadline, seed)
     if dense is not None:
-        state, best, labels = dense
-        source = "" if best is None else ("beam0" if seed is not None and best is seed[1] else "dense")
+        state, best, labels, source = dense
         extra = {"sweep": "dense", "stages": int(P.cand.size) + 1 if state == "done" else 0, "seconds": 0.0,
                  "incumbent_from": source}
         return _result(problem, state, best, _root_bound(P), created + labels, extra, t0)
@@ -697,13 +747,15 @@ def _result(problem: MissionProblem, state: str, best: list[int] | None, bound: 
 
 
 def _warm() -> None:
-    """A 3-terminal mission by both sweeps, and one rehash: every kernel, with the engine's types."""
+    """A 3-terminal mission by both sweeps (the dense one with its completion bounds and first walk
+    too), and one rehash: every kernel, with the engine's types."""
     from mustpass.solvers.missions.problem import problem_from_matrix
 
     problem = problem_from_matrix([[0, 1, 2], [1, 0, 1], [2, 1, 0]], mandatory=[1])
     P = _prepare(problem)
     assert not isinstance(P, str)
     _dense(P, DEFAULT_MEMORY_LIMIT, None)
+    _dense(P, DEFAULT_MEMORY_LIMIT, None, bound_from=-1000)  # bounds from the first subset
     _staged(problem, P, DEFAULT_MEMORY_LIMIT, None, _time.perf_counter())
     dp_kernel.rehash(np.zeros((1, 1), dtype=np.uint64), np.zeros(1, dtype=np.int64),
                      np.ones(1, dtype=np.bool_), 1, np.full(2, -1, dtype=np.int64))

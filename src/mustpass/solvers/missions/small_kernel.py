@@ -19,7 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["OVERFLOW", "sweep"]
+__all__ = ["OVERFLOW", "completion_bounds", "rollout", "sweep"]
 
 _INF = np.inf
 
@@ -32,9 +32,9 @@ def sweep(
     head: int, stop: int, room: int, queue: np.ndarray, tail: np.ndarray, queued: np.ndarray, n: int,
     term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, needmask: int, optmask: int,
     C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray, cclos_end: np.ndarray, early: np.ndarray,
-    late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, optlb: np.ndarray, end: int,
-    budget: float, btol: float, rlost: float, objective: int, use_cost: bool, use_time: bool,
-    off: np.ndarray, cnt: np.ndarray, live: np.ndarray, pCost: np.ndarray, pTime: np.ndarray,
+    late: np.ndarray, serv: np.ndarray, minin: np.ndarray, reward: np.ndarray, optlb: np.ndarray,
+    hk: np.ndarray, end: int, budget: float, btol: float, rlost: float, objective: int, use_cost: bool,
+    use_time: bool, off: np.ndarray, cnt: np.ndarray, live: np.ndarray, pCost: np.ndarray, pTime: np.ndarray,
     pPar: np.ndarray, pLast: np.ndarray, top: np.ndarray, inc: np.ndarray, bufC: np.ndarray,
     bufT: np.ndarray, bufP: np.ndarray,
 ) -> int:
@@ -69,6 +69,11 @@ def sweep(
             # for the cost objective, each optional one left adds its leg in or its reward
             lbm = minin[end]
             lbo = 0.0
+            R = 0
+            if hk.shape[0] > 1:
+                for r in range(nm):
+                    if not (S >> mlist[r]) & 1:
+                        R |= 1 << r
             if budget < _INF or objective == 0:
                 for r in range(nm):
                     if not (S >> mlist[r]) & 1:
@@ -109,12 +114,22 @@ def sweep(
                                 tcap = x
                     if -_INF < tcap < _INF:
                         tcap += 1e-9 * (abs(tcap) if abs(tcap) > 1.0 else 1.0)
+                # the cost still to pay from (S, j) at least: the legs into what is left, the
+                # closure to the end, and the cheapest order of the mandatory ones left
+                togo = lbm if lbm > cclos_end[tj] else cclos_end[tj]
+                if hk[R, j] > togo:
+                    togo = hk[R, j]
                 ccap = _INF
                 if budget < _INF:
-                    togo = lbm if lbm > cclos_end[tj] else cclos_end[tj]
                     ccap = budget + btol - togo
                     if ccap > -_INF:
                         ccap += 1e-9 * (abs(ccap) if abs(ccap) > 1.0 else 1.0)
+                if objective == 0 and inc[2] != 0.0:
+                    # the incumbent cut: no completion of a label dearer than this is strictly better
+                    tg = togo if togo > lbm + lbo else lbm + lbo
+                    icap = inc[0] + 1e-9 * (abs(inc[0]) if abs(inc[0]) > 1.0 else 1.0) - rlost - tg
+                    if icap < ccap:
+                        ccap = icap
                 nb = 0
                 for i in range(n + 1):  # i == n stands for the start
                     if i == n:
@@ -141,11 +156,6 @@ def sweep(
                         c2 = pCost[q] + lc
                         if c2 > ccap:
                             continue
-                        if objective == 0 and inc[2] != 0.0:
-                            # the incumbent cut: no completion of this label is strictly better
-                            togo = lbm + lbo if lbm + lbo > cclos_end[tj] else cclos_end[tj]
-                            if c2 + togo + rlost > inc[0] + 1e-9 * (abs(inc[0]) if abs(inc[0]) > 1.0 else 1.0):
-                                continue
                         a = pTime[q] + lt
                         st = a if a > early[tj] else early[tj]
                         if st > late[tj]:
@@ -257,3 +267,152 @@ def _complete(
         inc[1] = ct
         inc[2] = 1.0
         inc[3] = q
+
+
+@numba.njit(cache=True, nogil=True)
+def completion_bounds(n: int, term: np.ndarray, mlist: np.ndarray, cclos: np.ndarray, end: int) -> np.ndarray:
+    """``hk[R, j]``: the cheapest walk on the cost closure ``cclos`` from local waypoint ``j`` (``j == n``:
+    the start, terminal 0) through the mandatory ones of ``R`` (bit ``r``: ``mlist[r]``), in any order,
+    to the end. It drops every window, precedence and optional waypoint, so it is a lower bound on the
+    cost of any completion from ``(S, j)`` whose unserved mandatory waypoints are ``R`` (Held-Karp,
+    backwards)."""
+    nm = mlist.shape[0]
+    full = 1 << nm
+    hk = np.empty((full, n + 1))
+    src = np.empty(n + 1, dtype=np.int64)
+    for j in range(n):
+        src[j] = term[j]
+    src[n] = 0
+    leg = np.empty((nm, n + 1))  # leg[r, j]: from j's terminal to mandatory waypoint r
+    for r in range(nm):
+        v = term[mlist[r]]
+        for j in range(n + 1):
+            leg[r, j] = cclos[src[j], v]
+    for j in range(n + 1):
+        hk[0, j] = cclos[src[j], end]
+    for R in range(1, full):
+        row = hk[R]
+        row[:] = _INF
+        for r in range(nm):
+            if (R >> r) & 1:
+                base = hk[R ^ (1 << r), mlist[r]]
+                lr = leg[r]
+                for j in range(n + 1):
+                    x = lr[j] + base
+                    if x < row[j]:
+                        row[j] = x
+    return hk
+
+
+@numba.njit(cache=True, nogil=True)
+def _step(r: int, R: int, S: int, u: int, t: float, term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray,
+          C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray, early: np.ndarray, late: np.ndarray,
+          serv: np.ndarray, end: int) -> float:
+    """The time ready to leave mandatory waypoint ``r`` (bit of ``mlist``) when it is served next from
+    terminal ``u`` left at ``t``, ``R`` left and ``S`` served; ``inf`` when the precedence, the leg, its
+    window, the end's or another one left's forbid it."""
+    m = mlist[r]
+    if pmask[m] & ~S:
+        return _INF
+    v = term[m]
+    if not C[u, v] < _INF:
+        return _INF
+    a = t + Tm[u, v]
+    st = a if a > early[v] else early[v]
+    if st > late[v]:
+        return _INF
+    t2 = st + serv[v]
+    if t2 + tmin[v, end] > late[end]:
+        return _INF
+    for r2 in range(mlist.shape[0]):
+        if r2 != r and (R >> r2) & 1:
+            w = term[mlist[r2]]
+            if t2 + tmin[v, w] > late[w]:
+                return _INF
+    return t2
+
+
+@numba.njit(cache=True, nogil=True)
+def _greedy(R: int, S: int, u: int, c: float, t: float, pos: int, term: np.ndarray, pmask: np.ndarray,
+            mlist: np.ndarray, hk: np.ndarray, C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray,
+            early: np.ndarray, late: np.ndarray, serv: np.ndarray, end: int, order: np.ndarray) -> float:
+    """Complete a walk greedily: each step to the allowed waypoint of least leg plus ``hk`` from it;
+    ``order[pos:]`` gets them. Its cost to the end, ``inf`` when it gets stuck."""
+    nm = mlist.shape[0]
+    while R:
+        best = _INF
+        pick = -1
+        pt = 0.0
+        for r in range(nm):
+            if (R >> r) & 1:
+                t2 = _step(r, R, S, u, t, term, pmask, mlist, C, Tm, tmin, early, late, serv, end)
+                if t2 < _INF:
+                    x = C[u, term[mlist[r]]] + hk[R ^ (1 << r), mlist[r]]
+                    if x < best:
+                        best, pick, pt = x, r, t2
+        if pick < 0:
+            return _INF
+        m = mlist[pick]
+        c += C[u, term[m]]
+        t = pt
+        R ^= 1 << pick
+        S |= 1 << m
+        order[pos] = m
+        pos += 1
+        u = term[m]
+    if not (C[u, end] < _INF and Tm[u, end] < _INF):
+        return _INF
+    a = t + Tm[u, end]
+    if (a if a > early[end] else early[end]) > late[end]:
+        return _INF
+    return c + C[u, end]
+
+
+@numba.njit(cache=True, nogil=True)
+def rollout(
+    n: int, term: np.ndarray, pmask: np.ndarray, mlist: np.ndarray, hk: np.ndarray, C: np.ndarray,
+    Tm: np.ndarray, tmin: np.ndarray, early: np.ndarray, late: np.ndarray, serv: np.ndarray, end: int,
+    dep0: float, budget: float, order: np.ndarray,
+) -> float:
+    """A walk through the mandatory waypoints (bit ``r``: ``mlist[r]``) only, by the pilot method: each
+    step goes to the allowed waypoint whose greedy completion (:func:`_greedy`: least leg plus ``hk``,
+    where the windows, the precedence and the reachability of the others allow it) is the cheapest.
+    ``order`` gets its local waypoints. Returns the walk's cost, ``inf`` when none is found or it
+    passes ``budget``."""
+    nm = mlist.shape[0]
+    R = (1 << nm) - 1
+    S = 0
+    u = 0
+    c = 0.0
+    t = dep0
+    trial = np.empty(nm, dtype=np.int64)
+    total = _INF
+    for step in range(nm):
+        best = _INF
+        pick = -1
+        pt = 0.0
+        for r in range(nm):
+            if not (R >> r) & 1:
+                continue
+            t2 = _step(r, R, S, u, t, term, pmask, mlist, C, Tm, tmin, early, late, serv, end)
+            if not t2 < _INF:
+                continue
+            m = mlist[r]
+            lc = C[u, term[m]]
+            x = c + lc + _greedy(R ^ (1 << r), S | (1 << m), term[m], 0.0, t2, step + 1, term, pmask,
+                                 mlist, hk, C, Tm, tmin, early, late, serv, end, trial)
+            if x < best:
+                best, pick, pt = x, r, t2
+        if pick < 0:
+            return _INF
+        m = mlist[pick]
+        c += C[u, term[m]]
+        t = pt
+        R ^= 1 << pick
+        S |= 1 << m
+        order[step] = m
+        u = term[m]
+        total = best
+    if nm == 0 or total > budget:
+        return _INF
+    return total
