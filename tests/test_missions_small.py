@@ -427,3 +427,39 @@ def test_optional_open_end_and_precedence(objective: str) -> None:
     with mock.patch.object(dp, "_SMALL_MAX", -1):
         s = solve_mission_dp(p)
     assert s.extra["sweep"] == "stages" and s.value == r.value
+
+
+@_settings(600)
+@given(missions())
+def test_stagewise_sweep_with_completion_bounds_matches_oracle(case: dict) -> None:
+    # the stage-wise sweep, with completion bounds from its first stage over at most 2 of the
+    # mandatory waypoints (a lower bound through some of those left), against the oracle
+    with mock.patch.object(dp, "_SMALL_MAX", -1), mock.patch.object(dp, "_STAGE_BOUND_FROM", 0), \
+            mock.patch.object(dp, "_STAGE_BOUND_MAX", 2):
+        _agree(case, sweep="stages")
+
+
+@_settings(300)
+@given(missions())
+def test_stagewise_sweep_with_completion_bounds_over_every_mandatory_waypoint_matches_oracle(case: dict) -> None:
+    with mock.patch.object(dp, "_SMALL_MAX", -1), mock.patch.object(dp, "_STAGE_BOUND_FROM", 0):
+        _agree(case, sweep="stages")
+
+
+def test_stagewise_completion_bounds_cut_a_wide_mission() -> None:
+    # 12 waypoints in the plane, windows that bind nothing, the stage-wise sweep forced: past
+    # _STAGE_BOUND_FROM labels a stage, the cheapest order through the waypoints left cuts most of
+    # what the legs into them cannot
+    rnd = np.random.default_rng(5)
+    T = 14
+    xy = rnd.uniform(0, 100, size=(T, 2))
+    C = np.rint(np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)))
+    p = problem_from_matrix(C, mandatory=range(1, T - 1), windows={v: (0.0, 1e4) for v in range(1, T - 1)})
+    with mock.patch.object(dp, "_SMALL_MAX", -1):
+        with mock.patch.object(dp, "_STAGE_BOUND_FROM", 64):
+            r = solve_mission_dp(p)
+        with mock.patch.object(dp, "_STAGE_BOUND_FROM", 10**12):
+            full = solve_mission_dp(p)
+    assert r.extra["sweep"] == full.extra["sweep"] == "stages"
+    assert r.status == full.status == "optimal" and r.value == full.value
+    assert full.nodes > 3 * r.nodes, (full.nodes, r.nodes)  # 12,418 labels against 3,749

@@ -25,6 +25,13 @@ improve the incumbent. A child is cut when
   ``t + tmin[v, end]`` not below the incumbent's for ``"arrival"``, a reward ``reward(S) + rewards still
   servable`` below the incumbent's for ``"reward"`` (equal: its cost bound must be lower).
 
+Once a stage holds :data:`_STAGE_BOUND_FROM` labels (a cost objective or a budget), the cost still
+to pay is also bounded by ``hk``: the cheapest order on the cost closure through the unserved ones
+among the :data:`_STAGE_BOUND_MAX` mandatory waypoints that close last, to the end (windows and
+precedence dropped; through some of the waypoints left it is no dearer than through all). On the
+exploration scenario with 20 mandatory waypoints and windows as wide as the walk, it took the
+four missions that reach the sweep from 3.7-10 s (one unproved at 10 s) to 0.11-1.33 s.
+
 Before the exact sweep two beam searches (the same extension, keeping the best labels of each stage by
 bound and by time; then a wider one by time if neither reached the end) give an incumbent. Up front,
 waypoints that can never be served are found and removed: on or after a precedence cycle, a window that
@@ -97,6 +104,10 @@ _SEED_MIN = 8
 _SMALL_LABELS = 16  # Pareto labels a state of the dense sweep may hold (at most 127); more: the stage-wise sweep
 _SMALL_CHUNK = 1 << 12  # subsets per dense kernel call between deadline checks
 _SMALL_CHUNK_LABELS = 1 << 16  # and labels
+#: Labels of one stage from which the stage-wise sweep computes completion bounds over at most
+#: :data:`_STAGE_BOUND_MAX` mandatory waypoints (:meth:`_Sweep._bounds`).
+_STAGE_BOUND_FROM = 4096
+_STAGE_BOUND_MAX = 14
 #: Labels of the dense sweep from which it computes its completion bounds and a first walk
 #: (:func:`~mustpass.solvers.missions.small_kernel.completion_bounds`; a narrow sweep is done sooner).
 _SMALL_BOUND_FROM = 256
@@ -393,6 +404,22 @@ class _Sweep:
         self.best_order: list[int] | None = None
         self.tmp = np.zeros(P.W, dtype=np.uint64)
         self.unm = np.zeros(_KCAP + 1, dtype=np.int64)
+        # completion bounds over some mandatory waypoints, once a stage is large (see _bounds)
+        self.hk = np.zeros((1, 1))
+        self.qterm = np.zeros(0, dtype=np.int64)
+        self.qbit = np.full(P.T, -1, dtype=np.int64)
+        self.bounded = not (P.objective == 0 or math.isfinite(P.budget)) or not P.mord.size
+
+    def _bounds(self) -> None:
+        """Turn on the completion bounds: ``hk`` over the :data:`_STAGE_BOUND_MAX` mandatory
+        waypoints that close last (they stay unserved longest, so they bound the most labels); the
+        cheapest order through some of the waypoints left is a lower bound on one through all."""
+        P = self.P
+        self.bounded = True
+        q = P.mord[-_STAGE_BOUND_MAX:].astype(np.int64)
+        self.hk = small_kernel.completion_bounds(P.T, np.arange(P.T, dtype=np.int64), q, P.cclos, P.T - 1)
+        self.qterm = q
+        self.qbit[q] = np.arange(q.size)
 
     def _root(self) -> _Stage:
         P = self.P
@@ -438,6 +465,8 @@ class _Sweep:
         while L > 0:
             if self.deadline is not None and _time.perf_counter() >= self.deadline:
                 return "deadline", self._bound(cur, L), stage
+            if not self.bounded and L >= _STAGE_BOUND_FROM:
+                self._bounds()
             cap = max(1024, min(4 * L * ncand, 1 << 16))
             self._guard(cap, L)
             nxt = _Stage(cap, P.W)
@@ -452,7 +481,8 @@ class _Sweep:
                     nxt.need, nxt.par, nxt.alive, nxt.nxt, nxt.head, cnt, table, P.C, P.Tm, P.tmin,
                     P.cclos_end, P.early, P.late, P.serv, P.cand, P.premask, P.mandeff, P.isopt, P.reward,
                     P.minin, P.optlb, P.mord, P.rowmax, P.T - 1, P.budget, P.btol, P.rlost, P.objective,
-                    P.use_cost, P.use_time, _KCAP, self.inc, self.inc_idx, self.tmp, self.unm,
+                    P.use_cost, P.use_time, _KCAP, self.inc, self.inc_idx, self.tmp, self.unm, self.hk,
+                    self.qterm, self.qbit,
                 )
                 if self.inc_idx[0] >= 0:
                     self.best_order = self._order(int(self.inc_idx[0]))

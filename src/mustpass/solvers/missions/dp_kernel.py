@@ -71,13 +71,16 @@ def expand(
     isopt: np.ndarray, reward: np.ndarray, minin: np.ndarray, optlb: np.ndarray, mord: np.ndarray,
     rowmax: np.ndarray, end: int, budget: float, btol: float, rlost: float, objective: int,
     use_cost: bool, use_time: bool, kcap: int, inc: np.ndarray, inc_idx: np.ndarray,
-    tmp: np.ndarray, unm: np.ndarray,
+    tmp: np.ndarray, unm: np.ndarray, hk: np.ndarray, qterm: np.ndarray, qbit: np.ndarray,
 ) -> int:
     """Complete and extend labels ``lo..hi-1`` of the current stage; return the first one not done.
 
     ``cnt = [labels written, labels alive]`` in the next stage. ``inc = [value, cost, reward, found]``
     is the incumbent (``value``: cost + lost rewards, arrival, or reward by ``objective`` 0 / 1 / 2);
-    ``inc_idx[0]`` becomes the current-stage label whose completion improved it.
+    ``inc_idx[0]`` becomes the current-stage label whose completion improved it. ``hk[R, v]``: the
+    cheapest order on the cost closure from terminal ``v`` through the mandatory waypoints ``qterm``
+    of bit set ``R`` to the end (``qbit[v]``: the bit of terminal ``v``, ``-1`` when none), a lower
+    bound on the cost still to pay; no bound when ``qterm`` is empty.
     """
     W = cS.shape[1]
     cap = nS.shape[0]
@@ -118,6 +121,12 @@ def expand(
                         inc[2] = cRew[i]
                         inc[3] = 1.0
                         inc_idx[0] = i
+        # the bounded mandatory waypoints still to serve
+        Rq = 0
+        for r in range(qterm.shape[0]):
+            m = qterm[r]
+            if not (cS[i, m >> 6] & (np.uint64(1) << np.uint64(m & 63))):
+                Rq |= 1 << r
         # the first kcap + 1 unserved mandatory waypoints, earliest closing first
         nun = 0
         for r in range(nmord):
@@ -179,14 +188,18 @@ def expand(
                 orem2 -= reward[j]
                 rew2 += reward[j]
             togo = lbm2 if lbm2 > cclos_end[j] else cclos_end[j]
+            if qterm.shape[0]:
+                hv = hk[Rq & ~(1 << qbit[j]) if qbit[j] >= 0 else Rq, j]
+                if hv > togo:
+                    togo = hv
             if c2 + togo > budget + btol:
                 continue
             if inc[3] != 0.0:
                 tol = 1e-9 * (abs(inc[0]) if abs(inc[0]) > 1.0 else 1.0)
                 if objective == 0:
                     lb = c2 + lbm2 + lbo2
-                    if lb < c2 + cclos_end[j]:
-                        lb = c2 + cclos_end[j]
+                    if lb < c2 + togo:
+                        lb = c2 + togo
                     if lb + rlost >= inc[0] - tol:
                         continue
                 elif objective == 1:
