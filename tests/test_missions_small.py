@@ -319,6 +319,9 @@ def test_completion_bounds_are_the_cheapest_orders() -> None:
     for R in range(1 << mlist.size):
         left = [int(term[mlist[r]]) for r in range(mlist.size) if R >> r & 1]
         for j in range(n + 1):
+            if j in mlist and R >> int(np.flatnonzero(mlist == j)[0]) & 1:
+                assert hk[R, j] == np.inf  # a state's last waypoint is served: never in R
+                continue
             u = 0 if j == n else int(term[j])
             best = min(sum(D[a, b] for a, b in zip([u, *p], [*p, end])) for p in permutations(left))
             assert hk[R, j] == best, (R, j)

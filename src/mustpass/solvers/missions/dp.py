@@ -57,7 +57,9 @@ unserved mandatory waypoints ``R`` to the end on the cost closure, windows and p
 (Held-Karp run backwards, :func:`~mustpass.solvers.missions.small_kernel.completion_bounds`), is a
 lower bound on the cost still to pay that joins the budget and incumbent cuts; and a walk through the
 mandatory waypoints by the pilot method (each step to the waypoint whose greedy completion, least leg
-plus ``hk``, is cheapest, where the windows allow) seeds the incumbent when it is better. On the
+plus ``hk``, is cheapest, where the windows allow; the greedy walk alone first) seeds the incumbent
+when it is better. When every waypoint is mandatory and that walk costs ``hk`` from the start, the
+relaxation's optimum, it is optimal and the sweep stops there. On the
 exploration scenario with 10 mandatory waypoints and windows as wide as the walk, the two took the
 sweep from about 5,500 labels to about 300. A state with more than :data:`_SMALL_LABELS` Pareto labels stops it and the stage-wise sweep
 solves the mission instead: no label is ever dropped. When the deadline stops the dense sweep, its
@@ -632,6 +634,9 @@ def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray,
                 walk = _rollout(P, n, term, pmask, mlist, needmask, hk, inc)
                 if walk is not None:
                     seed, seed_from = (inc.copy(), walk), "walk"
+                    if not optmask and inc[1] <= hk[-1, n] + 1e-9 * max(1.0, abs(hk[-1, n])):
+                        # the walk costs the relaxation's optimum (every waypoint mandatory): proved
+                        return "done", walk, int(top[0]) - 1, seed_from
         room = bound_from + n * kmax if not bounded else int(top[0]) + _SMALL_CHUNK_LABELS
         calls += 1
         head = small_kernel.sweep(

@@ -275,32 +275,44 @@ def completion_bounds(n: int, term: np.ndarray, mlist: np.ndarray, cclos: np.nda
     the start, terminal 0) through the mandatory ones of ``R`` (bit ``r``: ``mlist[r]``), in any order,
     to the end. It drops every window, precedence and optional waypoint, so it is a lower bound on the
     cost of any completion from ``(S, j)`` whose unserved mandatory waypoints are ``R`` (Held-Karp,
-    backwards)."""
+    backwards). Entries of a mandatory ``j`` in ``R`` are left ``inf``: no state asks for them."""
     nm = mlist.shape[0]
     full = 1 << nm
-    hk = np.empty((full, n + 1))
+    hk = np.full((full, n + 1), _INF)
     src = np.empty(n + 1, dtype=np.int64)
     for j in range(n):
         src[j] = term[j]
     src[n] = 0
-    leg = np.empty((nm, n + 1))  # leg[r, j]: from j's terminal to mandatory waypoint r
+    # the columns that need a value for R: every one but the mandatory waypoints in R (a state's
+    # last waypoint is served, so never in R); legT[j, r]: from j's terminal to mandatory r
+    isr = np.full(n + 1, -1, dtype=np.int64)
     for r in range(nm):
-        v = term[mlist[r]]
-        for j in range(n + 1):
-            leg[r, j] = cclos[src[j], v]
+        isr[mlist[r]] = r
+    legT = np.empty((n + 1, nm))
+    for j in range(n + 1):
+        for r in range(nm):
+            legT[j, r] = cclos[src[j], term[mlist[r]]]
     for j in range(n + 1):
         hk[0, j] = cclos[src[j], end]
+    bits = np.empty(nm, dtype=np.int64)
+    prev = np.empty(nm)
     for R in range(1, full):
-        row = hk[R]
-        row[:] = _INF
+        p = 0
         for r in range(nm):
             if (R >> r) & 1:
-                base = hk[R ^ (1 << r), mlist[r]]
-                lr = leg[r]
-                for j in range(n + 1):
-                    x = lr[j] + base
-                    if x < row[j]:
-                        row[j] = x
+                bits[p] = r
+                prev[p] = hk[R ^ (1 << r), mlist[r]]
+                p += 1
+        for j in range(n + 1):
+            rj = isr[j]
+            if rj >= 0 and (R >> rj) & 1:
+                continue
+            best = _INF
+            for a in range(p):
+                x = legT[j, bits[a]] + prev[a]
+                if x < best:
+                    best = x
+            hk[R, j] = best
     return hk
 
 
@@ -381,6 +393,12 @@ def rollout(
     passes ``budget``."""
     nm = mlist.shape[0]
     R = (1 << nm) - 1
+    if nm == 0:
+        return _INF
+    # the greedy walk first: where the windows do not bind, it is the relaxation's optimal order
+    c = _greedy(R, 0, 0, 0.0, dep0, 0, term, pmask, mlist, hk, C, Tm, tmin, early, late, serv, end, order)
+    if c <= hk[R, n] + 1e-9 * (abs(c) if abs(c) > 1.0 else 1.0):
+        return c if c <= budget else _INF
     S = 0
     u = 0
     c = 0.0
@@ -413,6 +431,6 @@ def rollout(
         order[step] = m
         u = term[m]
         total = best
-    if nm == 0 or total > budget:
+    if total > budget:
         return _INF
     return total
