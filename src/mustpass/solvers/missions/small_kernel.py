@@ -344,6 +344,15 @@ def _step(r: int, R: int, S: int, u: int, t: float, term: np.ndarray, pmask: np.
     return t2
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _take(r: int, R: int, S: int, u: int, c: float, mlist: np.ndarray, term: np.ndarray, C: np.ndarray,
+          order: np.ndarray, pos: int) -> tuple[int, int, int, float]:
+    """Serve mandatory waypoint ``r`` next (``order[pos]`` gets it): the new ``R``, ``S``, terminal and cost."""
+    m = mlist[r]
+    order[pos] = m
+    return R ^ (1 << r), S | (1 << m), term[m], c + C[u, term[m]]
+
+
 @numba.njit(cache=True, nogil=True)
 def _greedy(R: int, S: int, u: int, c: float, t: float, pos: int, term: np.ndarray, pmask: np.ndarray,
             mlist: np.ndarray, hk: np.ndarray, C: np.ndarray, Tm: np.ndarray, tmin: np.ndarray,
@@ -364,14 +373,9 @@ def _greedy(R: int, S: int, u: int, c: float, t: float, pos: int, term: np.ndarr
                         best, pick, pt = x, r, t2
         if pick < 0:
             return _INF
-        m = mlist[pick]
-        c += C[u, term[m]]
+        R, S, u, c = _take(pick, R, S, u, c, mlist, term, C, order, pos)
         t = pt
-        R ^= 1 << pick
-        S |= 1 << m
-        order[pos] = m
         pos += 1
-        u = term[m]
     if not (C[u, end] < _INF and Tm[u, end] < _INF):
         return _INF
     a = t + Tm[u, end]
@@ -423,13 +427,8 @@ def rollout(
                 best, pick, pt = x, r, t2
         if pick < 0:
             return _INF
-        m = mlist[pick]
-        c += C[u, term[m]]
+        R, S, u, c = _take(pick, R, S, u, c, mlist, term, C, order, step)
         t = pt
-        R ^= 1 << pick
-        S |= 1 << m
-        order[step] = m
-        u = term[m]
         total = best
     if total > budget:
         return _INF
