@@ -249,6 +249,17 @@ def test_auto_picks_bac_from_its_threshold_on_directed_graphs():
     assert choose_solver(make_instance(D, s, d, M[: BAC_DIRECTED_FROM_K - 1]))[0].name != "bac"
 
 
+def test_auto_leaves_bac_below_its_upper_threshold_on_directed_graphs():
+    from mustpass.solvers.portfolio import BAC_DIRECTED_BELOW_K, choose_solver
+
+    D = random_geometric(400, seed=4, mean_degree=5, directed=True, one_way=0.3)
+    s, d, M = random_instance(D, BAC_DIRECTED_BELOW_K, seed=1)
+    spec, why = choose_solver(make_instance(D, s, d, M))
+    assert spec.name != "bac", why
+    spec, why = choose_solver(make_instance(D, s, d, M[:-1]))
+    assert spec.name == "bac" and f"to {BAC_DIRECTED_BELOW_K - 1}" in why
+
+
 def test_auto_does_not_rank_bnb_from_its_tail_threshold():
     """From BNB_TAIL_FROM_K mandatory nodes bnb is left out of auto's provers (its heavy tail)."""
     from mustpass.solvers.portfolio import BNB_TAIL_FROM_K, choose_solver

@@ -38,7 +38,7 @@ from mustpass.problem import Instance
 from mustpass.solvers.calibration import Calibration, estimate_time, expected_gap, load_calibration
 from mustpass.solvers.registry import BUILTIN_TRAITS, SolverSpec, get_solver, loaded_spec, solver_names
 
-__all__ = ["BAC_DIRECTED_FROM_K", "BAC_DIRECTED_MIN_LIMIT_S", "BAC_FROM_K", "BAC_MIN_LIMIT_S", "BNB_TAIL_FROM_K",
+__all__ = ["BAC_DIRECTED_BELOW_K", "BAC_DIRECTED_FROM_K", "BAC_DIRECTED_MIN_LIMIT_S", "BAC_FROM_K", "BAC_MIN_LIMIT_S", "BNB_TAIL_FROM_K",
            "choose_solver"]
 
 #: Mandatory nodes from which ``auto`` runs ``bac`` on undirected graphs.
@@ -52,6 +52,10 @@ BAC_MIN_LIMIT_S = 30.0
 #: ``ilp`` or ``bnb`` was faster (``benchmarks/auto_fresh.py``; ``benchmarks/results/auto_fresh_770000.md``
 #: and ``auto_fresh_directed_880000.md``).
 BAC_DIRECTED_FROM_K = 40
+#: Mandatory nodes from which the directed rule no longer applies: on TSPLIB's rbg323-rbg443
+#: (323-443 nodes) ``ilp`` proved each within 6.9-13.9 s and ``bac`` two of four within 60 s
+#: (``benchmarks/results/atsp/search_tsplib.md``); the fresh graphs above went to 150.
+BAC_DIRECTED_BELOW_K = 200
 #: The least time limit (seconds) under which the directed rule applies (those runs had 10 and 30 s).
 BAC_DIRECTED_MIN_LIMIT_S = 10.0
 #: Mandatory nodes from which ``auto`` no longer ranks ``bnb`` as a prover when another one can
@@ -132,10 +136,12 @@ def choose_solver(
     cal = calibration or load_calibration()
     directed = inst.graph.directed
     since, least = (BAC_DIRECTED_FROM_K, BAC_DIRECTED_MIN_LIMIT_S) if directed else (BAC_FROM_K, BAC_MIN_LIMIT_S)
-    if inst.k >= since and (time_limit is None or time_limit >= least) and _builtin("bac"):
+    below = BAC_DIRECTED_BELOW_K if directed else math.inf
+    if since <= inst.k < below and (time_limit is None or time_limit >= least) and _builtin("bac"):
         kind = "a directed" if directed else "an undirected"
+        span = f"from {since} to {below - 1}" if math.isfinite(below) else f"from {since} on"
         return loaded_spec("bac") or get_solver("bac"), (f"{inst.k} mandatory nodes on {kind} graph: bac (branch "
-                                                          f"and cut) from {since} on, measured faster than ilp there")
+                                                          f"and cut) {span}, measured faster than ilp there")
     cands = _candidates(inst, cal)
     exact = sorted((c for c in cands if c.exact and math.isfinite(c.seconds)), key=lambda c: c.seconds)
     if not exact:
