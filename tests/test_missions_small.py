@@ -466,3 +466,17 @@ def test_stagewise_completion_bounds_cut_a_wide_mission() -> None:
     assert r.extra["sweep"] == full.extra["sweep"] == "stages"
     assert r.status == full.status == "optimal" and r.value == full.value
     assert full.nodes > 3 * r.nodes, (full.nodes, r.nodes)  # 12,418 labels against 3,749
+
+
+def test_stagewise_completion_bounds_stay_within_their_table_size() -> None:
+    # a table of 2 ** 14 rows per terminal would pass the byte cap: fewer waypoints are bounded
+    T = 14
+    x = np.arange(T, dtype=float)
+    C = np.abs(x[:, None] - x[None, :])
+    p = problem_from_matrix(C, mandatory=range(1, T - 1))
+    P = dp._prepare(p)
+    sweep = dp._Sweep(P, np.zeros(4), dp.DEFAULT_MEMORY_LIMIT, None)
+    with mock.patch.object(dp, "_STAGE_BOUND_BYTES", (1 << 5) * (T + 1) * 8):
+        sweep._bounds()
+    assert sweep.qterm.size == 5 and sweep.hk.shape == (1 << 5, T + 1)
+    assert list(sweep.qterm) == list(P.mord[-5:])

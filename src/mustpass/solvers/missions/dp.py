@@ -110,6 +110,7 @@ _SMALL_CHUNK_LABELS = 1 << 16  # and labels
 #: :data:`_STAGE_BOUND_MAX` mandatory waypoints (:meth:`_Sweep._bounds`).
 _STAGE_BOUND_FROM = 4096
 _STAGE_BOUND_MAX = 14
+_STAGE_BOUND_BYTES = 64 * 1024**2  # the most the table of those bounds may take
 #: Labels of the dense sweep from which it computes its completion bounds and a first walk
 #: (:func:`~mustpass.solvers.missions.small_kernel.completion_bounds`; a narrow sweep is done sooner).
 _SMALL_BOUND_FROM = 256
@@ -418,7 +419,10 @@ class _Sweep:
         cheapest order through some of the waypoints left is a lower bound on one through all."""
         P = self.P
         self.bounded = True
-        q = P.mord[-_STAGE_BOUND_MAX:].astype(np.int64)
+        size = min(_STAGE_BOUND_MAX, int(P.mord.size))
+        while size > 1 and (1 << size) * (P.T + 1) * 8 > _STAGE_BOUND_BYTES:
+            size -= 1  # many terminals: fewer waypoints in the bound, so its table stays small
+        q = P.mord[P.mord.size - size:].astype(np.int64)
         self.hk = small_kernel.completion_bounds(P.T, np.arange(P.T, dtype=np.int64), q, P.cclos, P.T - 1)
         self.qterm = q
         self.qbit[q] = np.arange(q.size)
