@@ -673,7 +673,8 @@ def _unreachable(problem: Any, term: Terminals) -> str:
 def rest_of_mission(sol: Any, at: int, steps: list[float], clock: float | None = None) -> dict[str, Any]:
     """The rest of ``sol``'s mission once the vehicle is at ``sol.path[at]``.
 
-    ``steps[i]`` is the cost (and time) of step ``sol.path[i] -> sol.path[i + 1]``. Waypoints
+    ``steps[i]`` is the cost (and time) of step ``sol.path[i] -> sol.path[i + 1]``, for ``i < at``
+    at least (the steps after ``at`` are not read). Waypoints
     served at positions up to ``at`` are done and their precedences hold; windows carry on
     (absolute times); the clock is ``clock`` when given, else the schedule's last departure at
     or before ``at`` plus the steps driven since; the budget shrinks by the cost driven. Returns

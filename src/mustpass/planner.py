@@ -352,7 +352,8 @@ class Planner:
     def _replan_mission(self, sol: Solution, at: int, add: Iterable[Hashable], remove: Iterable[Hashable],
                         solver: str, time_limit: float | None, options: dict[str, Any]) -> Solution:
         remaining_waypoints(sol, at)  # validates sol and at
-        rest = rest_of_mission(sol, at, self.step_costs(sol.path), options.pop("start_time", None))
+        # the steps driven so far: the rest of the walk is replanned, so its costs are never read
+        rest = rest_of_mission(sol, at, self.step_costs(sol.path[: at + 1]), options.pop("start_time", None))
         todo = rest.pop("mandatory")
         drop = node_list(remove)
         stray = [r for r in drop if r not in todo]

@@ -142,7 +142,7 @@ class Mission:
             plan = self.plan
             assert plan is not None
             if plan.mission is not None:
-                rest = rest_of_mission(plan, at, self.planner.step_costs(plan.path), event.get("time"))
+                rest = rest_of_mission(plan, at, self.planner.step_costs(plan.path[: at + 1]), event.get("time"))
                 position, waypoints = plan.path[at], rest.pop("mandatory")
                 record = self._replan(event, position, waypoints, rest, passing=True)
             else:
