@@ -225,7 +225,7 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
 
     servable = mand | opt
     why: dict[int, str] = {}
-    preds: dict[int, set[int]] = {v: set() for v in range(T)}
+    preds: dict[int, set[int]] = {}  # a terminal's precedence predecessors (none: not a key)
     for a, b in problem.precedence:
         a, b = int(a), int(b)
         if a == 0:
@@ -238,33 +238,35 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
             else:
                 why.setdefault(end, "precedence puts the end before itself")
             continue
-        preds[b].add(a)
+        preds.setdefault(b, set()).add(a)
     if end in why:
         return why[end]
     # precedence cycles: what Kahn's algorithm cannot order lies on or after a cycle
-    indeg = {v: len(preds[v]) for v in range(T)}
-    succ: dict[int, list[int]] = {v: [] for v in range(T)}
-    for b, ps in preds.items():
-        for a in ps:
-            succ[a].append(b)
-    queue = [v for v in range(T) if indeg[v] == 0]
-    topo: list[int] = []
-    while queue:
-        v = queue.pop()
-        topo.append(v)
-        for b in succ[v]:
-            indeg[b] -= 1
-            if indeg[b] == 0:
-                queue.append(b)
-    for v in range(T):
-        if indeg[v] > 0:
-            why.setdefault(v, f"terminal {v} lies on or after a precedence cycle")
+    topo: list[int] = list(range(T))  # without precedence, any order is topological
+    if preds:
+        indeg = {v: len(preds.get(v, ())) for v in range(T)}
+        succ: dict[int, list[int]] = {v: [] for v in range(T)}
+        for b, ps in preds.items():
+            for a in ps:
+                succ[a].append(b)
+        queue = [v for v in range(T) if indeg[v] == 0]
+        topo = []
+        while queue:
+            v = queue.pop()
+            topo.append(v)
+            for b in succ[v]:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    queue.append(b)
+        for v in range(T):
+            if indeg[v] > 0:
+                why.setdefault(v, f"terminal {v} lies on or after a precedence cycle")
     # the forced set: mandatory waypoints, the end's predecessors, and theirs
-    forced = {int(v) for v in np.flatnonzero(mand)} | {end}
-    stack = list(forced)
+    forced = set(np.flatnonzero(mand).tolist()) | {end}
+    stack = list(forced) if preds else []
     while stack:
         v = stack.pop()
-        for a in preds[v]:
+        for a in preds.get(v, ()):
             if a not in forced:
                 forced.add(a)
                 stack.append(a)
@@ -284,7 +286,7 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
         if v == 0 or v == end or not ok[v] or v in why:
             continue
         a = dep0 + tl[0][v]
-        for p in preds[v]:
+        for p in preds.get(v, ()):
             if p in why or not ok[p]:
                 why.setdefault(v, f"terminal {v} needs terminal {p} first, which cannot be served")
                 break
@@ -296,7 +298,7 @@ def _prepare(problem: MissionProblem) -> _Prep | str:
             continue
         st = max(a, el[v])
         if st > ll[v]:
-            if any(est[p] + tl[p][v] > ll[v] for p in preds[v]):
+            if any(est[p] + tl[p][v] > ll[v] for p in preds.get(v, ())):
                 why[v] = (f"terminal {v}'s window closes at {ll[v]:g}, before its precedence "
                           f"predecessors can be served and left")
             else:
