@@ -155,6 +155,12 @@ class _Prep:
     orem0: float
     need0: int
 
+    @property
+    def bounds_cut(self) -> bool:
+        """Whether completion bounds over the mandatory waypoints can cut a label: a waypoint must be
+        served, and the cost counts (its objective, or a budget)."""
+        return bool(self.mord.size) and (self.objective == 0 or math.isfinite(self.budget))
+
 
 def _closure(M: np.ndarray) -> np.ndarray:
     """All-pairs shortest path lengths of the leg matrix ``M`` (Floyd–Warshall, in the kernel)."""
@@ -413,7 +419,7 @@ class _Sweep:
         self.hk = np.zeros((1, 1))
         self.qterm = np.zeros(0, dtype=np.int64)
         self.qbit = np.full(P.T, -1, dtype=np.int64)
-        self.bounded = not (P.objective == 0 or math.isfinite(P.budget)) or not P.mord.size
+        self.bounded = not P.bounds_cut
 
     def _bounds(self) -> None:
         """Turn on the completion bounds: ``hk`` over the :data:`_STAGE_BOUND_MAX` mandatory
@@ -628,7 +634,7 @@ def _dense(P: _Prep, limit: int, deadline: float | None, seed: tuple[np.ndarray,
     end = P.T - 1
     bound_from = _SMALL_BOUND_FROM if bound_from is None else bound_from
     hk = np.zeros((1, n + 1))  # no completion bound until the sweep proves big enough to need one
-    bounded = not (P.objective == 0 or math.isfinite(P.budget)) or not mlist.size
+    bounded = not P.bounds_cut
     head = calls = 0
     while head < tail[0]:
         if deadline is not None and _time.perf_counter() >= deadline:
